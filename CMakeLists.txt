@@ -1,0 +1,37 @@
+cmake_minimum_required(VERSION 3.22)
+project(regocal VERSION 0.1.0 LANGUAGES CXX)
+
+# Every cached DEM run records this string; bump it whenever the engine's physics or a
+# default changes so that stale cache entries are never served (see db/run_store).
+set(REGOCAL_ENGINE_VERSION "regocal-engine-0.1.0" CACHE STRING "engine version recorded in every run")
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+add_compile_options(-Wall -Wextra -Wpedantic)
+# No -ffast-math: reproducibility and IEEE semantics matter more than the last few percent.
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG -march=x86-64-v2")
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(NLopt REQUIRED)
+find_package(Ceres REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Catch2 2 REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(OpenSSL REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+
+enable_testing()
+
+add_subdirectory(engine)
+add_subdirectory(db)
+add_subdirectory(optimizer)
+add_subdirectory(service)
+add_subdirectory(bench)
+add_subdirectory(tests)

@@ -1,0 +1,10 @@
+# The SQLite store: schema, migrations, run cache, jobs, simulants, measurements, queries.
+file(GLOB_RECURSE DB_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+if(DB_SOURCES)
+  add_library(regocal_db STATIC ${DB_SOURCES})
+  set(_scope PUBLIC)
+else()
+  add_library(regocal_db INTERFACE)
+  set(_scope INTERFACE)
+endif()
+target_link_libraries(regocal_db ${_scope} regocal_engine SQLite::SQLite3 OpenSSL::Crypto Threads::Threads)

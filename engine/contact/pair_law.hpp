@@ -1,0 +1,38 @@
+#pragma once
+// The contact law of one material pair, as a combination of small sub-models (the way LAMMPS
+// `pair granular` composes normal / damping / tangential / adhesion / rolling): each part is a
+// free function in its own header, and this struct holds the constants they need, derived once
+// from the material data so the hot loop does no table look-ups or virtual calls.
+#include <cstdint>
+
+namespace regocal {
+
+enum class AdhesionModel : std::uint8_t { None, Jkr };
+enum class RollingModel : std::uint8_t { None, Epsd };
+
+struct PairLaw {
+  // Elastic constants of the pair (Hertz 1882; Mindlin 1949).
+  double effective_youngs_Pa = 0;  // E* = 1 / ((1-nu1^2)/E1 + (1-nu2^2)/E2)
+  double effective_shear_Pa = 0;   // G* = 1 / (2(2-nu1)(1+nu1)/E1 + 2(2-nu2)(1+nu2)/E2)
+  // Damping: beta = ln e / sqrt(ln^2 e + pi^2) (seed section 2.6.3), negative for e < 1.
+  double restitution = 0.5;
+  double damping_beta = 0;
+  // Coulomb: sticking up to mu_s |F|, sliding at mu_d |F| (mu_d <= mu_s).
+  double static_friction = 0.5;
+  double dynamic_friction = 0.5;
+  // Rolling resistance (EPSD, Ai et al. 2011): torque capped at mu_r R* |F_n|.
+  RollingModel rolling = RollingModel::None;
+  double rolling_friction = 0;
+  double rolling_damping_ratio = 0;  // viscous part of EPSD (0: purely elastic-plastic, "epsd2")
+  // Adhesion (JKR, Johnson-Kendall-Roberts 1971) from the surface energy gamma of each surface;
+  // the work of adhesion is w = 2 gamma (docs/contact_models.md).
+  AdhesionModel adhesion = AdhesionModel::None;
+  double surface_energy_J_m2 = 0;
+};
+
+// ln e / sqrt(ln^2 e + pi^2): the damping ratio of a linear oscillator with restitution e, which,
+// used with the Hertz tangent stiffness, reproduces e exactly for the Hertz law (Tsuji 1992;
+// tests/engine/contact_impact_test.cpp checks it to 2%).
+double damping_beta_from_restitution(double restitution);
+
+}  // namespace regocal

@@ -1,0 +1,40 @@
+#pragma once
+// Elastic-plastic spring-dashpot rolling resistance (EPSD; Ai, Chen, Rotter & Ooi 2011; LIGGGHTS
+// `rolling_friction epsd2` when the damping ratio is 0). The rolling spring torque grows with the
+// relative rolling rotation at stiffness k_r = 2.25 k_n mu_r^2 R*^2 (k_n = F_n / d, the Hertz secant
+// stiffness) and is capped at mu_r R* |F_n| (full mobilisation: a constant resisting torque while
+// rolling). With spheres this is how the effect of particle angularity on heaps is represented.
+#include <cmath>
+
+#include "engine/core/vec3.hpp"
+
+namespace regocal {
+
+// Updates the stored rolling torque (on particle i) for one step and returns it.
+//  rolling_rate: (w_i - w_j) projected on the tangent plane [rad/s]; normal: unit contact normal.
+inline Vec3 epsd_rolling_torque_Nm(Vec3& spring_torque_Nm, const Vec3& normal, const Vec3& rolling_rate_rad_s,
+                                   double dt_s, double normal_stiffness_N_m, double normal_force_N,
+                                   double radius_eff_m, double rolling_inertia_kg_m2, double rolling_friction,
+                                   double damping_ratio) {
+  const double mu_r = rolling_friction;
+  const double k_r = 2.25 * normal_stiffness_N_m * mu_r * mu_r * radius_eff_m * radius_eff_m;
+  // Keep the stored torque in the current tangent plane (the contact normal turns).
+  spring_torque_Nm -= dot(spring_torque_Nm, normal) * normal;
+  spring_torque_Nm -= (k_r * dt_s) * rolling_rate_rad_s;
+  const double cap = mu_r * radius_eff_m * std::abs(normal_force_N);
+  const double mag = norm(spring_torque_Nm);
+  Vec3 torque = spring_torque_Nm;
+  if (mag > cap) {
+    // Fully mobilised: plastic rolling at the limit torque, no viscous part (Ai et al. 2011).
+    spring_torque_Nm *= cap / mag;
+    return spring_torque_Nm;
+  }
+  if (damping_ratio > 0) {
+    // Critical rolling damping 2 sqrt(k_r I_r) times the damping ratio (Ai et al. 2011, eq. 11).
+    const double c_r = 2.0 * damping_ratio * std::sqrt(k_r * rolling_inertia_kg_m2);
+    torque -= c_r * rolling_rate_rad_s;
+  }
+  return torque;
+}
+
+}  // namespace regocal

@@ -1,0 +1,462 @@
+#include "engine/readout/repose_angle.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "engine/config/config_reader.hpp"
+
+namespace regocal {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kRadToDeg = 180.0 / kPi;
+// Upper edge of the foot band used to read the base radius (fraction of the height span): low
+// enough to stay on the lower slope, wide enough to hold 2-3 bins per sector on small heaps.
+constexpr double kFootBandHigh = 0.35;
+// Default half-width of the side cut in mean diameters. A one-diameter cut holds one or two grains
+// per bin, and on synthetic cones 40 grain radii wide its side angles scatter by ~1 deg (sd) from
+// heap to heap; four diameters bring that to ~0.3-0.5 deg. Grains are placed by radial distance,
+// so the wider cut does not bend the profile.
+constexpr double kSideHalfWidthDiameters = 4.0;
+
+struct Point {
+  double radius_m, height_m, weight;
+};
+
+// Weighted least squares of height on radius. Fewer than two distinct radii leave no slope to
+// measure: slope 0 (angle 0) at the mean height, never NaN.
+FittedLine fit_line(const std::vector<Point>& pts) {
+  FittedLine line;
+  double sw = 0, sr = 0, sh = 0;
+  line.radius_min_m = std::numeric_limits<double>::infinity();
+  line.radius_max_m = -std::numeric_limits<double>::infinity();
+  for (const auto& p : pts) {
+    sw += p.weight;
+    sr += p.weight * p.radius_m;
+    sh += p.weight * p.height_m;
+    line.radius_min_m = std::min(line.radius_min_m, p.radius_m);
+    line.radius_max_m = std::max(line.radius_max_m, p.radius_m);
+  }
+  line.points = static_cast<int>(pts.size());
+  if (pts.empty() || !(sw > 0)) {
+    line.radius_min_m = line.radius_max_m = 0.0;
+    return line;
+  }
+  double mr = sr / sw, mh = sh / sw, srr = 0, srh = 0;
+  for (const auto& p : pts) {  // centred sums: no cancellation for heaps far from the origin
+    srr += p.weight * (p.radius_m - mr) * (p.radius_m - mr);
+    srh += p.weight * (p.radius_m - mr) * (p.height_m - mh);
+  }
+  double spread = line.radius_max_m - line.radius_min_m;
+  if (pts.size() >= 2 && srr > 1e-12 * sw * spread * spread && spread > 0) line.slope = srh / srr;
+  line.intercept_m = mh - line.slope * mr;
+  line.angle_deg = std::atan(-line.slope) * kRadToDeg;
+  return line;
+}
+
+// Points whose height lies in [b + lo * span, b + hi * span] and at least `floor_m` above b; all
+// points when the heap is flat.
+std::vector<Point> band(const std::vector<Point>& pts, double base, double span, double lo, double hi, bool flat,
+                        double floor_m = 0.0) {
+  if (flat) return pts;
+  std::vector<Point> out;
+  for (const auto& p : pts) {
+    double f = (p.height_m - base) / span;
+    if (f >= lo && f <= hi && p.height_m - base >= floor_m) out.push_back(p);
+  }
+  return out;
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// One envelope value per radial bin. kHighest: the highest particle top and that particle's
+// radius (seed 4.4.2). kSurface: the mean top and mean radius of the exposed grains in the bin.
+struct Envelope {
+  bool highest;
+  std::vector<double> best_top, best_radius, sum_top, sum_radius;
+  std::vector<int> count;
+  Envelope(size_t bins, bool highest_)
+      : highest(highest_), best_top(bins, -std::numeric_limits<double>::infinity()), best_radius(bins, 0.0),
+        sum_top(bins, 0.0), sum_radius(bins, 0.0), count(bins, 0) {}
+  void add(size_t bin, double r, double t, bool exposed) {
+    if (highest) {
+      if (t > best_top[bin]) {
+        best_top[bin] = t;
+        best_radius[bin] = r;
+        count[bin] = 1;
+      }
+    } else if (exposed) {
+      sum_top[bin] += t;
+      sum_radius[bin] += r;
+      ++count[bin];
+    }
+  }
+  bool has(size_t k) const { return count[k] > 0; }
+  double top(size_t k) const { return highest ? best_top[k] : sum_top[k] / count[k]; }
+  double radius(size_t k) const { return highest ? best_radius[k] : sum_radius[k] / count[k]; }
+  std::vector<Point> points() const {
+    std::vector<Point> p;
+    for (size_t k = 0; k < count.size(); ++k)
+      if (has(k)) p.push_back({radius(k), top(k), 1.0});
+    return p;
+  }
+};
+
+// Exposed grains: no higher grain whose centre lies within the mean of the two radii horizontally,
+// i.e. the grain is the top of its stack as seen from above. Cell hashing by sorting keeps it
+// O(N log N) and independent of how far stray grains lie from the heap.
+std::vector<char> exposed_grains(const HeapParticles& p, const std::vector<double>& top) {
+  const size_t n = p.size();
+  double r_max = 0;
+  for (double r : p.radius_m) r_max = std::max(r_max, r);
+  const double cell = r_max;  // reach 0.5 (ri + rj) <= r_max: 3 x 3 cells suffice
+  auto key = [](long long ix, long long iy) { return (ix << 32) ^ (iy & 0xffffffffLL); };
+  std::vector<long long> cx(n), cy(n);
+  std::vector<std::pair<long long, size_t>> sorted(n);
+  for (size_t i = 0; i < n; ++i) {
+    cx[i] = static_cast<long long>(std::floor(p.x_m[i] / cell));
+    cy[i] = static_cast<long long>(std::floor(p.y_m[i] / cell));
+    sorted[i] = {key(cx[i], cy[i]), i};
+  }
+  std::sort(sorted.begin(), sorted.end());
+  std::vector<char> exposed(n, 1);
+  for (size_t i = 0; i < n; ++i) {
+    for (long long dx = -1; dx <= 1 && exposed[i]; ++dx) {
+      for (long long dy = -1; dy <= 1 && exposed[i]; ++dy) {
+        long long k = key(cx[i] + dx, cy[i] + dy);
+        auto it = std::lower_bound(sorted.begin(), sorted.end(), std::make_pair(k, size_t{0}));
+        for (; it != sorted.end() && it->first == k; ++it) {
+          size_t j = it->second;
+          if (j == i || !(top[j] > top[i])) continue;
+          double reach = 0.5 * (p.radius_m[i] + p.radius_m[j]);
+          double hx = p.x_m[j] - p.x_m[i], hy = p.y_m[j] - p.y_m[i];
+          if (hx * hx + hy * hy < reach * reach) {
+            exposed[i] = 0;
+            break;
+          }
+        }
+      }
+    }
+  }
+  return exposed;
+}
+
+void check_particles(const HeapParticles& p) {
+  size_t n = p.x_m.size();
+  auto same = [&](const std::vector<double>& v, const char* name) {
+    if (v.size() != n)
+      throw ConfigError(std::string("particles.") + name,
+                        "has " + std::to_string(v.size()) + " entries, x_m has " + std::to_string(n));
+  };
+  same(p.y_m, "y_m");
+  same(p.z_m, "z_m");
+  same(p.radius_m, "radius_m");
+  for (size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(p.x_m[i]) || !std::isfinite(p.y_m[i]) || !std::isfinite(p.z_m[i]))
+      throw ConfigError("particles[" + std::to_string(i) + "]", "position must be finite (m)");
+    if (!std::isfinite(p.radius_m[i]) || !(p.radius_m[i] > 0))
+      throw ConfigError("particles[" + std::to_string(i) + "].radius_m", "must be a finite value in (0, inf) m");
+  }
+}
+
+void check_options(const ReposeReadoutOptions& o) {
+  auto finite = [](double v, const char* field) {
+    if (!std::isfinite(v)) throw ConfigError(field, "must be finite");
+  };
+  finite(o.plate_z_m, "plate_z_m");
+  finite(o.axis_x_m, "axis_x_m");
+  finite(o.axis_y_m, "axis_y_m");
+  finite(o.side_azimuth_deg, "side_azimuth_deg");
+  if (o.sectors < 1 || o.sectors > 360) throw ConfigError("sectors", "must be in [1, 360]");
+  if (!std::isfinite(o.bin_width_m) || o.bin_width_m < 0) throw ConfigError("bin_width_m", "must be in [0, inf) m (0 = one mean diameter)");
+  if (!std::isfinite(o.side_half_width_m) || o.side_half_width_m < 0)
+    throw ConfigError("side_half_width_m", "must be in [0, inf) m (0 = one mean diameter)");
+  auto fraction_pair = [](double lo, double hi, const char* lo_name, const char* hi_name) {
+    if (!(lo >= 0 && lo <= 1)) throw ConfigError(lo_name, "must be in [0, 1]");
+    if (!(hi >= 0 && hi <= 1)) throw ConfigError(hi_name, "must be in [0, 1]");
+    if (!(lo < hi)) throw ConfigError(hi_name, std::string("must be greater than ") + lo_name);
+  };
+  fraction_pair(o.bottom_band_low, o.bottom_band_high, "bottom_band_low", "bottom_band_high");
+  fraction_pair(o.top_band_low, o.top_band_high, "top_band_low", "top_band_high");
+  if (!(o.apex_radius_fraction > 0 && o.apex_radius_fraction <= 1))
+    throw ConfigError("apex_radius_fraction", "must be in (0, 1]");
+  if (o.min_particles < 1) throw ConfigError("min_particles", "must be in [1, inf)");
+}
+
+double finite_or_zero(double v, bool& bad) {
+  if (std::isfinite(v)) return v;
+  bad = true;
+  return 0.0;
+}
+
+}  // namespace
+
+ReposeReadoutOptions read_repose_readout_options(const FieldReader& r) {
+  ReposeReadoutOptions o;
+  const Range any;
+  o.plate_z_m = r.number("plate_z_m", any, o.plate_z_m);
+  o.axis_x_m = r.number("axis_x_m", any, o.axis_x_m);
+  o.axis_y_m = r.number("axis_y_m", any, o.axis_y_m);
+  o.axis_from_centroid = r.text("axis", {"given", "centroid"}, "given") == "centroid";
+  o.envelope = r.text("envelope", {"surface", "highest"}, "surface") == "highest" ? ReposeEnvelope::kHighest
+                                                                                     : ReposeEnvelope::kSurface;
+  o.sectors = static_cast<int>(r.integer("sectors", 1, 360, o.sectors));
+  o.bin_width_m = r.number("bin_width_m", closed(0.0, 1.0), o.bin_width_m);
+  o.bottom_band_low = r.number("bottom_band_low", closed(0.0, 1.0), o.bottom_band_low);
+  o.bottom_band_high = r.number("bottom_band_high", closed(0.0, 1.0), o.bottom_band_high);
+  o.top_band_low = r.number("top_band_low", closed(0.0, 1.0), o.top_band_low);
+  o.top_band_high = r.number("top_band_high", closed(0.0, 1.0), o.top_band_high);
+  o.apex_radius_fraction = r.number("apex_radius_fraction", positive(1.0), o.apex_radius_fraction);
+  o.side_half_width_m = r.number("side_half_width_m", closed(0.0, 1.0), o.side_half_width_m);
+  o.side_azimuth_deg = r.number("side_azimuth_deg", closed(-360.0, 360.0), o.side_azimuth_deg);
+  o.min_particles = static_cast<int>(r.integer("min_particles", 1, 1000000000, o.min_particles));
+  if (!(o.bottom_band_low < o.bottom_band_high)) r.fail("bottom_band_high", "must be greater than bottom_band_low");
+  if (!(o.top_band_low < o.top_band_high)) r.fail("top_band_high", "must be greater than top_band_low");
+  r.finish();
+  return o;
+}
+
+ReposeReadout read_repose_angles(const HeapParticles& particles, const ReposeReadoutOptions& options) {
+  check_particles(particles);
+  check_options(options);
+  ReposeReadout out;
+  const size_t n = particles.size();
+  out.particle_count = static_cast<int>(n);
+  out.axis_x_m = options.axis_x_m;
+  out.axis_y_m = options.axis_y_m;
+  out.plate_z_m = options.plate_z_m;
+  if (n == 0) {
+    out.reason = "no particles";
+    return out;
+  }
+
+  double mean_radius = 0, volume = 0, cx = 0, cy = 0;
+  for (size_t i = 0; i < n; ++i) {
+    double r = particles.radius_m[i], v = r * r * r;  // volume up to 4 pi / 3
+    mean_radius += r;
+    volume += v;
+    cx += v * particles.x_m[i];
+    cy += v * particles.y_m[i];
+  }
+  mean_radius /= static_cast<double>(n);
+  if (options.axis_from_centroid) {
+    out.axis_x_m = cx / volume;
+    out.axis_y_m = cy / volume;
+  }
+  const double w = options.bin_width_m > 0 ? options.bin_width_m : 2.0 * mean_radius;
+  out.bin_width_m = w;
+  const int sectors = options.sectors;
+
+  // Cylindrical coordinates about the axis; heights are particle tops above the plate.
+  std::vector<double> rho(n), top(n);
+  double rho_max = 0;
+  for (size_t i = 0; i < n; ++i) {
+    rho[i] = std::hypot(particles.x_m[i] - out.axis_x_m, particles.y_m[i] - out.axis_y_m);
+    top[i] = particles.z_m[i] + particles.radius_m[i] - options.plate_z_m;
+    rho_max = std::max(rho_max, rho[i]);
+  }
+  const size_t bins = static_cast<size_t>(std::floor(rho_max / w)) + 1;
+
+  const bool highest = options.envelope == ReposeEnvelope::kHighest;
+  const std::vector<char> exposed = highest ? std::vector<char>(n, 1) : exposed_grains(particles, top);
+  std::vector<Envelope> sector_env(static_cast<size_t>(sectors), Envelope(bins, highest));
+  for (size_t i = 0; i < n; ++i) {
+    double phi = std::atan2(particles.y_m[i] - out.axis_y_m, particles.x_m[i] - out.axis_x_m);  // (-pi, pi]
+    int s = static_cast<int>(std::floor((phi + kPi) / (2.0 * kPi) * sectors));
+    s = std::clamp(s, 0, sectors - 1);
+    size_t k = std::min(bins - 1, static_cast<size_t>(rho[i] / w));
+    sector_env[static_cast<size_t>(s)].add(k, rho[i], top[i], exposed[i]);
+  }
+  std::vector<std::vector<Point>> sector_points;
+  for (const auto& e : sector_env) sector_points.push_back(e.points());
+
+  // Sector-averaged envelope with the min/max band over sectors (Fig. 4.27).
+  std::vector<Point> profile;
+  for (size_t k = 0; k < bins; ++k) {
+    double sr = 0, sh = 0, lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    int count = 0;
+    for (const auto& e : sector_env) {
+      if (!e.has(k)) continue;
+      sr += e.radius(k);
+      sh += e.top(k);
+      lo = std::min(lo, e.top(k));
+      hi = std::max(hi, e.top(k));
+      ++count;
+    }
+    if (count == 0) continue;
+    // Weighted by the sectors behind each bin: near the axis a bin rests on one or two grains.
+    profile.push_back({sr / count, sh / count, static_cast<double>(count)});
+    out.profile_radius_m.push_back(sr / count);
+    out.profile_height_m.push_back(sh / count);
+    out.profile_min_m.push_back(lo);
+    out.profile_max_m.push_back(hi);
+    out.profile_sectors.push_back(count);
+  }
+
+  // Base level: what lies on the plate at the foot of every sector.
+  std::vector<double> foot_tops;
+  for (const auto& pts : sector_points)
+    if (!pts.empty()) foot_tops.push_back(pts.back().height_m);
+  const double base = median(foot_tops);
+  double apex_raw = base;
+  for (const auto& p : profile) apex_raw = std::max(apex_raw, p.height_m);
+  const double span = apex_raw - base;
+  // Less than one grain of relief above the foot: there is no slope to select bands on.
+  const bool flat = span < 2.0 * mean_radius;
+  out.base_level_m = base;
+
+  // The lowest grain diameter above the foot is the toe: there a column holds one grain resting
+  // on the plate whatever the slope above it, so the envelope steps instead of sloping.
+  const double toe_m = 2.0 * mean_radius;
+  out.bottom_line = fit_line(band(profile, base, span, options.bottom_band_low, options.bottom_band_high, flat, toe_m));
+  out.top_line = fit_line(band(profile, base, span, options.top_band_low, options.top_band_high, flat));
+  out.bottom_deg = out.bottom_line.angle_deg;
+  out.top_deg = out.top_line.angle_deg;
+  const double tan_bottom = -out.bottom_line.slope;
+
+  // Base radius per sector: foot-band points carried down to b along the bottom slope.
+  std::vector<double> sector_r;
+  for (const auto& pts : sector_points) {
+    if (pts.empty()) continue;
+    double sum = 0;
+    int used = 0;
+    if (!flat && tan_bottom > 1e-3) {
+      for (const auto& p : pts) {
+        double f = (p.height_m - base) / span;
+        if (f > options.bottom_band_low && f <= kFootBandHigh && p.height_m - base >= toe_m) {
+          sum += p.radius_m + (p.height_m - base) / tan_bottom;
+          ++used;
+        }
+      }
+    }
+    // No slope or no point in the foot band: the sector's outermost grain is its edge.
+    double r = used > 0 ? sum / used : pts.back().radius_m;
+    sector_r.push_back(r);
+  }
+  double r_mean = 0;
+  for (double r : sector_r) r_mean += r;
+  r_mean = sector_r.empty() ? 0.0 : r_mean / static_cast<double>(sector_r.size());
+  out.base_radius_m = r_mean;
+  out.sector_base_radius_m = sector_r;
+
+  // Heap height: line through the averaged envelope near the axis, read at the axis.
+  std::vector<Point> central;
+  for (const auto& p : profile)
+    if (p.radius_m <= options.apex_radius_fraction * r_mean) central.push_back(p);
+  out.apex_line = fit_line(central);
+  out.heap_height_m = (out.apex_line.points >= 2 && !flat) ? out.apex_line.intercept_m : apex_raw;
+  auto chord_deg = [&](double r) { return r > 0 ? std::atan2(out.heap_height_m - base, r) * kRadToDeg : 0.0; };
+  out.h_over_r_deg = chord_deg(r_mean);
+  for (double r : sector_r) out.sector_h_over_r_deg.push_back(chord_deg(r));
+
+  for (const auto& pts : sector_points) {
+    if (pts.empty()) continue;
+    out.sector_bottom_deg.push_back(
+        fit_line(band(pts, base, span, options.bottom_band_low, options.bottom_band_high, flat, toe_m)).angle_deg);
+    out.sector_top_deg.push_back(fit_line(band(pts, base, span, options.top_band_low, options.top_band_high, flat)).angle_deg);
+  }
+
+  // Side view: a vertical cut through the axis, read on each side like the photographs (Table 3.9).
+  {
+    const double half = options.side_half_width_m > 0 ? options.side_half_width_m : kSideHalfWidthDiameters * 2.0 * mean_radius;
+    const double az = options.side_azimuth_deg * kPi / 180.0, ca = std::cos(az), sa = std::sin(az);
+    Envelope left(bins, highest), right(bins, highest);
+    for (size_t i = 0; i < n; ++i) {
+      double dx = particles.x_m[i] - out.axis_x_m, dy = particles.y_m[i] - out.axis_y_m;
+      double u = dx * ca + dy * sa, v = -dx * sa + dy * ca;
+      if (std::abs(v) > half) continue;
+      // Binned and placed by the grain's radial distance: a grain off the cut plane lies on the
+      // slope at its radius, not at its projection (which would bend the profile near the axis).
+      size_t k = std::min(bins - 1, static_cast<size_t>(rho[i] / w));
+      (u < 0 ? left : right).add(k, rho[i], top[i], exposed[i]);
+    }
+    auto lp = left.points(), rp = right.points();
+    for (const auto& p : lp) {
+      out.side_left_radius_m.push_back(p.radius_m);
+      out.side_left_height_m.push_back(p.height_m);
+    }
+    for (const auto& p : rp) {
+      out.side_right_radius_m.push_back(p.radius_m);
+      out.side_right_height_m.push_back(p.height_m);
+    }
+    out.side_left_line = fit_line(band(lp, base, span, options.bottom_band_low, options.bottom_band_high, flat, toe_m));
+    out.side_right_line = fit_line(band(rp, base, span, options.bottom_band_low, options.bottom_band_high, flat, toe_m));
+    out.side_left_deg = out.side_left_line.angle_deg;
+    out.side_right_deg = out.side_right_line.angle_deg;
+  }
+
+  // Validity, most basic reason first.
+  if (static_cast<int>(n) < options.min_particles)
+    out.reason = "too few particles: " + std::to_string(n) + " < min_particles " + std::to_string(options.min_particles);
+  else if (flat)
+    out.reason = "flat: the envelope rises less than one particle diameter above the base level";
+  else if (out.bottom_line.points < 2 || out.top_line.points < 2)
+    out.reason = "too few envelope bins in the bottom or top band for a regression";
+  else if (out.side_left_line.points < 2 || out.side_right_line.points < 2)
+    out.reason = "too few envelope bins on one side of the vertical cut";
+
+  // The module promises no NaN: anything non-finite here is a bug made visible, not hidden.
+  bool bad = false;
+  for (double* v : {&out.h_over_r_deg, &out.bottom_deg, &out.top_deg, &out.side_left_deg, &out.side_right_deg,
+                    &out.heap_height_m, &out.base_radius_m, &out.base_level_m})
+    *v = finite_or_zero(*v, bad);
+  for (auto* vec : {&out.sector_bottom_deg, &out.sector_top_deg, &out.sector_h_over_r_deg})
+    for (double& v : *vec) v = finite_or_zero(v, bad);
+  if (bad && out.reason.empty()) out.reason = "non-finite intermediate value (replaced by 0)";
+  out.valid = out.reason.empty();
+  return out;
+}
+
+namespace {
+json line_json(const FittedLine& l) {
+  return {{"slope", l.slope},
+          {"intercept_m", l.intercept_m},
+          {"radius_min_m", l.radius_min_m},
+          {"radius_max_m", l.radius_max_m},
+          {"points", l.points},
+          {"angle_deg", l.angle_deg}};
+}
+}  // namespace
+
+json to_json(const ReposeReadout& r) {
+  json j;
+  j["valid"] = r.valid;
+  j["reason"] = r.reason;
+  j["particle_count"] = r.particle_count;
+  j["angles_deg"] = {{"h_over_r", r.h_over_r_deg},
+                     {"bottom", r.bottom_deg},
+                     {"top", r.top_deg},
+                     {"side_left", r.side_left_deg},
+                     {"side_right", r.side_right_deg}};
+  j["heap_height_m"] = r.heap_height_m;
+  j["base_radius_m"] = r.base_radius_m;
+  j["base_level_m"] = r.base_level_m;
+  j["axis_m"] = {r.axis_x_m, r.axis_y_m};
+  j["plate_z_m"] = r.plate_z_m;
+  j["bin_width_m"] = r.bin_width_m;
+  j["sector_angles_deg"] = {{"bottom", r.sector_bottom_deg}, {"top", r.sector_top_deg}, {"h_over_r", r.sector_h_over_r_deg}};
+  j["sector_base_radius_m"] = r.sector_base_radius_m;
+  j["profile"] = {{"radius_m", r.profile_radius_m},
+                  {"height_m", r.profile_height_m},
+                  {"min_height_m", r.profile_min_m},
+                  {"max_height_m", r.profile_max_m},
+                  {"sectors", r.profile_sectors}};
+  j["side_profile"] = {{"left", {{"radius_m", r.side_left_radius_m}, {"height_m", r.side_left_height_m}}},
+                       {"right", {{"radius_m", r.side_right_radius_m}, {"height_m", r.side_right_height_m}}}};
+  j["fits"] = {{"bottom", line_json(r.bottom_line)},
+               {"top", line_json(r.top_line)},
+               {"apex", line_json(r.apex_line)},
+               {"side_left", line_json(r.side_left_line)},
+               {"side_right", line_json(r.side_right_line)}};
+  return j;
+}
+
+}  // namespace regocal

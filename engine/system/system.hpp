@@ -1,0 +1,158 @@
+#pragma once
+// The DEM system: particles, walls, the material-pair table and the time integrator.
+//
+// One step (velocity Verlet, second order for translation and rotation):
+//   v += F/m dt/2, w += T/I dt/2;  x += v dt;  walls move;  (re-list if needed);  F, T = forces(x, v, w);
+//   v += F/m dt/2, w += T/I dt/2;  safety checks.
+// Forces are computed in two passes over particles (no atomics, no per-thread partial sums): pass 1
+// computes each listed pair once and adds it to its first particle, leaving the reaction in a per-pair
+// buffer; pass 2 gathers reactions, walls and gravity per particle in a fixed order. The result is
+// bitwise independent of the number of threads (tests/engine/determinism_test.cpp).
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "engine/materials/material_table.hpp"
+#include "engine/neighbor/neighbor_list.hpp"
+#include "engine/particles/particles.hpp"
+#include "engine/walls/cylinder.hpp"
+#include "engine/walls/plane.hpp"
+#include "engine/walls/triangle_mesh.hpp"
+#include "engine/wear/archard.hpp"
+
+namespace regocal {
+
+struct SystemSettings {
+  Vec3 gravity_m_s2{0, 0, -9.81};
+  double time_step_s = 0;          // set from the Rayleigh criterion by the caller (time_step.hpp)
+  double skin_m = 0;               // Verlet skin; 0 = half the largest radius
+  double max_overlap_fraction = 0.5;  // of the smaller radius; beyond it the run stops
+  double max_speed_m_s = 100.0;       // beyond it the run stops (a particle escaping at huge speed)
+  int threads = 1;
+};
+
+// A rigid triangle-mesh wall. It moves at `mesh.velocity_m_s`, or, when load controlled, vertically
+// under an applied force with a linear dashpot (the pin of the pin-on-disc test: seed 4.4.3).
+struct MeshWall {
+  TriangleMesh mesh;
+  int material = 0;
+  bool one_sided = true;
+  bool wear_enabled = false;
+  WearModel wear_model;
+  WearState wear;
+  // Load control along z: m dv/dt = F_contact_z + F_applied_z - c v_z - m g (mass > 0 enables it).
+  bool load_controlled = false;
+  double applied_force_z_N = 0;   // e.g. -p A for a pin pressed down
+  double dashpot_N_s_m = 0;
+  double mass_kg = 0;
+  bool gravity_on_mesh = false;
+  // Measured at the last step: total contact force and tangential force of the particles on the mesh.
+  Vec3 contact_force_N;
+  double contact_count = 0;
+  double displacement_z_m = 0;  // accumulated load-controlled motion
+};
+
+struct EnergyBreakdown {
+  double kinetic_J = 0, rotational_J = 0, gravitational_J = 0, elastic_J = 0;
+  double total_J() const { return kinetic_J + rotational_J + gravitational_J + elastic_J; }
+};
+
+struct StepStats {
+  std::size_t contacts = 0;       // particle-particle and particle-wall contacts in force
+  double max_overlap_ratio = 0;   // max overlap / smaller radius
+};
+
+class System {
+ public:
+  System(MaterialTable materials, SystemSettings settings);
+
+  Particles& particles() { return particles_; }
+  const Particles& particles() const { return particles_; }
+  const MaterialTable& materials() const { return materials_; }
+  const SystemSettings& settings() const { return settings_; }
+  void set_threads(int threads) { settings_.threads = threads; }
+
+  int add_plane(const PlaneWall& w);
+  int add_cylinder(const CylinderWall& w);
+  int add_mesh(MeshWall w);
+  const std::vector<PlaneWall>& planes() const { return planes_; }
+  const std::vector<CylinderWall>& cylinders() const { return cylinders_; }
+  std::size_t mesh_count() const { return meshes_.size(); }
+  PlaneWall& plane(int i) { return planes_[i]; }
+  CylinderWall& cylinder(int i) { return cylinders_[i]; }
+  MeshWall& mesh(int i) { return *meshes_[i]; }
+  const MeshWall& mesh(int i) const { return *meshes_[i]; }
+  // Total force of the particles on a plane/cylinder at the last step (measure_force must be set).
+  Vec3 plane_force_N(int i) const { return plane_force_[i]; }
+  Vec3 cylinder_force_N(int i) const { return cylinder_force_[i]; }
+
+  // Checks that every pair of materials that can meet has a law (ConfigError naming pairs.a-b).
+  void validate_pairs() const;
+
+  void step();
+  // Advances n steps, calling `each` (if set) after every step with the step count.
+  void run(long steps, const std::function<void(long)>& each = {});
+
+  // Removes the particles for which `remove` is true (by index at call time); returns how many.
+  std::size_t remove_particles_if(const std::function<bool(std::size_t)>& remove);
+
+  double time_s() const { return time_s_; }
+  long step_count() const { return steps_; }
+  const StepStats& stats() const { return stats_; }
+  std::size_t neighbor_builds() const { return neighbors_.builds(); }
+  EnergyBreakdown energy() const;
+  // Bytes held per particle in the state, lists and histories (for the benchmark).
+  double bytes_per_particle() const;
+
+ private:
+  void rebuild_lists(const std::vector<char>* remove);
+  void compute_forces();
+  void check_state() const;
+  [[noreturn]] void blow_up(std::size_t i, const std::string& what) const;
+
+  MaterialTable materials_;
+  SystemSettings settings_;
+  Particles particles_;
+  NeighborList neighbors_;
+  std::vector<PlaneWall> planes_;
+  std::vector<CylinderWall> cylinders_;
+  std::vector<std::unique_ptr<MeshWall>> meshes_;
+  std::vector<MeshSearchGrid> mesh_grids_;
+
+  // Per-pair reaction buffers (force and torque on the second particle of each pair).
+  std::vector<Vec3> pair_reaction_force_N_, pair_reaction_torque_N_m_;
+  // Per particle and wall: contact histories (planes, cylinders) and measured forces.
+  std::vector<std::vector<ContactHistory>> plane_history_, cylinder_history_;
+  std::vector<std::vector<Vec3>> plane_particle_force_, cylinder_particle_force_;
+  std::vector<Vec3> plane_force_, cylinder_force_;
+  // Mesh walls: candidate triangles per particle (CSR) and per-feature histories (fixed slots).
+  static constexpr int kMeshSlots = 6;
+  struct MeshSlot {
+    int feature = -1;
+    ContactHistory history;
+  };
+  struct MeshParticleContact {  // per contact, for the serial reduction onto the mesh
+    int triangle;
+    Vec3 force_on_mesh_N;
+    double shear_work_J, normal_impulse_N_s, force_sliding_J;
+  };
+  struct MeshLists {
+    std::vector<std::uint32_t> start;
+    std::vector<int> triangles;
+    std::vector<MeshSlot> slots;  // kMeshSlots per particle
+    std::vector<std::vector<MeshParticleContact>> per_particle;
+    Vec3 offset_at_build;
+  };
+  std::vector<MeshLists> mesh_lists_;
+
+  std::vector<Vec3> position_at_build_;
+  double range_m_ = 0;  // largest adhesive contact range among the pair laws
+  double time_s_ = 0;
+  long steps_ = 0;
+  bool forces_valid_ = false;
+  bool needs_rebuild_ = true;
+  StepStats stats_;
+};
+
+}  // namespace regocal

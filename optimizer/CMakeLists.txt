@@ -1,0 +1,10 @@
+# Surrogate (GP), design of experiments, acquisition, calibration loop, Ceres fits, diagnosis.
+file(GLOB_RECURSE OPT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+if(OPT_SOURCES)
+  add_library(regocal_optimizer STATIC ${OPT_SOURCES})
+  set(_scope PUBLIC)
+else()
+  add_library(regocal_optimizer INTERFACE)
+  set(_scope INTERFACE)
+endif()
+target_link_libraries(regocal_optimizer ${_scope} regocal_engine Eigen3::Eigen NLopt::nlopt Ceres::ceres)

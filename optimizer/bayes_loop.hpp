@@ -1,0 +1,85 @@
+#pragma once
+// Bayesian optimisation of an expensive, possibly noisy forward model on the unit box:
+//  1. a seeded maximin Latin hypercube of max(2d+1, 5) points;
+//  2. optionally, the incumbent re-evaluated with other seeds to measure the noise floor
+//     (seed-to-seed scatter) of every output, which then enters the GP noise and the stopping rule;
+//  3. per iteration: one GP per output (refitted), the misfit's expected improvement maximised by
+//     NLopt (GN_DIRECT_L globally, LN_BOBYQA polish), q points per batch by the kriging believer
+//     (each chosen point is added to the surrogates at its predicted mean before the next is chosen);
+//  4. stop when the incumbent's misfit is within the measurement uncertainty and the surrogates are
+//     confident there, when the budget is spent, or when improvement stalls.
+// The incumbent is the evaluated point with the smallest misfit of the surrogate means (with noise
+// the observed minimum is biased low; without noise the two agree).
+#include <Eigen/Dense>
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "optimizer/acquisition.hpp"
+#include "optimizer/gp.hpp"
+
+namespace regocal {
+
+struct LoopProblem {
+  int dimension = 0;  // the search space is [0, 1]^dimension
+  int outputs = 1;
+  // Evaluates the forward model at new points (never a point requested before); one output vector each.
+  std::function<std::vector<Eigen::VectorXd>(const std::vector<Eigen::VectorXd>&)> evaluate;
+  // Optional: evaluates `point` again with `replicates` other random seeds.
+  std::function<std::vector<Eigen::VectorXd>(const Eigen::VectorXd& point, int replicates)> replicate;
+  // Misfit of an output vector. Empty: minimise output 0 itself (closed-form EI).
+  MisfitFunction misfit;
+  // Measurement uncertainty of every output (the scale of "the surrogate is confident"); may be empty.
+  Eigen::VectorXd output_sigma;
+  // Converged when the incumbent's misfit is at most this (e.g. chi^2 <= number of targets).
+  double misfit_threshold = -std::numeric_limits<double>::infinity();
+  // Optional: the threshold given the noise floor in use (replaces misfit_threshold when set), so a
+  // misfit that is only noise counts as converged: for chi^2, m + sum(noise_i / sigma_i^2).
+  std::function<double(const Eigen::VectorXd& noise_variance)> misfit_threshold_for;
+};
+
+struct LoopState {
+  int evaluations = 0;
+  int budget = 0;
+  int iteration = 0;
+  double best_misfit = 0.0;
+};
+
+struct LoopOptions {
+  int budget = 40;          // forward-model evaluations (points), replicates included
+  int initial_points = 0;   // 0 = max(2d + 1, 5)
+  int batch_size = 1;       // q points per iteration (= parallel evaluations)
+  uint64_t seed = 1;
+  int stall_iterations = 8;       // stop after this many iterations without real improvement
+  double stall_tolerance = 1e-3;  // relative; the misfit's noise scatter is added to it
+  int noise_replicates = 0;       // re-evaluations of the incumbent with other seeds (0 = none)
+  Eigen::VectorXd noise_variance; // known noise variance per output (empty = zero)
+  int mc_samples = 256;           // Monte Carlo draws for EI of a misfit
+  double confidence = 0.5;        // confident when sd_i <= confidence * sqrt(sigma_i^2 + noise_i)
+  GpFitOptions gp;
+  // Called after every batch; returning false stops the loop ("cancelled").
+  std::function<bool(const LoopState&)> progress;
+};
+
+struct LoopResult {
+  Eigen::MatrixXd points;       // evaluations x dimension (unit box)
+  Eigen::MatrixXd outputs;      // evaluations x outputs
+  Eigen::VectorXd misfits;      // observed misfit per evaluation
+  std::vector<bool> replicate;  // true for the noise-measuring re-evaluations
+  std::vector<double> best_history;  // observed misfit of the incumbent after each evaluation
+  int incumbent = -1;
+  std::string stop_reason;      // "converged", "budget", "stalled", "cancelled"
+  std::vector<GaussianProcess> surrogates;  // fitted on all evaluations, one per output
+  Eigen::VectorXd noise_variance;           // the floor used (measured or given)
+  int iterations = 0;
+};
+
+LoopResult run_bayes_loop(const LoopProblem& problem, const LoopOptions& options);
+
+// Refits one GP per output on the loop's data (used by the loop, and by callers that add data).
+std::vector<GaussianProcess> fit_surrogates(const Eigen::MatrixXd& points, const Eigen::MatrixXd& outputs,
+                                            const Eigen::VectorXd& noise_variance, const GpFitOptions& options);
+
+}  // namespace regocal

@@ -1,0 +1,102 @@
+#pragma once
+// Surrogate-accelerated calibration of DEM parameters against measured targets. The library entry
+// point used by `regocal calibrate` and the HTTP service. All DEM runs go through the Evaluator.
+//  1. searched parameters: Bayesian loop (optimizer/bayes_loop.hpp) on chi^2 = sum(((sim_i - t_i)/s_i)^2)
+//     with one GP per target; linear parameters (`"solve": "linear"`) are profiled out in closed
+//     form inside the misfit (optimizer/linear_parameter.hpp), never searched;
+//  2. Ceres least squares on the surrogate means from the incumbent -> values, covariance,
+//     standard errors, correlations, ridge diagnosis with the target that would break the ridge;
+//  3. a check evaluation of the DEM at the optimum, reported beside the surrogate prediction; the
+//     linear parameters are solved from its simulated fields.
+#include <Eigen/Dense>
+#include <atomic>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "engine/evaluator/evaluator.hpp"
+#include "optimizer/gp.hpp"
+#include "optimizer/job_spec.hpp"
+
+namespace regocal {
+
+struct CalibrationProgress {
+  int evaluations = 0;  // DEM evaluations requested so far (cached ones included)
+  int budget = 0;
+  int cached = 0;
+  double best_misfit = 0.0;
+  double seconds_left = -1.0;  // estimate from the mean time per evaluation; < 0 = unknown
+  std::string stage;           // "design", "noise", "search", "check"
+};
+
+struct CalibrationOptions {
+  int threads = 0;  // passed to every evaluation (0 = all cores)
+  std::function<void(const CalibrationProgress&)> progress;
+  const std::atomic<bool>* cancel = nullptr;  // stops the loop after the current batch
+  bool check_evaluation = true;               // run the DEM at the optimum
+};
+
+struct ParameterEstimate {
+  std::string name, unit;
+  double value = 0.0, stderr_ = 0.0;
+  double lower = 0.0, upper = 0.0;
+  bool linear = false;
+  bool clipped = false;   // linear parameter: least-squares value lay outside the bounds
+  bool at_bound = false;  // searched parameter: the estimate sits on a bound
+};
+
+struct TargetResidual {
+  std::string name, experiment, field, unit;
+  double measured = 0.0, sigma = 0.0, noise_sd = 0.0;
+  double simulated = 0.0;      // check evaluation (DEM), linear parameters applied
+  double surrogate = 0.0;      // GP mean at the optimum, linear parameters applied
+  double surrogate_sd = 0.0;
+  double residual = 0.0;       // (simulated - measured) / sigma
+};
+
+struct Ridge {
+  bool present = false;
+  std::vector<std::string> parameters;
+  std::vector<double> direction;  // over all estimated parameters, scaled by their search ranges
+  double condition_number = 0.0;
+  double max_abs_correlation = 0.0;
+  std::string breaker;  // which further target or experiment would break it
+};
+
+struct CalibrationResult {
+  std::string name, simulant;
+  std::vector<ParameterEstimate> parameters;  // spec order
+  int evaluations_simulated = 0, evaluations_cached = 0;
+  double misfit = 0.0;            // chi^2 of the check evaluation (DEM)
+  double surrogate_misfit = 0.0;  // chi^2 of the surrogate at the optimum
+  double misfit_threshold = 0.0;  // chi^2 regarded as "within the measurement uncertainty"
+  std::vector<TargetResidual> residuals;
+  std::string stop_reason;
+  std::vector<std::string> correlation_names;
+  Eigen::MatrixXd correlations;
+  std::string covariance_note;
+  Ridge ridge;
+  json check_evaluation;  // experiment id -> {result, cached}
+  json fidelity;
+
+  // Data for plots: the loop's points (physical values of the searched parameters), its misfit
+  // history, the per-target outputs (linear parameters at their reference) and the surrogates.
+  std::vector<int> searched;  // indices into parameters
+  Eigen::MatrixXd points;
+  Eigen::MatrixXd outputs;
+  std::vector<double> misfit_history;
+  std::vector<GaussianProcess> surrogates;  // on unit-box coordinates of the searched parameters
+  std::vector<double> linear_scale;         // per target: k / k0 factor applied (1 if independent)
+};
+
+// Throws ConfigError for a spec/result mismatch (e.g. a target field missing from the result:
+// field "targets[i].field"), SimulationError when the DEM fails.
+CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const CalibrationOptions& options = {});
+
+json to_json(const CalibrationResult& result);
+
+// Physical value <-> unit-box coordinate of a parameter (linear or logarithmic).
+double to_unit(const ParameterSpec& p, double value);
+double from_unit(const ParameterSpec& p, double u);
+
+}  // namespace regocal

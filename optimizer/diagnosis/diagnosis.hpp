@@ -1,0 +1,176 @@
+#pragma once
+// Model-gap diagnosis of a calibrated base model: where the model misfits the lab (gap map), which
+// physical effect of the library (optimizer/diagnosis/effects.hpp) explains the misfit (projected
+// score test, absorbed fraction, full refit through calibrate() with the effect's parameters added,
+// greedy forward selection), and what adding it buys on held-out targets (shrinkage).
+// Every DEM run goes through the Evaluator (the CLI passes the db run cache).
+//
+// Spec (JSON, every error names its field, e.g. "targets.R2.covariates.sliding_distance_m"):
+// {
+//   "name": "LHS-1 gap", "simulant": "LHS-1",
+//   "job": {calibration job spec, optimizer/job_spec.hpp} | "job_file": "lhs1_job.json",
+//   "incumbent": {"mu_s": 0.52, ...},          // optional: absent = calibrate the base model first
+//   "seeds": 5, "first_seed": 1,               // DEM seeds at every evaluated point (same for all variants)
+//   "regolith_material": "lhs1",               // replaces "regolith" in the library's pair keys
+//   "targets": {"R2": {"group": "pin mass", "replicates": 1, "covariates": {"sliding_distance_m": 12},
+//                      "lab_operator": "bottom"}},
+//   "effects": ["rolling_resistance", {"name": "cohesion", "experiments": ["repose"]}],  // default: all
+//   "probes": [{"name": "apex angle", "experiment": "repose", "field": "angles_deg.top", "sigma": 1, "unit": "deg"}],
+//   "holdouts": [{"name": "early wear from late", "fit": ["R15", "R30"], "predict": ["R2", "R6"]}],
+//   "max_effects": 3, "max_refits": 4, "refit_budget": 60, "alpha": 0.05
+// }
+#include <atomic>
+#include <functional>
+#include <limits>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "engine/evaluator/evaluator.hpp"
+#include "optimizer/diagnosis/effects.hpp"
+#include "optimizer/job_spec.hpp"
+
+namespace regocal {
+
+struct DiagnosisTarget {
+  std::string group;          // targets of one group are flagged together
+  int replicates = 0;         // lab replicates behind the target's sigma; < 2 = attribution-weak
+  std::map<std::string, double> covariates;
+  std::string lab_operator;   // repose targets: the lab's read-out ("bottom", "top", ...)
+};
+
+struct HoldoutSpec {
+  std::string name;
+  std::vector<std::string> fit, predict;  // target names
+};
+
+struct ProbeSpec {
+  TargetSpec target;  // value unused; sigma = the precision such a measurement would have
+  DiagnosisTarget info;
+};
+
+struct DiagnosisSpec {
+  std::string name, simulant;
+  JobSpec job;                                // base model; linear parameters are searched here
+  std::map<std::string, double> incumbent;    // empty = calibrate first
+  std::vector<DiagnosisTarget> targets;       // one per job target, same order
+  std::vector<Effect> effects;
+  std::map<std::string, std::vector<std::string>> effect_experiments;  // engine effect -> experiments
+  std::vector<std::string> not_applicable;    // library effects with nothing to act on in this job
+  std::vector<ProbeSpec> probes;
+  std::vector<HoldoutSpec> holdouts;
+  int seeds = 5;
+  long first_seed = 1;
+  int max_effects = 3, max_refits = 4, refit_budget = 0;
+  double alpha = 0.05;
+};
+
+// `base_dir` resolves job_file and the job's config_file paths.
+DiagnosisSpec parse_diagnosis_spec(const json& spec, const std::string& base_dir, const JobSpecOptions& options = {});
+DiagnosisSpec load_diagnosis_spec(const std::string& path, const JobSpecOptions& options = {});
+
+struct DiagnosisProgress {
+  std::string stage;  // "base", "seeds", "jacobian", "refit", "holdout"
+  std::string message;
+  int evaluations = 0, cached = 0;
+};
+
+struct DiagnosisOptions {
+  int threads = 0;
+  std::function<void(const DiagnosisProgress&)> progress;
+  const std::atomic<bool>* cancel = nullptr;
+};
+
+struct GapEntry {
+  std::string name, experiment, field, unit, group;
+  double measured = 0, simulated = 0;
+  double sigma_measurement = 0, seed_sd = 0, sigma_seed = 0, sigma_surrogate = 0, sigma_total = 0;
+  double z = 0;  // (measured - simulated) / sigma_total
+  bool attribution_weak = false;
+};
+
+struct GroupFlag {
+  std::string name;
+  int targets = 0;
+  double chi2 = 0, p_value = 1, max_abs_z = 0;
+  bool flagged = false, attribution_weak = false;
+};
+
+struct Trend {
+  std::string covariate, group;
+  int points = 0;
+  double slope = 0, stderr_ = 0, t = 0;  // slope of z per covariate unit
+  bool flagged = false;
+};
+
+struct ConsistencyCheck {
+  std::string parameter, unit;
+  std::vector<std::string> experiments;
+  std::vector<double> values, stderrs;  // separate linearised fits, physical units
+  double chi2 = 0, p_value = 1;
+  bool consistent = true;
+};
+
+struct GapMap {
+  std::vector<GapEntry> entries;
+  std::vector<GroupFlag> groups;
+  double chi2 = 0, p_value = 1, group_threshold_p = 0;
+  int dof = 0;
+  bool misfit = false;  // global chi-square test rejects the model at alpha
+  std::vector<Trend> trends;
+  std::vector<ConsistencyCheck> consistency;
+};
+
+struct FittedValue {
+  std::string name, unit;
+  double value = 0, stderr_ = 0;
+  bool at_bound = false;
+};
+
+struct EffectVerdict {
+  std::string name, level;
+  bool needs_dem_runs = false;
+  double score = 0, p_value = 1, p_adjusted = 1;
+  int dof = 0;
+  double absorbed_fraction = 0;
+  bool confounded = false;          // absorbed_fraction > 0.9
+  std::string separating_experiment;
+  bool significant = false, refitted = false, accepted = false;
+  int step = 0;                     // greedy step at which it was accepted (1-based), 0 = not
+  double delta_bic = std::numeric_limits<double>::quiet_NaN();
+  double heldout_shrinkage = std::numeric_limits<double>::quiet_NaN();
+  bool bic_ok = false, heldout_ok = false, groups_ok = false, bounds_ok = false;
+  std::string reason;               // one line: why accepted or not
+  std::vector<FittedValue> fitted;  // effect parameters of the refit
+};
+
+struct HoldoutResult {
+  std::string name;
+  std::vector<std::string> predict;
+  double chi2_base = 0, chi2_effect = 0, shrinkage = 0;
+  std::vector<double> rmse_before, rmse_after;  // per predicted target group unit: physical RMSE
+  double rmse_before_all = 0, rmse_after_all = 0;  // over predicted targets, in each target's unit
+  std::string unit;                                // common unit, or "mixed"
+};
+
+struct DiagnosisReport {
+  std::string name, simulant;
+  std::vector<FittedValue> incumbent;
+  bool incumbent_calibrated = false;
+  GapMap gap_map, gap_map_after;
+  std::vector<EffectVerdict> effects;  // ranked by score p-value
+  std::vector<std::string> distinguishability_names;
+  std::vector<std::vector<double>> distinguishability;  // canonical correlation of projected signatures
+  std::vector<std::string> selected;
+  std::vector<FittedValue> final_parameters;
+  double unattributed_fraction = 1.0;
+  std::vector<HoldoutResult> holdouts;
+  std::vector<std::string> not_applicable;
+  int evaluations = 0, cached = 0;
+};
+
+DiagnosisReport diagnose(const DiagnosisSpec& spec, Evaluator& evaluator, const DiagnosisOptions& options = {});
+
+json to_json(const DiagnosisReport& report);
+
+}  // namespace regocal

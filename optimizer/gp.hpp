@@ -1,0 +1,90 @@
+#pragma once
+// Gaussian-process regression: the surrogate of one DEM result field as a function of the
+// calibrated parameters (Rasmussen & Williams 2006, ch. 2 and 5).
+//  - Matern-5/2 kernel with one length scale per input (ARD):
+//      k(r) = s2 (1 + sqrt5 r + 5 r^2 / 3) exp(-sqrt5 r),  r^2 = sum_k (x_k - x'_k)^2 / l_k^2
+//  - inputs scaled to the unit box, outputs standardised (zero mean, unit variance);
+//  - noise = fitted homoscedastic variance + a known per-point floor (the DEM's seed-to-seed
+//    scatter), so the surrogate never interpolates noise it is told about;
+//  - hyperparameters maximise the log marginal likelihood (analytic gradient, NLopt L-BFGS from
+//    several seeded starts, in log-parameters); Cholesky with escalating jitter.
+#include <Eigen/Dense>
+#include <cstdint>
+
+namespace regocal {
+
+// In the GP's internal scales: length scales in unit-box units, variances of the standardised output.
+struct GpHyperparameters {
+  Eigen::VectorXd length_scales;
+  double signal_variance = 1.0;
+  double noise_variance = 1e-8;
+};
+
+struct GpFitOptions {
+  int restarts = 4;                   // seeded random starts besides the default start
+  uint64_t seed = 1;
+  double min_length_scale = 0.02;     // unit-box units
+  double max_length_scale = 20.0;
+  double min_noise_variance = 1e-10;  // standardised units; the floor comes on top
+  double max_noise_variance = 1.0;
+  double min_signal_variance = 1e-2;
+  double max_signal_variance = 1e2;
+};
+
+struct GpPrediction {
+  double mean = 0.0;      // output units
+  double variance = 0.0;  // of the latent function (noise excluded), output units squared
+};
+
+class GaussianProcess {
+ public:
+  GaussianProcess() = default;
+  // The box the inputs live in; every coordinate is mapped to [0, 1] by it.
+  GaussianProcess(Eigen::VectorXd lower, Eigen::VectorXd upper);
+
+  // X: n x d inputs (rows), y: n outputs, noise_floor: n known noise variances in output units
+  // (empty = none). Fits the hyperparameters, then conditions on the data.
+  void fit(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, const Eigen::VectorXd& noise_floor,
+           const GpFitOptions& options);
+  // Conditions on (new) data with the current hyperparameters kept (no refit): used for
+  // "kriging believer" batches and for hyperparameters supplied by the caller.
+  void condition(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, const Eigen::VectorXd& noise_floor);
+  void set_hyperparameters(const GpHyperparameters& h) { hyper_ = h; }
+
+  GpPrediction predict(const Eigen::VectorXd& x) const;
+  // Gradient of the posterior mean with respect to x (output units per input unit).
+  Eigen::VectorXd mean_gradient(const Eigen::VectorXd& x) const;
+
+  const GpHyperparameters& hyperparameters() const { return hyper_; }
+  // Length scales in the caller's input units (unit-box length times box width).
+  Eigen::VectorXd input_length_scales() const;
+  double log_marginal_likelihood() const { return lml_; }
+  Eigen::Index size() const { return X_.rows(); }
+  Eigen::Index dimension() const { return lower_.size(); }
+  const Eigen::MatrixXd& inputs() const { return X_; }
+  const Eigen::VectorXd& outputs() const { return y_raw_; }
+  const Eigen::VectorXd& noise_floor() const { return floor_raw_; }
+  double output_scale() const { return y_sd_; }
+
+ private:
+  Eigen::VectorXd to_unit(const Eigen::VectorXd& x) const;
+  void standardise(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, const Eigen::VectorXd& noise_floor);
+  void factorise();
+
+  Eigen::VectorXd lower_, upper_;
+  GpHyperparameters hyper_;
+  Eigen::MatrixXd X_;       // raw inputs
+  Eigen::MatrixXd U_;       // unit-box inputs
+  Eigen::VectorXd y_raw_, floor_raw_;
+  Eigen::VectorXd z_;       // standardised outputs
+  Eigen::VectorXd floor_;   // standardised noise floor
+  double y_mean_ = 0.0, y_sd_ = 1.0;
+  Eigen::LLT<Eigen::MatrixXd> chol_;
+  Eigen::VectorXd alpha_;   // K^-1 z
+  double lml_ = 0.0;
+};
+
+// Matern-5/2 value for a scaled distance r (signal variance 1); exposed for tests of the kernel.
+double matern52(double r);
+
+}  // namespace regocal

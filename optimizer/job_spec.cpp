@@ -1,0 +1,289 @@
+#include "optimizer/job_spec.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <set>
+
+#include "engine/experiments/experiment.hpp"
+
+namespace regocal {
+
+namespace {
+
+std::vector<std::string> split_dotted(const std::string& dotted) {
+  std::vector<std::string> parts;
+  std::string cur;
+  for (char c : dotted) {
+    if (c == '.') {
+      parts.push_back(cur);
+      cur.clear();
+    } else {
+      cur += c;
+    }
+  }
+  parts.push_back(cur);
+  return parts;
+}
+
+// Finds a dotted key in a config; a pair `pairs.a-b` also matches `pairs.b-a` (as apply_override does).
+const json* find_config_key(const json& config, const std::string& dotted) {
+  auto parts = split_dotted(dotted);
+  const json* node = &config;
+  for (size_t i = 0; i < parts.size(); ++i) {
+    if (!node->is_object() || parts[i].empty()) return nullptr;
+    auto it = node->find(parts[i]);
+    if (it == node->end() && i == 1 && parts[0] == "pairs") {
+      auto dash = parts[i].find('-');
+      if (dash != std::string::npos) it = node->find(parts[i].substr(dash + 1) + "-" + parts[i].substr(0, dash));
+    }
+    if (it == node->end()) return nullptr;
+    node = &*it;
+  }
+  return node;
+}
+
+void apply_object_overrides(json& config, const json& overrides) {
+  for (auto it = overrides.begin(); it != overrides.end(); ++it) apply_override(config, it.key(), it.value());
+}
+
+json merged_config(const JobSpec& spec, const std::string& id) {
+  json c = spec.experiments.at(id);
+  if (auto f = spec.fixed.find(id); f != spec.fixed.end()) apply_object_overrides(c, f->second);
+  if (auto f = spec.fidelity.find(id); f != spec.fidelity.end()) apply_object_overrides(c, f->second);
+  return c;
+}
+
+std::map<std::string, json> read_overrides(const FieldReader& root, const std::string& key, const JobSpec& spec) {
+  std::map<std::string, json> out;
+  if (!root.has(key)) return out;
+  FieldReader r = root.object(key);
+  for (const auto& id : r.keys()) {
+    const json& v = r.raw(id);
+    if (!spec.experiments.count(id)) r.fail(id, "names no experiment of this job; experiments are the keys of 'experiments'");
+    if (!v.is_object()) r.fail(id, "must be an object of dotted.key: value overrides");
+    for (auto it = v.begin(); it != v.end(); ++it) {
+      auto parts = split_dotted(it.key());
+      if (std::find(parts.begin(), parts.end(), "") != parts.end()) {
+        r.fail(id + "." + it.key(), "is not a valid dotted key");
+      }
+    }
+    out[id] = v;
+  }
+  return out;
+}
+
+}  // namespace
+
+const json* find_result_field(const json& result, const std::string& dotted) {
+  auto parts = split_dotted(dotted);
+  const json* node = &result;
+  for (const auto& p : parts) {
+    if (!node->is_object()) return nullptr;
+    auto it = node->find(p);
+    if (it == node->end()) return nullptr;
+    node = &*it;
+  }
+  return node;
+}
+
+std::vector<std::string> numeric_result_fields(const json& result) {
+  std::vector<std::string> out;
+  std::function<void(const json&, const std::string&)> walk = [&](const json& j, const std::string& prefix) {
+    if (j.is_object()) {
+      for (auto it = j.begin(); it != j.end(); ++it) walk(it.value(), prefix.empty() ? it.key() : prefix + "." + it.key());
+    } else if (j.is_number() && !prefix.empty()) {
+      out.push_back(prefix);
+    }
+  };
+  walk(result, "");
+  return out;
+}
+
+JobSpec parse_job_spec(const json& spec_json, const std::string& base_dir, const JobSpecOptions& options) {
+  FieldReader root(spec_json, "", nullptr);
+  JobSpec spec;
+  spec.name = root.text("name");
+  spec.simulant = root.text("simulant");
+
+  // Experiments: inline configs or {"config_file": path relative to the job file}.
+  {
+    FieldReader ex = root.object("experiments");
+    if (ex.keys().empty()) root.fail("experiments", "must name at least one experiment");
+    for (const auto& id : ex.keys()) {
+      FieldReader e = ex.object(id);
+      json config;
+      if (e.has("config_file")) {
+        std::string file = e.text("config_file");
+        e.finish();
+        std::filesystem::path p(file);
+        if (p.is_relative()) p = std::filesystem::path(base_dir) / p;
+        try {
+          config = load_json_file(p.string());
+        } catch (const ConfigError& err) {
+          throw ConfigError(e.path_of("config_file"), err.what());
+        }
+      } else {
+        config = ex.raw(id);
+      }
+      if (!config.is_object() || !config.contains("experiment") || !config["experiment"].is_string()) {
+        throw ConfigError(ex.path_of(id) + ".experiment", "is required (the engine experiment name, a string)");
+      }
+      spec.experiments[id] = config;
+    }
+  }
+  spec.fixed = read_overrides(root, "fixed", spec);
+  spec.fidelity = read_overrides(root, "fidelity", spec);
+
+  // Canonical forms of the merged configs, when the engine knows the experiment.
+  std::map<std::string, json> canonical;
+  for (const auto& [id, base] : spec.experiments) {
+    json merged = merged_config(spec, id);
+    try {
+      canonical[id] = canonical_form(merged);
+    } catch (const ConfigError& e) {
+      bool unknown = e.field() == "experiment";
+      if (!unknown || options.require_known_experiments) {
+        // Re-anchor the error at the job's field; drop the inner "field '...': " prefix.
+        std::string msg = e.what();
+        if (!e.field().empty() && msg.rfind("field '" + e.field() + "': ", 0) == 0) msg = msg.substr(e.field().size() + 10);
+        throw ConfigError("experiments." + id + (e.field().empty() ? "" : "." + e.field()), msg);
+      }
+    }
+  }
+
+  // Parameters.
+  {
+    const json& arr = root.raw("parameters");
+    if (!arr.is_array() || arr.empty()) root.fail("parameters", "must be a non-empty array of parameter objects");
+    std::set<std::string> names;
+    for (size_t i = 0; i < arr.size(); ++i) {
+      FieldReader p(arr[i], "parameters[" + std::to_string(i) + "]", nullptr);
+      ParameterSpec ps;
+      ps.name = p.text("name");
+      if (!names.insert(ps.name).second) p.fail("name", "parameter '" + ps.name + "' is defined twice");
+      ps.unit = p.text("unit");
+      auto b = p.numbers("bounds", Range{}, 2, 2);
+      if (!(b[1] > b[0])) {
+        p.fail("bounds", "must be [lower, upper] with lower < upper; got [" + std::to_string(b[0]) + ", " + std::to_string(b[1]) + "]");
+      }
+      ps.lower = b[0];
+      ps.upper = b[1];
+      ps.log_scale = p.boolean("log_scale", false);
+      if (ps.log_scale && !(ps.lower > 0.0)) p.fail("bounds", "log_scale needs positive bounds");
+      ps.linear = p.text("solve", {"search", "linear"}, "search") == "linear";
+      const json& keys = p.raw("keys");
+      if (!keys.is_array() || keys.empty()) p.fail("keys", "must be a non-empty array of {experiment, key}");
+      for (size_t k = 0; k < keys.size(); ++k) {
+        FieldReader kr(keys[k], p.path_of("keys[" + std::to_string(k) + "]"), nullptr);
+        ParameterKey pk;
+        pk.experiment = kr.text("experiment");
+        pk.key = kr.text("key");
+        kr.finish();
+        if (!spec.experiments.count(pk.experiment)) kr.fail("experiment", "names no experiment of this job ('" + pk.experiment + "')");
+        const json merged = merged_config(spec, pk.experiment);
+        bool exists = find_config_key(merged, pk.key) != nullptr;
+        auto c = canonical.find(pk.experiment);
+        if (c != canonical.end()) exists = exists || find_config_key(c->second, pk.key) != nullptr;
+        if (!exists) {
+          kr.fail("key", "'" + pk.key + "' does not exist in the config of experiment '" + pk.experiment + "'" +
+                             (c != canonical.end() ? " (checked against its canonical form)" : ""));
+        }
+        const json* v = find_config_key(merged, pk.key);
+        if (!v && c != canonical.end()) v = find_config_key(c->second, pk.key);
+        if (v && !v->is_number()) kr.fail("key", "'" + pk.key + "' is not a number in the config of experiment '" + pk.experiment + "'");
+        if (ps.linear && ps.reference == 0.0 && v && v->get<double>() > 0.0) ps.reference = v->get<double>();
+        ps.keys.push_back(pk);
+      }
+      if (ps.linear && !(ps.reference > 0.0)) {
+        // The base config does not set a usable value: run at the geometric (or arithmetic) centre.
+        ps.reference = ps.lower > 0.0 ? std::sqrt(ps.lower * ps.upper) : 0.5 * (ps.lower + ps.upper);
+        if (ps.reference == 0.0) p.fail("bounds", "a linear parameter needs a non-zero reference value inside its bounds");
+      }
+      p.finish();
+      spec.parameters.push_back(ps);
+    }
+  }
+
+  // Targets.
+  {
+    const json& arr = root.raw("targets");
+    if (!arr.is_array() || arr.empty()) root.fail("targets", "must be a non-empty array of target objects");
+    std::set<std::string> names;
+    for (size_t i = 0; i < arr.size(); ++i) {
+      FieldReader t(arr[i], "targets[" + std::to_string(i) + "]", nullptr);
+      TargetSpec ts;
+      ts.name = t.text("name");
+      if (!names.insert(ts.name).second) t.fail("name", "target '" + ts.name + "' is defined twice");
+      ts.experiment = t.text("experiment");
+      if (!spec.experiments.count(ts.experiment)) {
+        t.fail("experiment", "names no experiment of this job ('" + ts.experiment + "'); experiments are the keys of 'experiments'");
+      }
+      ts.field = t.text("field");
+      if (ts.field.empty()) t.fail("field", "must be a dotted path into the result, e.g. 'angles_deg.h_over_r'");
+      ts.value = t.number("value", Range{});
+      ts.sigma = t.number("sigma", positive());
+      ts.unit = t.text("unit");
+      ts.noise_sd = t.number("noise_sd", at_least(0.0), 0.0);
+      if (t.has("depends_linearly_on")) {
+        ts.depends_linearly_on = t.text("depends_linearly_on");
+        auto it = std::find_if(spec.parameters.begin(), spec.parameters.end(),
+                               [&](const ParameterSpec& p) { return p.name == ts.depends_linearly_on; });
+        if (it == spec.parameters.end() || !it->linear) {
+          t.fail("depends_linearly_on", "must name a parameter with \"solve\": \"linear\"; got '" + ts.depends_linearly_on + "'");
+        }
+        bool sets = std::any_of(it->keys.begin(), it->keys.end(), [&](const ParameterKey& k) { return k.experiment == ts.experiment; });
+        if (!sets) t.fail("depends_linearly_on", "parameter '" + ts.depends_linearly_on + "' sets no key of experiment '" + ts.experiment + "'");
+      }
+      t.finish();
+      spec.targets.push_back(ts);
+    }
+  }
+  for (size_t i = 0; i < spec.parameters.size(); ++i) {
+    const auto& p = spec.parameters[i];
+    if (!p.linear) continue;
+    bool used = std::any_of(spec.targets.begin(), spec.targets.end(), [&](const TargetSpec& t) { return t.depends_linearly_on == p.name; });
+    if (!used) throw ConfigError("parameters[" + std::to_string(i) + "].solve", "a linear parameter needs at least one target with depends_linearly_on = '" + p.name + "'");
+  }
+
+  spec.budget = static_cast<int>(root.integer("budget", 1, 100000, 30));
+  spec.seed = static_cast<unsigned long>(root.integer("seed", 0, 2147483647, 1));
+  spec.noise_seeds = static_cast<int>(root.integer("noise_seeds", 0, 100, 0));
+  if (root.has("noise_seed_key")) spec.noise_seed_key = root.text("noise_seed_key");
+  spec.batch_size = static_cast<int>(root.integer("batch_size", 1, 256, 1));
+  if (spec.noise_seeds > 0) {
+    for (const auto& id : target_experiments(spec)) {
+      json merged = merged_config(spec, id);
+      bool exists = find_config_key(merged, spec.noise_seed_key) != nullptr;
+      auto c = canonical.find(id);
+      if (c != canonical.end()) exists = exists || find_config_key(c->second, spec.noise_seed_key) != nullptr;
+      if (!exists) root.fail("noise_seed_key", "'" + spec.noise_seed_key + "' does not exist in the config of experiment '" + id + "', so other seeds cannot be run");
+    }
+  }
+  root.finish();
+  return spec;
+}
+
+JobSpec load_job_spec(const std::string& path, const JobSpecOptions& options) {
+  json j = load_json_file(path);
+  return parse_job_spec(j, std::filesystem::path(path).parent_path().string(), options);
+}
+
+json experiment_config(const JobSpec& spec, const std::string& experiment, const std::vector<double>& values) {
+  json c = merged_config(spec, experiment);
+  for (size_t i = 0; i < spec.parameters.size(); ++i) {
+    for (const auto& k : spec.parameters[i].keys) {
+      if (k.experiment == experiment) apply_override(c, k.key, values.at(i));
+    }
+  }
+  return c;
+}
+
+std::vector<std::string> target_experiments(const JobSpec& spec) {
+  std::vector<std::string> out;
+  for (const auto& t : spec.targets) {
+    if (std::find(out.begin(), out.end(), t.experiment) == out.end()) out.push_back(t.experiment);
+  }
+  return out;
+}
+
+}  // namespace regocal

@@ -1,0 +1,85 @@
+#pragma once
+// A calibration job: which experiments to run, which config keys the calibrated parameters set,
+// which measured result fields they must reproduce, and the budget. Read from JSON through
+// FieldReader, so every error names the offending field (e.g. "targets[1].sigma").
+//
+// {
+//   "name": "JSC-1A repose", "simulant": "JSC-1A",
+//   "experiments": {"repose": {"config_file": "configs/repose.json"}},   // or an inline config
+//   "parameters": [{"name": "mu_s", "unit": "1", "bounds": [0.1, 0.9],
+//                   "keys": [{"experiment": "repose", "key": "pairs.regolith-regolith.friction"}],
+//                   "log_scale": false, "solve": "search" | "linear"}],
+//   "fixed":    {"repose": {"dotted.key": value}},   // applied to the base config
+//   "fidelity": {"repose": {"dotted.key": value}},   // resolution knobs (particle count, duration),
+//                                                    // applied after `fixed`, reported with the result
+//   "targets": [{"name": "repose angle", "experiment": "repose", "field": "angles_deg.h_over_r",
+//                "value": 38.0, "sigma": 1.0, "unit": "deg", "noise_sd": 0.3,
+//                "depends_linearly_on": "k_wear"}],
+//   "budget": 30, "seed": 1, "noise_seeds": 2, "noise_seed_key": "seed", "batch_size": 2
+// }
+#include <map>
+#include <string>
+#include <vector>
+
+#include "engine/config/config_reader.hpp"
+
+namespace regocal {
+
+struct ParameterKey {
+  std::string experiment;
+  std::string key;  // dotted key in that experiment's config
+};
+
+struct ParameterSpec {
+  std::string name, unit;
+  double lower = 0.0, upper = 0.0;
+  std::vector<ParameterKey> keys;
+  bool linear = false;     // solved in closed form, not searched
+  bool log_scale = false;  // searched uniformly in log(value)
+  double reference = 0.0;  // linear parameters: the value k0 the experiments run with
+};
+
+struct TargetSpec {
+  std::string name, experiment, field, unit;
+  double value = 0.0, sigma = 1.0;
+  double noise_sd = 0.0;             // known seed-to-seed scatter of the simulated field (0 = unknown)
+  std::string depends_linearly_on;   // name of a linear parameter, or empty
+};
+
+struct JobSpec {
+  std::string name, simulant;
+  std::map<std::string, json> experiments;  // id -> base config
+  std::vector<ParameterSpec> parameters;
+  std::map<std::string, json> fixed;        // id -> {dotted key: value}
+  std::map<std::string, json> fidelity;     // id -> {dotted key: value}
+  std::vector<TargetSpec> targets;
+  int budget = 30;  // DEM evaluations (every experiment run counts one)
+  unsigned long seed = 1;
+  int noise_seeds = 0;
+  std::string noise_seed_key = "seed";
+  int batch_size = 1;
+};
+
+struct JobSpecOptions {
+  // Base configs must name an experiment the engine knows (the CLI and service). Tests with
+  // analytic evaluators turn this off; keys are then checked against the base config itself.
+  bool require_known_experiments = true;
+};
+
+// `base_dir` resolves `config_file` paths (the job file's directory).
+JobSpec parse_job_spec(const json& spec, const std::string& base_dir, const JobSpecOptions& options = {});
+JobSpec load_job_spec(const std::string& path, const JobSpecOptions& options = {});
+
+// The config of one experiment: base + fixed + fidelity, then every parameter key set to `values`
+// (one per parameter, in spec order; linear parameters usually at their reference).
+json experiment_config(const JobSpec& spec, const std::string& experiment, const std::vector<double>& values);
+
+// Ids of the experiments that have at least one target (only these are run).
+std::vector<std::string> target_experiments(const JobSpec& spec);
+
+// Looks up a dotted path in a result; null when absent.
+const json* find_result_field(const json& result, const std::string& dotted);
+// Every numeric leaf of a result as a dotted path (used to say which fields exist).
+std::vector<std::string> numeric_result_fields(const json& result);
+
+}  // namespace regocal

@@ -1,0 +1,79 @@
+// regocal calibrate JOB.json --db FILE --out DIR [--threads N]
+// Runs the surrogate-accelerated calibration of a job spec (optimizer/calibration.hpp). Every DEM
+// run goes through the database's run cache, so repeated or resumed calibrations reuse runs.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "db/cached_evaluator.hpp"
+#include "db/database.hpp"
+#include "engine/io/svg_plot.hpp"
+#include "optimizer/calibration.hpp"
+#include "optimizer/calibration_plots.hpp"
+#include "service/cli/command.hpp"
+
+namespace regocal::cli {
+
+namespace {
+
+constexpr const char* kUsage = "calibrate JOB.json --db FILE --out DIR [--threads N]";
+
+std::string duration_text(double s) {
+  if (s < 0) return "?";
+  char buf[32];
+  if (s < 120) std::snprintf(buf, sizeof buf, "%.0f s", s);
+  else if (s < 7200) std::snprintf(buf, sizeof buf, "%.0f min", s / 60.0);
+  else std::snprintf(buf, sizeof buf, "%.1f h", s / 3600.0);
+  return buf;
+}
+
+int calibrate_command(const Args& args) {
+  ArgParser p(args);
+  auto db_path = p.option("db");
+  auto out_dir = p.option("out");
+  int threads = p.integer_option("threads", 0, 0, 256);
+  auto pos = p.positionals();
+  if (pos.size() != 1) throw UsageError("expected exactly one JOB.json");
+  if (!db_path) throw UsageError("--db FILE is required");
+  if (!out_dir) throw UsageError("--out DIR is required");
+
+  JobSpec spec = load_job_spec(pos[0]);
+  std::filesystem::create_directories(*out_dir);
+  Database db(*db_path);
+  EngineEvaluator engine;
+  CachedEvaluator cached(db, engine);
+
+  CalibrationOptions options;
+  options.threads = threads;
+  options.progress = [](const CalibrationProgress& pr) {
+    std::cerr << "\reval " << pr.evaluations << "/" << pr.budget << " (" << pr.cached << " cached), best misfit "
+              << (std::isfinite(pr.best_misfit) ? std::to_string(pr.best_misfit) : std::string("-")) << ", est. time left "
+              << duration_text(pr.seconds_left) << " [" << pr.stage << "]   " << std::flush;
+  };
+  CalibrationResult result = calibrate(spec, cached, options);
+  std::cerr << "\n";
+
+  json j = to_json(result);
+  auto plots = write_calibration_plots(result, spec, *out_dir);
+  j["plots"] = plots;
+  const std::string result_path = (std::filesystem::path(*out_dir) / "result.json").string();
+  write_text_file(result_path, j.dump(2) + "\n");
+
+  std::cout << "calibration '" << spec.name << "': " << result.stop_reason << ", misfit " << result.misfit << " (threshold "
+            << result.misfit_threshold << "), " << result.evaluations_simulated << " simulated, " << result.evaluations_cached
+            << " cached\n";
+  for (const auto& prm : result.parameters) {
+    std::cout << "  " << prm.name << " = " << prm.value << " +- " << prm.stderr_ << " " << prm.unit << (prm.linear ? " (linear)" : "")
+              << (prm.clipped ? " (clipped to bounds)" : "") << (prm.at_bound ? " (at bound)" : "") << "\n";
+  }
+  if (result.ridge.present) std::cout << "  ridge: " << result.ridge.breaker << "\n";
+  std::cout << "result: " << result_path << "\n";
+  return 0;
+}
+
+const Command command("calibrate", kUsage, calibrate_command);
+
+}  // namespace
+
+}  // namespace regocal::cli

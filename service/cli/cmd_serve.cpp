@@ -1,0 +1,96 @@
+// regocal serve --db FILE [--port N] [--bind ADDR] [--workers N] [--token-file F] ...
+// The HTTP service (service/http/server.hpp, API in docs/openapi.json). The first line on stdout
+// is the bound URL, so scripts starting it on port 0 can read where it listens. SIGTERM or SIGINT:
+// stop accepting, finish evaluations in flight, requeue running jobs, exit 0.
+#include <csignal>
+#include <cstdlib>
+#include <fstream>
+#include <iostream>
+#include <pthread.h>
+#include <sstream>
+
+#include "service/cli/command.hpp"
+#include "service/http/server.hpp"
+
+namespace regocal::cli {
+
+namespace {
+
+constexpr const char* kUsage =
+    "serve --db FILE [--port N] [--bind ADDR] [--workers N] [--token-file F] [--threads-per-job N] "
+    "[--http-threads N] [--max-particles N] [--max-budget N] [--max-simulated-time-s T] [--max-body-bytes N]  "
+    "(token also from $REGOCAL_TOKEN)";
+
+std::string read_token_file(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) throw ConfigError("--token-file", "cannot read the token file");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  std::string t = ss.str();
+  while (!t.empty() && std::isspace(static_cast<unsigned char>(t.back()))) t.pop_back();
+  while (!t.empty() && std::isspace(static_cast<unsigned char>(t.front()))) t.erase(t.begin());
+  return t;
+}
+
+double number_option(ArgParser& p, const std::string& name, double fallback, double lo, double hi) {
+  auto v = p.option(name);
+  if (!v) return fallback;
+  char* end = nullptr;
+  double x = std::strtod(v->c_str(), &end);
+  if (v->empty() || end != v->c_str() + v->size() || !(x >= lo && x <= hi)) {
+    throw UsageError("--" + name + " must be a number in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got '" + *v + "'");
+  }
+  return x;
+}
+
+int serve(const Args& args) {
+  ArgParser p(args);
+  http::ServerOptions o;
+  auto db = p.option("db");
+  if (!db) throw UsageError("--db FILE is required");
+  o.db_path = *db;
+  o.port = p.integer_option("port", 8080, 0, 65535);
+  o.bind_address = p.option("bind").value_or("127.0.0.1");
+  o.workers = p.integer_option("workers", 0, 0, 1024);
+  o.threads_per_job = p.integer_option("threads-per-job", 0, 0, 256);
+  o.http_threads = p.integer_option("http-threads", 8, 1, 256);
+  o.limits.max_particles = p.integer_option("max-particles", static_cast<int>(o.limits.max_particles), 1, 2000000);
+  o.limits.max_budget = p.integer_option("max-budget", o.limits.max_budget, 1, 100000);
+  o.limits.max_simulated_time_s = number_option(p, "max-simulated-time-s", o.limits.max_simulated_time_s, 1e-6, 1e6);
+  o.limits.max_body_bytes = static_cast<std::size_t>(p.integer_option("max-body-bytes", static_cast<int>(o.limits.max_body_bytes), 1024, 1 << 30));
+  if (auto f = p.option("token-file")) {
+    o.token = read_token_file(*f);
+    if (o.token.empty()) throw ConfigError("--token-file", "the token file is empty");
+  } else if (const char* env = std::getenv("REGOCAL_TOKEN"); env && *env) {
+    o.token = env;
+  }
+  if (!p.positionals().empty()) throw UsageError("serve takes no positional arguments");
+
+  // Block the stop signals in every thread (the server's threads inherit the mask) and wait for
+  // them here, so the shutdown runs in ordinary code, not in a signal handler.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGTERM);
+  sigaddset(&stop_signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+  std::signal(SIGPIPE, SIG_IGN);  // a client closing early must not kill the server
+
+  http::Server server(o);
+  server.start();
+  std::cout << server.url() << std::endl;
+  std::cerr << "regocal serve: " << server.workers() << " worker(s), database " << o.db_path
+            << (o.token.empty() ? "; no token: write endpoints are open to local users" : "; write endpoints need the bearer token")
+            << "\n";
+  int sig = 0;
+  sigwait(&stop_signals, &sig);
+  std::cerr << "regocal serve: " << (sig == SIGTERM ? "SIGTERM" : "SIGINT") << ", finishing evaluations in flight\n";
+  server.stop();
+  std::cerr << "regocal serve: stopped\n";
+  return 0;
+}
+
+const Command command("serve", kUsage, serve);
+
+}  // namespace
+
+}  // namespace regocal::cli

@@ -1,0 +1,90 @@
+// regocal sweep CONFIG.json --param dotted.key --values a,b,c [--seeds 1,2,3] [--set k=v ...]
+//                [--jobs N] [--threads N] [--db FILE] --out DIR
+// Runs the points through the Evaluator seam: the embedded engine, or with --db the run cache in
+// front of it (a point already simulated with the same canonical config is served from the store).
+#include <iostream>
+#include <memory>
+
+#include "db/cached_evaluator.hpp"
+#include "db/database.hpp"
+#include "engine/evaluator/evaluator.hpp"
+#include "service/cli/command.hpp"
+#include "service/common/run_output.hpp"
+#include "service/common/sweep.hpp"
+
+namespace regocal::cli {
+namespace {
+
+int sweep(const Args& args) {
+  ArgParser a(args);
+  auto out = a.option("out");
+  auto param = a.option("param");
+  auto values = a.option("values");
+  auto seeds = a.option("seeds");
+  auto db_path = a.option("db");
+  auto sets = a.options("set");
+  const int jobs = a.integer_option("jobs", 1, 1, 64);
+  const int threads = a.integer_option("threads", 0, 0, 256);
+  auto pos = a.positionals();
+  if (pos.size() != 1) throw UsageError("expected exactly one CONFIG.json");
+  if (!out) throw UsageError("--out DIR is required");
+  if (!param) throw UsageError("--param dotted.key is required");
+  if (!values) throw UsageError("--values a,b,c is required");
+
+  SweepSpec spec;
+  spec.base_config = load_json_file(pos[0]);
+  for (const auto& s : sets) apply_override(spec.base_config, s);
+  spec.param = *param;
+  spec.values = parse_value_list(*values);
+  if (seeds) {
+    for (const auto& s : parse_value_list(*seeds)) {
+      if (!s.is_number_integer()) throw UsageError("--seeds must be integers, got '" + s.dump() + "'");
+      spec.seeds.push_back(s.get<long>());
+    }
+  }
+  spec.jobs = jobs;
+  spec.threads = threads;
+  spec.out_dir = *out;
+  plan_sweep(spec);  // validate every point before creating anything
+  ensure_directory(*out);
+
+  RunContext ctx;
+  ctx.threads = threads;
+  ctx.progress = terminal_progress();
+  EngineEvaluator engine;
+  std::unique_ptr<Database> db;
+  std::unique_ptr<CachedEvaluator> cached;
+  Evaluator* evaluator = &engine;
+  if (db_path) {
+    db = std::make_unique<Database>(*db_path);
+    cached = std::make_unique<CachedEvaluator>(*db, engine);
+    evaluator = cached.get();
+    spec.use_batch = jobs > 1;  // the cache splits threads among its own workers
+  }
+  std::vector<SweepPoint> points = run_sweep(spec, *evaluator, ctx);
+  std::cerr << "\n";
+  write_sweep_csv(*out + "/sweep.csv", spec, points);
+  write_sweep_svgs(*out, spec, points);
+  int failed = 0;
+  for (const auto& p : points) {
+    const json angles = p.result.is_object() ? p.result.value("angles_deg", json::object()) : json::object();
+    std::cout << spec.param << "=" << p.value.dump() << " seed " << p.seed;
+    if (!p.error.empty()) {
+      std::cout << "  FAILED: " << p.error << "\n";
+      ++failed;
+      continue;
+    }
+    std::cout << "  h_over_r " << angles.value("h_over_r", 0.0) << " deg  bottom " << angles.value("bottom", 0.0)
+              << " deg  wall " << p.result.value("wall_s", 0.0) << " s" << (p.cached ? "  (cached)" : "") << "\n";
+  }
+  std::cout << "wrote " << *out << "/sweep.csv and " << *out << "/angle_*.svg\n";
+  return failed ? 1 : 0;
+}
+
+const Command command("sweep",
+                      "sweep CONFIG.json --param dotted.key --values a,b,c [--seeds 1,2,3] [--set k=v ...] [--jobs N] "
+                      "[--threads N] [--db FILE] --out DIR",
+                      sweep);
+
+}  // namespace
+}  // namespace regocal::cli

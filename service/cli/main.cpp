@@ -1,0 +1,121 @@
+#include <iostream>
+
+#include "engine/config/config_reader.hpp"
+#include "engine/experiments/experiment.hpp"
+#include "service/cli/command.hpp"
+
+namespace regocal::cli {
+
+std::vector<CommandInfo>& commands() {
+  static std::vector<CommandInfo> all;
+  return all;
+}
+
+Command::Command(std::string name, std::string usage, std::function<int(const Args&)> run) {
+  commands().push_back({std::move(name), std::move(usage), std::move(run)});
+}
+
+ArgParser::ArgParser(const Args& args) : args_(args), used_(args.size(), false) {}
+
+std::optional<std::string> ArgParser::option(const std::string& name) {
+  std::optional<std::string> v;
+  for (size_t i = 0; i < args_.size(); ++i) {
+    if (used_[i]) continue;
+    if (args_[i] == "--" + name) {
+      if (i + 1 >= args_.size()) throw UsageError("option --" + name + " needs a value");
+      used_[i] = used_[i + 1] = true;
+      v = args_[i + 1];
+      ++i;
+    } else if (args_[i].rfind("--" + name + "=", 0) == 0) {
+      used_[i] = true;
+      v = args_[i].substr(name.size() + 3);
+    }
+  }
+  return v;
+}
+
+std::vector<std::string> ArgParser::options(const std::string& name) {
+  std::vector<std::string> out;
+  for (size_t i = 0; i < args_.size(); ++i) {
+    if (used_[i]) continue;
+    if (args_[i] == "--" + name) {
+      if (i + 1 >= args_.size()) throw UsageError("option --" + name + " needs a value");
+      used_[i] = used_[i + 1] = true;
+      out.push_back(args_[i + 1]);
+      ++i;
+    } else if (args_[i].rfind("--" + name + "=", 0) == 0) {
+      used_[i] = true;
+      out.push_back(args_[i].substr(name.size() + 3));
+    }
+  }
+  return out;
+}
+
+bool ArgParser::flag(const std::string& name) {
+  bool found = false;
+  for (size_t i = 0; i < args_.size(); ++i) {
+    if (!used_[i] && args_[i] == "--" + name) used_[i] = found = true;
+  }
+  return found;
+}
+
+int ArgParser::integer_option(const std::string& name, int fallback, int lo, int hi) {
+  auto v = option(name);
+  if (!v) return fallback;
+  try {
+    size_t pos = 0;
+    int n = std::stoi(*v, &pos);
+    if (pos != v->size() || n < lo || n > hi) throw std::out_of_range("range");
+    return n;
+  } catch (const std::exception&) {
+    throw UsageError("--" + name + " must be an integer in [" + std::to_string(lo) + ", " +
+                     std::to_string(hi) + "], got '" + *v + "'");
+  }
+}
+
+std::vector<std::string> ArgParser::positionals() {
+  std::vector<std::string> out;
+  for (size_t i = 0; i < args_.size(); ++i) {
+    if (used_[i]) continue;
+    if (args_[i].rfind("--", 0) == 0) throw UsageError("unknown option " + args_[i]);
+    out.push_back(args_[i]);
+  }
+  return out;
+}
+
+}  // namespace regocal::cli
+
+int main(int argc, char** argv) {
+  using namespace regocal::cli;
+  auto usage_all = [] {
+    std::cerr << "usage: regocal <command> [options]\ncommands:\n";
+    for (const auto& c : commands()) std::cerr << "  " << c.usage << "\n";
+  };
+  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "help") {
+    usage_all();
+    return argc < 2 ? 2 : 0;
+  }
+  std::string name = argv[1];
+  for (const auto& c : commands()) {
+    if (c.name != name) continue;
+    Args args(argv + 2, argv + argc);
+    try {
+      return c.run(args);
+    } catch (const UsageError& e) {
+      std::cerr << "regocal " << name << ": " << e.what() << "\nusage: " << c.usage << "\n";
+      return 2;
+    } catch (const regocal::ConfigError& e) {
+      std::cerr << "regocal " << name << ": invalid input: " << e.what() << "\n";
+      return 3;
+    } catch (const regocal::SimulationError& e) {
+      std::cerr << "regocal " << name << ": simulation stopped: " << e.what() << "\n";
+      return 4;
+    } catch (const std::exception& e) {
+      std::cerr << "regocal " << name << ": error: " << e.what() << "\n";
+      return 1;
+    }
+  }
+  std::cerr << "regocal: unknown command '" << name << "'\n";
+  usage_all();
+  return 2;
+}

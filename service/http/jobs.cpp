@@ -1,0 +1,108 @@
+#include "service/http/jobs.hpp"
+
+#include <chrono>
+#include <cmath>
+
+#include "optimizer/calibration.hpp"
+
+namespace regocal::http {
+
+JobKind job_kind(const json& spec) {
+  return spec.is_object() && spec.size() == 1 && spec.contains("simulation") ? JobKind::simulation : JobKind::calibration;
+}
+
+json simulation_job_spec(const json& config) { return json{{"simulation", config}}; }
+
+JobSpec validate_calibration_spec(const json& body, const RequestLimits& limits) {
+  if (!body.is_object()) throw ConfigError("", "the job spec must be a JSON object");
+  if (body.contains("experiments") && body["experiments"].is_object()) {
+    for (auto it = body["experiments"].begin(); it != body["experiments"].end(); ++it) {
+      if (it.value().is_object() && it.value().contains("config_file")) {
+        throw ConfigError("experiments." + it.key() + ".config_file",
+                          "is not accepted over HTTP: put the experiment config inline instead");
+      }
+    }
+  }
+  // No base directory: every config is inline (checked above).
+  JobSpec spec = parse_job_spec(body, "");
+  if (spec.budget > limits.max_budget) {
+    throw ConfigError("budget", "is " + std::to_string(spec.budget) + "; this server allows at most " +
+                                    std::to_string(limits.max_budget) + " DEM evaluations per job");
+  }
+  // Each run experiment at the lower, middle and upper ends of every parameter range: a parameter
+  // may set a size knob (particles.count), and these are monotone in it. Workers check every
+  // evaluation again before running it.
+  for (const auto& id : target_experiments(spec)) {
+    for (double at : {0.0, 0.5, 1.0}) {
+      std::vector<double> values;
+      for (const auto& p : spec.parameters) {
+        values.push_back(p.linear ? p.reference : from_unit(p, at));
+      }
+      json canonical;
+      try {
+        canonical = canonical_form(experiment_config(spec, id, values));
+      } catch (const ConfigError& e) {
+        // A parameter value at the end of its range breaks the config: anchor at the job's field.
+        std::string msg = e.what();
+        const std::string prefix = "field '" + e.field() + "': ";
+        if (!e.field().empty() && msg.rfind(prefix, 0) == 0) msg = msg.substr(prefix.size());
+        throw ConfigError("experiments." + id + (e.field().empty() ? "" : "." + e.field()),
+                          msg + " (with the parameters at " + std::to_string(static_cast<int>(at * 100)) + "% of their ranges)");
+      }
+      check_evaluation_limits(canonical, limits, "experiments." + id + ".");
+    }
+  }
+  return spec;
+}
+
+json validate_simulation_config(const json& config, const RequestLimits& limits) {
+  if (!config.is_object()) throw ConfigError("", "the body must be an experiment config (a JSON object)");
+  json canonical = canonical_form(config);
+  check_evaluation_limits(canonical, limits);
+  return canonical;
+}
+
+namespace {
+
+json finite_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+}  // namespace
+
+json run_calibration_job(const Job& job, JobContext& context) {
+  JobSpec spec = parse_job_spec(job.spec, "");
+  CalibrationOptions options;
+  options.threads = context.threads;
+  // No cancel flag here: calibrate would hand it to the engine, which aborts the evaluation in
+  // flight. The job's evaluator stops at the next evaluation boundary instead, so every finished
+  // evaluation is kept in the cache.
+  options.progress = [&](const CalibrationProgress& p) {
+    context.report({{"stage", p.stage},
+                    {"evaluations_done", p.evaluations},
+                    {"evaluations_budget", p.budget},
+                    {"evaluations_cached", p.cached},
+                    {"evaluations_simulated", p.evaluations - p.cached},
+                    {"best_misfit", finite_or_null(p.best_misfit)},
+                    {"time_left_s", p.seconds_left >= 0 ? json(p.seconds_left) : json(nullptr)},
+                    {"attempt", job.attempts}});
+  };
+  CalibrationResult result = calibrate(spec, context.evaluator, options);
+  return to_json(result);
+}
+
+json run_simulation_job(const Job& job, JobContext& context) {
+  const json& config = job.spec.at("simulation");
+  RunContext rc;
+  rc.threads = context.threads;
+  // At most one progress write per second: the engine reports at every output interval.
+  auto last = std::chrono::steady_clock::now() - std::chrono::seconds(10);
+  rc.progress = [&](const Progress& p) {
+    auto now = std::chrono::steady_clock::now();
+    if (now - last < std::chrono::seconds(1) && p.fraction < 1.0) return;
+    last = now;
+    context.report({{"stage", p.stage}, {"fraction", p.fraction}, {"message", p.message}, {"attempt", job.attempts}});
+  };
+  Evaluation e = context.evaluator.evaluate(config, rc);
+  return {{"key", e.key}, {"cached", e.cached}, {"result", e.result}};
+}
+
+}  // namespace regocal::http

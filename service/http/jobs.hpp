@@ -1,0 +1,54 @@
+#pragma once
+// What the queue runs. The jobs table holds two kinds of job, told apart by the stored spec:
+//  - calibration: the job spec exactly as `regocal calibrate` reads it (optimizer/job_spec.hpp);
+//  - simulation:  {"simulation": CONFIG}, one DEM evaluation (POST /v1/simulations).
+// A calibration spec can never look like a simulation: parse_job_spec rejects unknown top-level
+// fields. A new kind (e.g. diagnoses) adds a wrapper key here, a runner, and its routes.
+#include <functional>
+#include <stdexcept>
+#include <string>
+
+#include "db/job_store.hpp"
+#include "engine/evaluator/evaluator.hpp"
+#include "optimizer/job_spec.hpp"
+#include "service/http/limits.hpp"
+
+namespace regocal::http {
+
+enum class JobKind { calibration, simulation };
+JobKind job_kind(const json& stored_spec);
+json simulation_job_spec(const json& config);
+
+// Submission checks; throw ConfigError naming the field. Configs must be inline: a job spec's
+// "config_file" would let a client make the server read its files, so it is refused.
+JobSpec validate_calibration_spec(const json& spec, const RequestLimits& limits);
+json validate_simulation_config(const json& config, const RequestLimits& limits);  // -> canonical form
+
+// Thrown at an evaluation boundary when the job must stop: cancelled by a client, or the server
+// is shutting down (then the job goes back to the queue instead of being cancelled).
+class JobInterrupted : public std::runtime_error {
+ public:
+  JobInterrupted(bool shutdown, const std::string& message) : std::runtime_error(message), shutdown_(shutdown) {}
+  bool shutdown() const { return shutdown_; }
+
+ private:
+  bool shutdown_;
+};
+
+// What a runner gets: an evaluator that goes through the run cache and stops at boundaries, the
+// threads it may use, and a sink for progress reports (stored in jobs.progress).
+struct JobContext {
+  Evaluator& evaluator;
+  int threads = 1;
+  std::function<void(const json&)> report;
+};
+// Runs one job to completion and returns its result object (stored in jobs.result).
+using JobRunner = std::function<json(const Job&, JobContext&)>;
+
+// Calibration: optimizer::calibrate; the result is to_json(CalibrationResult), the object the CLI
+// writes to result.json (without "plots", which are files the CLI writes beside it).
+json run_calibration_job(const Job& job, JobContext& context);
+// Simulation: {"key", "cached", "result"}.
+json run_simulation_job(const Job& job, JobContext& context);
+
+}  // namespace regocal::http

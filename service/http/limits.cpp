@@ -1,0 +1,75 @@
+#include "service/http/limits.hpp"
+
+#include <functional>
+#include <sstream>
+
+namespace regocal::http {
+
+namespace {
+
+std::string fmt(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+// Every "max_time_s" leaf with its dotted path (stage caps: fill, lift, rest, settle, ...).
+void stage_caps(const json& j, const std::string& path, std::vector<std::pair<std::string, double>>& out) {
+  if (!j.is_object()) return;
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    const std::string p = path.empty() ? it.key() : path + "." + it.key();
+    if (it.key() == "max_time_s" && it.value().is_number()) out.push_back({p, it.value().get<double>()});
+    else stage_caps(it.value(), p, out);
+  }
+}
+
+double slide_time_s(const json& c) {
+  if (!c.contains("slide") || !c.contains("disc")) return 0.0;
+  const json& d = c["slide"];
+  const json& s = c["disc"];
+  if (!d.is_object() || !s.is_object() || !d.contains("distance_m") || !s.contains("sliding_speed_m_s")) return 0.0;
+  if (!d["distance_m"].is_number() || !s["sliding_speed_m_s"].is_number()) return 0.0;
+  double v = s["sliding_speed_m_s"].get<double>();
+  return v > 0 ? d["distance_m"].get<double>() / v : 0.0;
+}
+
+}  // namespace
+
+double simulated_time_bound_s(const json& canonical) {
+  std::vector<std::pair<std::string, double>> caps;
+  stage_caps(canonical, "", caps);
+  double t = slide_time_s(canonical);
+  for (const auto& c : caps) t += c.second;
+  return t;
+}
+
+void check_evaluation_limits(const json& canonical, const RequestLimits& limits, const std::string& prefix) {
+  if (canonical.contains("particles") && canonical["particles"].is_object() && canonical["particles"].contains("count")) {
+    const json& n = canonical["particles"]["count"];
+    if (n.is_number() && n.get<double>() > static_cast<double>(limits.max_particles)) {
+      throw ConfigError(prefix + "particles.count", "is " + fmt(n.get<double>()) + "; this server allows at most " +
+                                                        std::to_string(limits.max_particles) + " particles per evaluation");
+    }
+  }
+  std::vector<std::pair<std::string, double>> caps;
+  stage_caps(canonical, "", caps);
+  const double slide = slide_time_s(canonical);
+  double total = slide;
+  std::string largest = slide > 0 ? "slide.distance_m" : "";
+  double largest_v = slide;
+  for (const auto& [path, v] : caps) {
+    total += v;
+    if (v > largest_v) {
+      largest_v = v;
+      largest = path;
+    }
+  }
+  if (total > limits.max_simulated_time_s) {
+    // Name the stage that contributes most: lowering it is the obvious fix.
+    throw ConfigError(prefix + (largest.empty() ? std::string("max_time_s") : largest),
+                      "the run may simulate up to " + fmt(total) + " s (sum of the stage caps); this server allows at most " +
+                          fmt(limits.max_simulated_time_s) + " s of simulated time per evaluation");
+  }
+}
+
+}  // namespace regocal::http

@@ -1,0 +1,176 @@
+#include "service/http/router.hpp"
+
+#include <openssl/crypto.h>
+
+#include <iostream>
+
+#include "db/database.hpp"
+#include "engine/experiments/experiment.hpp"
+#include "service/http/errors.hpp"
+
+namespace regocal::http {
+
+namespace {
+
+// "field 'a.b': message" (ConfigError::what) -> "message"; the field goes in its own member.
+std::string strip_field_prefix(const ConfigError& e) {
+  std::string msg = e.what();
+  const std::string prefix = "field '" + e.field() + "': ";
+  if (!e.field().empty() && msg.rfind(prefix, 0) == 0) return msg.substr(prefix.size());
+  return msg;
+}
+
+}  // namespace
+
+void send_json(httplib::Response& res, int status, const json& body) {
+  res.status = status;
+  res.set_content(body.dump(), "application/json");
+}
+
+void send_error(httplib::Response& res, int status, const std::string& field, const std::string& message) {
+  send_json(res, status, {{"error", {{"status", status}, {"field", field.empty() ? json(nullptr) : json(field)}, {"message", message}}}});
+}
+
+void Router::add(const std::string& method, const std::string& path, bool write, Handler handler) {
+  // "{name}" matches one path segment; everything else is literal.
+  std::string re;
+  std::vector<std::string> names;
+  for (size_t i = 0; i < path.size(); ++i) {
+    if (path[i] == '{') {
+      size_t end = path.find('}', i);
+      names.push_back(path.substr(i + 1, end - i - 1));
+      re += "([^/]+)";
+      i = end;
+    } else if (std::string("\\^$.|?*+()[]").find(path[i]) != std::string::npos) {
+      re += std::string("\\") + path[i];
+    } else {
+      re += path[i];
+    }
+  }
+  routes_.push_back({{method, path, write}, std::regex(re), names, std::move(handler)});
+}
+
+std::vector<RouteInfo> Router::routes() const {
+  std::vector<RouteInfo> out;
+  for (const auto& r : routes_) out.push_back(r.info);
+  return out;
+}
+
+bool Router::authorised(const httplib::Request& req) const {
+  if (token_.empty()) return true;
+  const std::string h = req.get_header_value("Authorization");
+  const std::string scheme = "Bearer ";
+  if (h.size() != scheme.size() + token_.size() || h.compare(0, scheme.size(), scheme) != 0) return false;
+  // Constant time: the comparison must not reveal how many leading characters were right.
+  return CRYPTO_memcmp(h.data() + scheme.size(), token_.data(), token_.size()) == 0;
+}
+
+void Router::dispatch(const httplib::Request& req, httplib::Response& res) const {
+  const Route* match = nullptr;
+  std::smatch m;
+  std::string allow;
+  const std::string method = req.method == "HEAD" ? "GET" : req.method;
+  for (const auto& r : routes_) {
+    std::smatch mm;
+    if (!std::regex_match(req.path, mm, r.pattern)) continue;
+    if (allow.find(r.info.method) == std::string::npos) allow += (allow.empty() ? "" : ", ") + r.info.method;
+    if (r.info.method == method && !match) {
+      match = &r;
+      m = mm;
+    }
+  }
+  if (!match) {
+    if (allow.empty()) {
+      send_error(res, 404, "", "no such resource; see /v1/health, /v1/version and docs/openapi.json for the API");
+    } else {
+      res.set_header("Allow", allow);
+      send_error(res, 405, "", "method " + req.method + " is not allowed here; allowed: " + allow);
+    }
+    return;
+  }
+  if (match->info.write && !authorised(req)) {
+    res.set_header("WWW-Authenticate", "Bearer");
+    send_error(res, 401, "Authorization", "this endpoint needs the header 'Authorization: Bearer <token>' with the server's token");
+    return;
+  }
+  Request r{req, {}};
+  for (size_t i = 0; i < match->names.size(); ++i) r.path[match->names[i]] = m[static_cast<int>(i) + 1].str();
+  try {
+    match->handler(r, res);
+  } catch (const HttpError& e) {
+    send_error(res, e.status(), e.field(), e.what());
+  } catch (const ConfigError& e) {
+    send_error(res, 400, e.field(), strip_field_prefix(e));
+  } catch (const json::exception& e) {
+    // A value of the wrong JSON type reached a handler unchecked: still the client's input.
+    send_error(res, 400, "", std::string("invalid JSON value: ") + e.what());
+  } catch (const DbError& e) {
+    std::cerr << "regocal serve: " << req.method << " " << req.path << ": " << e.what() << "\n";
+    send_error(res, 503, "", "the database is busy or unavailable; retry later");
+  } catch (const std::exception& e) {
+    // The log gets the details; the client gets no paths, SQL or traces.
+    std::cerr << "regocal serve: " << req.method << " " << req.path << ": " << e.what() << "\n";
+    send_error(res, 500, "", "internal error");
+  }
+}
+
+json json_body(const httplib::Request& req) {
+  std::string type = req.get_header_value("Content-Type");
+  type = type.substr(0, type.find(';'));
+  while (!type.empty() && type.back() == ' ') type.pop_back();
+  for (auto& c : type) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (type != "application/json") {
+    throw HttpError(415, "Content-Type", "the body must be JSON with 'Content-Type: application/json'");
+  }
+  try {
+    return json::parse(req.body);
+  } catch (const json::parse_error& e) {
+    throw HttpError(400, "", "malformed JSON at byte " + std::to_string(e.byte));
+  }
+}
+
+Query::Query(const httplib::Request& req, std::vector<std::string> allowed) : req_(req) {
+  for (const auto& [name, value] : req.params) {
+    if (std::find(allowed.begin(), allowed.end(), name) == allowed.end()) {
+      std::string list;
+      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+      throw HttpError(400, name, "unknown query parameter; this endpoint accepts: " + (list.empty() ? std::string("none") : list));
+    }
+  }
+}
+
+std::optional<std::string> Query::text(const std::string& name) const {
+  auto n = req_.get_param_value_count(name.c_str());
+  if (n == 0) return std::nullopt;
+  if (n > 1) throw HttpError(400, name, "may be given only once");
+  return req_.get_param_value(name.c_str());
+}
+
+std::vector<std::string> Query::texts(const std::string& name) const {
+  std::vector<std::string> out;
+  auto n = req_.get_param_value_count(name.c_str());
+  for (size_t i = 0; i < n; ++i) out.push_back(req_.get_param_value(name.c_str(), i));
+  return out;
+}
+
+std::optional<long> Query::integer(const std::string& name, long lo, long hi) const {
+  auto t = text(name);
+  if (!t) return std::nullopt;
+  char* end = nullptr;
+  errno = 0;
+  long v = std::strtol(t->c_str(), &end, 10);
+  if (t->empty() || errno != 0 || end != t->c_str() + t->size() || v < lo || v > hi) {
+    throw HttpError(400, name, "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got '" + *t + "'");
+  }
+  return v;
+}
+
+bool Query::boolean(const std::string& name, bool fallback) const {
+  auto t = text(name);
+  if (!t) return fallback;
+  if (*t == "true" || *t == "1") return true;
+  if (*t == "false" || *t == "0") return false;
+  throw HttpError(400, name, "must be true or false, got '" + *t + "'");
+}
+
+}  // namespace regocal::http

@@ -1,0 +1,162 @@
+#include "service/http/worker_pool.hpp"
+
+#include <chrono>
+#include <iostream>
+
+#include "db/cached_evaluator.hpp"
+#include "db/database.hpp"
+
+namespace regocal::http {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Innermost layer: only cache misses reach it. Checks the boundary and the limits, then times the
+// engine run for the metrics.
+class SimulatingEvaluator final : public Evaluator {
+ public:
+  SimulatingEvaluator(Evaluator& engine, std::function<void()> boundary, const RequestLimits& limits, Metrics& metrics)
+      : engine_(engine), boundary_(std::move(boundary)), limits_(limits), metrics_(metrics) {}
+
+  Evaluation evaluate(const json& config, const RunContext& context) override {
+    boundary_();
+    check_evaluation_limits(canonical_form(config), limits_);
+    auto t0 = Clock::now();
+    try {
+      Evaluation e = engine_.evaluate(config, context);
+      metrics_.dem_evaluation(std::chrono::duration<double>(Clock::now() - t0).count(), true);
+      return e;
+    } catch (...) {
+      metrics_.dem_evaluation(std::chrono::duration<double>(Clock::now() - t0).count(), false);
+      throw;
+    }
+  }
+
+ private:
+  Evaluator& engine_;
+  std::function<void()> boundary_;
+  const RequestLimits& limits_;
+  Metrics& metrics_;
+};
+
+// Outermost layer: what the job runner sees. Checks the boundary before every request (so a
+// cancel is honoured even when the rest would come from the cache) and counts hits and misses.
+class BoundaryEvaluator final : public Evaluator {
+ public:
+  BoundaryEvaluator(Evaluator& cached, std::function<void()> boundary, Metrics& metrics)
+      : cached_(cached), boundary_(std::move(boundary)), metrics_(metrics) {}
+
+  Evaluation evaluate(const json& config, const RunContext& context) override {
+    boundary_();
+    Evaluation e = cached_.evaluate(config, context);
+    metrics_.cache_lookup(e.cached);
+    return e;
+  }
+  std::vector<Evaluation> evaluate_batch(const std::vector<json>& configs, const RunContext& context) override {
+    boundary_();
+    auto es = cached_.evaluate_batch(configs, context);
+    for (const auto& e : es) metrics_.cache_lookup(e.cached);
+    return es;
+  }
+
+ private:
+  Evaluator& cached_;
+  std::function<void()> boundary_;
+  Metrics& metrics_;
+};
+
+// "field 'x': message" -> "message": the field is reported separately.
+std::string config_error_text(const ConfigError& e) {
+  std::string msg = e.what();
+  const std::string prefix = "field '" + e.field() + "': ";
+  if (!e.field().empty() && msg.rfind(prefix, 0) == 0) return "field '" + e.field() + "': " + msg.substr(prefix.size());
+  return msg;
+}
+
+}  // namespace
+
+WorkerPool::WorkerPool(WorkerPoolOptions options, Metrics& metrics, std::map<JobKind, JobRunner> runners)
+    : options_(std::move(options)), metrics_(metrics), runners_(std::move(runners)) {}
+
+WorkerPool::~WorkerPool() { stop(); }
+
+void WorkerPool::start() {
+  for (int i = 0; i < options_.workers; ++i) threads_.emplace_back([this, i] { work(i); });
+}
+
+void WorkerPool::notify() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++wakeups_;
+  }
+  wake_.notify_all();
+}
+
+void WorkerPool::stop() {
+  stopping_.store(true);
+  wake_.notify_all();
+  for (auto& t : threads_) {
+    if (t.joinable()) t.join();
+  }
+  threads_.clear();
+}
+
+void WorkerPool::work(int index) {
+  const std::string name = options_.name + "/" + std::to_string(index);
+  std::unique_ptr<Database> db;
+  EngineEvaluator engine;
+  while (!stopping_.load()) {
+    try {
+      if (!db) db = std::make_unique<Database>(options_.db_path);
+      JobStore jobs(*db);
+      std::uint64_t seen;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        seen = wakeups_;
+      }
+      std::optional<Job> job = jobs.claim_next_queued(name);
+      if (!job) {
+        std::unique_lock<std::mutex> lock(mutex_);
+        wake_.wait_for(lock, std::chrono::duration<double>(options_.idle_poll_s),
+                       [&] { return stopping_.load() || wakeups_ != seen; });
+        continue;
+      }
+      const std::int64_t id = job->id;
+      auto boundary = [&, id] {
+        // Cancel first: a job cancelled during shutdown must end cancelled, not requeued.
+        auto now = jobs.get(id);
+        if (!now || now->cancel_requested || now->state != JobState::running) throw JobInterrupted(false, "cancelled");
+        if (stopping_.load()) throw JobInterrupted(true, "server shutting down");
+      };
+      SimulatingEvaluator simulating(engine, boundary, options_.limits, metrics_);
+      CachedEvaluator cached(*db, simulating);
+      BoundaryEvaluator outer(cached, boundary, metrics_);
+      JobContext context{outer, options_.threads_per_job, [&, id](const json& p) { jobs.update_progress(id, p); }};
+      const JobKind kind = job_kind(job->spec);
+      try {
+        json result = runners_.at(kind)(*job, context);
+        if (!jobs.mark_succeeded(id, result)) jobs.mark_cancelled(id);  // cancelled meanwhile: say so
+      } catch (const JobInterrupted& e) {
+        // Shutdown: the job stays 'running'; the server requeues it after every worker stopped.
+        if (!e.shutdown()) jobs.mark_cancelled(id);
+      } catch (const ConfigError& e) {
+        jobs.mark_failed(id, "invalid input: " + config_error_text(e));
+      } catch (const SimulationError& e) {
+        jobs.mark_failed(id, std::string("simulation stopped: ") + e.what());
+      } catch (const std::exception& e) {
+        // Internal details (SQL, file names) go to the server log, not to clients.
+        std::cerr << "regocal serve: job " << id << " failed: " << e.what() << "\n";
+        jobs.mark_failed(id, "internal error while running the job (see the server log)");
+      }
+    } catch (const std::exception& e) {
+      // The database was unavailable (locked past the busy timeout, disk full): retry later.
+      std::cerr << "regocal serve: worker " << name << ": " << e.what() << "\n";
+      db.reset();
+      std::unique_lock<std::mutex> lock(mutex_);
+      wake_.wait_for(lock, std::chrono::seconds(1), [&] { return stopping_.load(); });
+    }
+  }
+}
+
+}  // namespace regocal::http

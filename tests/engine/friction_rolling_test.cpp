@@ -1,0 +1,142 @@
+// Coulomb friction on an incline and EPSD rolling resistance against rigid-body mechanics.
+#include <catch2/catch.hpp>
+#include <cmath>
+
+#include "tests/engine/test_systems.hpp"
+
+using namespace regocal;
+using namespace regocal::test;
+
+namespace {
+const double r = 1e-3, E = 1e7, nu = 0.3, rho = 2500, g = 9.81;
+
+// A non-rotating sphere (a "block": rotation locked) resting on a plane tilted by theta; gravity
+// along -z, plane normal tilted about y. Returns the down-slope displacement after `time_s`.
+double incline_displacement(double theta, double mu, double time_s, double* acceleration = nullptr) {
+  PairProps pp;
+  pp.restitution = 0.3;
+  pp.friction = mu;
+  System s(one_material_table(E, nu, rho, pp), settings_for(r, E, nu, rho, 0.1, {0, 0, -g}));
+  const Vec3 n{std::sin(theta), 0, std::cos(theta)};
+  const Vec3 down{std::cos(theta), 0, -std::sin(theta)};
+  PlaneWall w;
+  w.material = 1;
+  w.normal = n;
+  s.add_plane(w);
+  // Start at the static Hertz overlap to avoid an impact.
+  s.particles().add(n * r, r, 0, rho);
+  s.particles().inv_inertia_1_kg_m2[0] = 0.0;  // rotation locked
+  const double settle_s = 0.02;
+  s.run(static_cast<long>(settle_s / s.settings().time_step_s));
+  const Vec3 x0 = s.particles().position_m[0];
+  const double v0 = dot(s.particles().velocity_m_s[0], down);
+  s.run(static_cast<long>(time_s / s.settings().time_step_s));
+  const double d = dot(s.particles().position_m[0] - x0, down);
+  if (acceleration) *acceleration = 2 * (d - v0 * time_s) / (time_s * time_s);
+  return d;
+}
+}  // namespace
+
+TEST_CASE("sphere on an incline sticks when tan(theta) < mu", "[contact][friction]") {
+  const double mu = 0.5;
+  for (double theta_deg : {10.0, 20.0, 25.0}) {
+    const double theta = theta_deg * M_PI / 180;
+    REQUIRE(std::tan(theta) < mu);
+    const double d = incline_displacement(theta, mu, 0.2);
+    INFO("theta = " << theta_deg);
+    // Free sliding over 0.2 s would move ~g sin(theta) t^2 / 2 ~ 30 mm; sticking moves less than 0.1 um.
+    CHECK(std::abs(d) < 1e-7);
+  }
+}
+
+TEST_CASE("sphere on an incline slides with a = g (sin theta - mu cos theta) within 2%", "[contact][friction]") {
+  const double mu = 0.3;
+  for (double theta_deg : {25.0, 35.0, 45.0}) {
+    const double theta = theta_deg * M_PI / 180;
+    REQUIRE(std::tan(theta) > mu);
+    double a;
+    incline_displacement(theta, mu, 0.1, &a);
+    INFO("theta = " << theta_deg);
+    CHECK(a == Approx(g * (std::sin(theta) - mu * std::cos(theta))).epsilon(0.02));
+  }
+}
+
+TEST_CASE("static and dynamic friction: a sliding contact slides at mu_d", "[contact][friction]") {
+  // tan(30 deg) = 0.577 lies between mu_d = 0.4 and mu_s = 0.7: a block at rest stays at rest...
+  const double theta = 30 * M_PI / 180;
+  PairProps pp;
+  pp.restitution = 0.3;
+  pp.friction = 0.7;
+  pp.dynamic_friction = 0.4;
+  System s(one_material_table(E, nu, rho, pp), settings_for(r, E, nu, rho, 0.1, {0, 0, -g}));
+  const Vec3 n{std::sin(theta), 0, std::cos(theta)}, down{std::cos(theta), 0, -std::sin(theta)};
+  PlaneWall w;
+  w.material = 1;
+  w.normal = n;
+  s.add_plane(w);
+  s.particles().add(n * r, r, 0, rho);
+  s.particles().inv_inertia_1_kg_m2[0] = 0.0;
+  s.run(static_cast<long>(0.02 / s.settings().time_step_s));
+  const Vec3 x0 = s.particles().position_m[0];
+  s.run(static_cast<long>(0.05 / s.settings().time_step_s));
+  CHECK(std::abs(dot(s.particles().position_m[0] - x0, down)) < 1e-7);
+  // ...but once pushed into sliding it keeps sliding and accelerates at g (sin - mu_d cos).
+  s.particles().velocity_m_s[0] += 0.05 * down;
+  s.run(static_cast<long>(0.005 / s.settings().time_step_s));
+  const double v1 = dot(s.particles().velocity_m_s[0], down);
+  const double t = 0.05;
+  s.run(static_cast<long>(t / s.settings().time_step_s));
+  const double v2 = dot(s.particles().velocity_m_s[0], down);
+  CHECK((v2 - v1) / t == Approx(g * (std::sin(theta) - 0.4 * std::cos(theta))).epsilon(0.02));
+}
+
+namespace {
+// A sphere rolling without slip on a horizontal plane at speed v0; returns the distance travelled
+// until it stops (or after max_time_s) and its final speed.
+double rolling_distance(double mu_r, double v0, double max_time_s, double* final_speed) {
+  PairProps pp;
+  pp.restitution = 0.3;
+  pp.friction = 0.8;
+  pp.rolling = mu_r;
+  System s(one_material_table(E, nu, rho, pp), settings_for(r, E, nu, rho, 0.1, {0, 0, -g}));
+  PlaneWall w;
+  w.material = 1;
+  s.add_plane(w);
+  const double m = rho * 4.0 / 3.0 * M_PI * r * r * r;
+  const double E_eff = 1.0 / (2 * (1 - nu * nu) / E);
+  const double d_static = std::pow(m * g / (4.0 / 3.0 * E_eff * std::sqrt(r)), 2.0 / 3.0);
+  s.particles().add({0, 0, r - d_static}, r, 0, rho);
+  s.run(static_cast<long>(0.01 / s.settings().time_step_s));
+  s.particles().velocity_m_s[0] = {v0, 0, 0};
+  s.particles().angular_velocity_rad_s[0] = {0, v0 / r, 0};  // rolling in +x: w_y = v / r
+  const double x0 = s.particles().position_m[0].x;
+  const long steps = static_cast<long>(max_time_s / s.settings().time_step_s);
+  for (long k = 0; k < steps; ++k) {
+    s.step();
+    if (s.particles().velocity_m_s[0].x <= 0) break;
+  }
+  *final_speed = s.particles().velocity_m_s[0].x;
+  return s.particles().position_m[0].x - x0;
+}
+}  // namespace
+
+TEST_CASE("EPSD rolling resistance stops a rolling sphere within 10% of v0^2 / (2 (5/7) mu_r g)", "[contact][rolling]") {
+  for (double mu_r : {0.05, 0.2}) {
+    const double v0 = 0.05;
+    double v_end;
+    const double d = rolling_distance(mu_r, v0, 1.0, &v_end);
+    // Constant resisting torque mu_r R F_n about the contact: a = -mu_r g R^2 m / (I + m R^2) = -(5/7) mu_r g.
+    const double expected = v0 * v0 / (2 * (5.0 / 7.0) * mu_r * g);
+    INFO("mu_r = " << mu_r);
+    CHECK(d == Approx(expected).epsilon(0.10));
+    CHECK(v_end <= 1e-3 * v0);
+  }
+}
+
+TEST_CASE("without rolling resistance a rolling sphere rolls on", "[contact][rolling]") {
+  const double v0 = 0.05;
+  double v_end;
+  const double d = rolling_distance(0.0, v0, 0.2, &v_end);
+  CHECK(v_end == Approx(v0).epsilon(0.01));
+  CHECK(d == Approx(v0 * 0.2).epsilon(0.02));
+}

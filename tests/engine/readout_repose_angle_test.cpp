@@ -1,0 +1,210 @@
+// Angle-of-repose read-out on synthetic heaps with a known surface (engine/readout/).
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+#include "engine/config/config_reader.hpp"
+#include "engine/readout/repose_angle.hpp"
+#include "engine/readout/synthetic_heap.hpp"
+
+using namespace regocal;
+
+namespace {
+
+struct Angles {
+  double v[5];
+};
+const char* kNames[5] = {"h_over_r", "bottom", "top", "side_left", "side_right"};
+
+Angles angles_of(const ReposeReadout& r) {
+  return {{r.h_over_r_deg, r.bottom_deg, r.top_deg, r.side_left_deg, r.side_right_deg}};
+}
+
+// Reads `seeds` cones; checks each heap against `single_tol` (sector operators) / `side_tol`
+// (side cuts) and the mean over heaps against `mean_tol` (bias).
+void check_cones(double angle_deg, double base_radius_m, double particle_radius_m, int seeds, double mean_tol,
+                 double single_tol, double side_tol) {
+  double mean[5] = {0, 0, 0, 0, 0};
+  for (int seed = 1; seed <= seeds; ++seed) {
+    auto heap = make_synthetic_cone(angle_deg, base_radius_m, particle_radius_m, static_cast<unsigned>(seed));
+    auto r = read_repose_angles(heap, {});
+    INFO("angle " << angle_deg << " deg, particle radius " << particle_radius_m << " m, seed " << seed << ": "
+                  << to_json(r)["angles_deg"].dump());
+    CHECK(r.valid);
+    Angles a = angles_of(r);
+    for (int k = 0; k < 5; ++k) {
+      INFO(kNames[k]);
+      CHECK(std::abs(a.v[k] - angle_deg) < (k < 3 ? single_tol : side_tol));
+      mean[k] += a.v[k] / seeds;
+    }
+  }
+  for (int k = 0; k < 5; ++k) {
+    INFO("mean over " << seeds << " heaps of " << kNames[k] << " = " << mean[k] << " deg, cone " << angle_deg);
+    CHECK(std::abs(mean[k] - angle_deg) < mean_tol);
+  }
+}
+
+}  // namespace
+
+// R = 20 mm, a = 0.5 mm: a cone 40 grain radii wide (~2000-4700 grains), surface roughness of one
+// radius. Every operator is unbiased to 0.5 deg (mean of 8 heaps); single heaps scatter (measured
+// max over 8 seeds: 0.6 deg for h/r, bottom, top; 1.6 deg for a side cut).
+TEST_CASE("readout: 25 deg cone, 0.5 mm grains, every operator recovers the angle", "[readout]") {
+  check_cones(25.0, 20e-3, 0.5e-3, 8, 0.5, 0.75, 2.0);
+}
+TEST_CASE("readout: 35 deg cone, 0.5 mm grains, every operator recovers the angle", "[readout]") {
+  check_cones(35.0, 20e-3, 0.5e-3, 8, 0.5, 0.75, 2.0);
+}
+TEST_CASE("readout: 45 deg cone, 0.5 mm grains, every operator recovers the angle", "[readout]") {
+  check_cones(45.0, 20e-3, 0.5e-3, 8, 0.5, 0.75, 2.0);
+}
+
+// R = 20 mm, a = 1 mm: only 10 grain diameters across the base radius (180-550 grains), 7-10
+// grains tall at 35-45 deg. Bias stays below 1 deg; a single heap scatters by up to ~2 deg (sector
+// operators) and ~4 deg (side cuts). At 25 deg the heap is under 5 grains tall and the bottom band
+// holds 1-2 bins: not tested, see the report.
+TEST_CASE("readout: 35 and 45 deg cones, 1 mm grains, operators unbiased to 1 deg", "[readout]") {
+  check_cones(35.0, 20e-3, 1e-3, 8, 1.0, 2.5, 5.0);
+  check_cones(45.0, 20e-3, 1e-3, 8, 1.0, 2.5, 5.0);
+}
+
+TEST_CASE("readout: a two-slope heap reads its lower slope as bottom and its upper slope as top", "[readout]") {
+  // Fig. 4.27-like: 41.1 deg over the lower part, 31.3 deg near the apex; kink at 8 mm height.
+  const double kPi = 3.14159265358979323846;
+  const double t_bot = std::tan(41.1 * kPi / 180), t_top = std::tan(31.3 * kPi / 180);
+  const double R = 20e-3, kink_h = 8e-3, kink_r = R - kink_h / t_bot, apex_h = kink_h + kink_r * t_top;
+  auto heap = make_synthetic_heap({0.0, kink_r, R}, {apex_h, kink_h, 0.0}, 0.25e-3, 3);
+  ReposeReadoutOptions o;
+  // Bands inside each straight part: the kink is at 8 / 13.1 = 61 % of the height.
+  o.bottom_band_high = 0.5;
+  o.top_band_low = 0.7;
+  auto r = read_repose_angles(heap, o);
+  INFO(to_json(r)["angles_deg"].dump());
+  CHECK(r.valid);
+  CHECK(r.bottom_deg == Approx(41.1).margin(0.75));
+  CHECK(r.top_deg == Approx(31.3).margin(0.75));
+  CHECK(r.side_left_deg == Approx(41.1).margin(1.5));
+  CHECK(r.side_right_deg == Approx(41.1).margin(1.5));
+  // The chord from apex to foot lies between the two slopes, as the lab's h/r below its bottom angle.
+  CHECK(r.h_over_r_deg > 31.3 + 1.0);
+  CHECK(r.h_over_r_deg < 41.1 - 1.0);
+}
+
+TEST_CASE("readout: a flat layer reads below 3 deg and is flagged, never NaN", "[readout]") {
+  for (int layers : {1, 3}) {
+    auto bed = make_synthetic_flat_layer(20e-3, 0.5e-3, layers, 7);
+    auto r = read_repose_angles(bed, {});
+    INFO(layers << " layers: " << to_json(r)["angles_deg"].dump() << " reason " << r.reason);
+    CHECK_FALSE(r.valid);
+    CHECK(std::string(r.reason).find("flat") != std::string::npos);
+    for (double a : angles_of(r).v) {
+      CHECK(std::isfinite(a));
+      CHECK(std::abs(a) < 3.0);
+    }
+  }
+}
+
+TEST_CASE("readout: a cone on a base layer reads the same angle", "[readout]") {
+  SyntheticHeapOptions so;
+  so.base_layer_radius_m = 30e-3;
+  auto heap = make_synthetic_cone(35.0, 20e-3, 0.5e-3, 4, so);
+  auto r = read_repose_angles(heap, {});
+  INFO(to_json(r)["angles_deg"].dump());
+  CHECK(r.valid);
+  CHECK(r.base_level_m == Approx(1e-3).margin(1e-6));  // top of the one-grain layer
+  for (int k = 0; k < 3; ++k) CHECK(std::abs(angles_of(r).v[k] - 35.0) < 0.75);
+}
+
+TEST_CASE("readout: an off-axis cone reads right with the centroid axis, wrong without", "[readout]") {
+  SyntheticHeapOptions so;
+  so.axis_x_m = 4e-3;
+  so.axis_y_m = -3e-3;
+  so.plate_z_m = 0.1;
+  auto heap = make_synthetic_cone(35.0, 20e-3, 0.5e-3, 5, so);
+  ReposeReadoutOptions o;
+  o.plate_z_m = 0.1;
+  auto wrong = read_repose_angles(heap, o);  // axis at (0, 0): 5 mm off
+  o.axis_from_centroid = true;
+  auto r = read_repose_angles(heap, o);
+  INFO(to_json(r)["angles_deg"].dump() << " vs given axis " << to_json(wrong)["angles_deg"].dump());
+  CHECK(r.axis_x_m == Approx(4e-3).margin(0.2e-3));
+  CHECK(r.axis_y_m == Approx(-3e-3).margin(0.2e-3));
+  for (int k = 0; k < 5; ++k) CHECK(std::abs(angles_of(r).v[k] - 35.0) < (k < 3 ? 0.75 : 2.0));
+  // Off-axis sectors see a smeared profile: the apex reads low, so h/r reads low.
+  CHECK(wrong.h_over_r_deg < r.h_over_r_deg - 1.0);
+}
+
+TEST_CASE("readout: the same heap gives bitwise the same read-out", "[readout]") {
+  auto a = make_synthetic_cone(35.0, 20e-3, 0.5e-3, 11);
+  auto b = make_synthetic_cone(35.0, 20e-3, 0.5e-3, 11);
+  REQUIRE(a.x_m == b.x_m);
+  REQUIRE(a.z_m == b.z_m);
+  auto ra = read_repose_angles(a, {}), rb = read_repose_angles(b, {});
+  double va[5], vb[5];
+  std::memcpy(va, angles_of(ra).v, sizeof va);
+  std::memcpy(vb, angles_of(rb).v, sizeof vb);
+  CHECK(std::memcmp(va, vb, sizeof va) == 0);
+  CHECK(to_json(ra).dump() == to_json(rb).dump());
+  // A different seed is a different heap.
+  CHECK(make_synthetic_cone(35.0, 20e-3, 0.5e-3, 12).x_m != a.x_m);
+}
+
+TEST_CASE("readout: the seed's highest-particle envelope is available and close", "[readout]") {
+  auto heap = make_synthetic_cone(35.0, 20e-3, 0.5e-3, 2);
+  ReposeReadoutOptions o;
+  o.envelope = ReposeEnvelope::kHighest;
+  auto r = read_repose_angles(heap, o);
+  INFO(to_json(r)["angles_deg"].dump());
+  CHECK(r.valid);
+  for (int k = 0; k < 3; ++k) CHECK(std::abs(angles_of(r).v[k] - 35.0) < 1.0);
+}
+
+TEST_CASE("readout: to_json carries every operator with units in the names", "[readout]") {
+  auto r = read_repose_angles(make_synthetic_cone(30.0, 20e-3, 0.5e-3, 1), {});
+  json j = to_json(r);
+  for (const char* k : {"h_over_r", "bottom", "top", "side_left", "side_right"}) REQUIRE(j["angles_deg"].contains(k));
+  CHECK(j["angles_deg"]["bottom"].get<double>() == r.bottom_deg);
+  CHECK(j["heap_height_m"].get<double>() == Approx(std::tan(30.0 * 3.14159265358979 / 180) * 20e-3).margin(1.0e-3));
+  CHECK(j["sector_angles_deg"]["bottom"].size() == 20);
+  CHECK(j["sector_base_radius_m"].size() == 20);
+  CHECK(j["profile"]["radius_m"].size() == r.profile_radius_m.size());
+  CHECK(j["fits"]["bottom"]["points"].get<int>() >= 2);
+}
+
+TEST_CASE("readout: bad particles and options are refused naming the field", "[readout]") {
+  HeapParticles p = make_synthetic_cone(35.0, 10e-3, 0.5e-3, 1);
+  p.radius_m.pop_back();
+  CHECK_THROWS_WITH(read_repose_angles(p, {}), Catch::Contains("radius_m"));
+  HeapParticles q = make_synthetic_cone(35.0, 10e-3, 0.5e-3, 1);
+  q.z_m[3] = std::nan("");
+  CHECK_THROWS_WITH(read_repose_angles(q, {}), Catch::Contains("particles[3]"));
+  ReposeReadoutOptions o;
+  o.sectors = 0;
+  CHECK_THROWS_WITH(read_repose_angles(make_synthetic_cone(35.0, 10e-3, 0.5e-3, 1), o), Catch::Contains("sectors"));
+  o = {};
+  o.top_band_low = 0.95;
+  CHECK_THROWS_AS(read_repose_angles(make_synthetic_cone(35.0, 10e-3, 0.5e-3, 1), o), ConfigError);
+
+  json cfg = {{"sectors", 24}, {"axis", "centroid"}, {"bin_width_m", 1e-3}};
+  auto ro = read_repose_readout_options(FieldReader(cfg, "readout", nullptr));
+  CHECK(ro.sectors == 24);
+  CHECK(ro.axis_from_centroid);
+  CHECK(ro.bin_width_m == 1e-3);
+  json bad = {{"sectors", 500}};
+  CHECK_THROWS_WITH(read_repose_readout_options(FieldReader(bad, "readout", nullptr)), Catch::Contains("readout.sectors"));
+  json typo = {{"sector", 20}};
+  CHECK_THROWS_AS(read_repose_readout_options(FieldReader(typo, "readout", nullptr)), ConfigError);
+}
+
+TEST_CASE("readout: too few particles give valid = false with a reason, finite angles", "[readout]") {
+  HeapParticles few{{0.0, 1e-3, -1e-3}, {0.0, 0.0, 0.0}, {0.5e-3, 0.5e-3, 0.5e-3}, {0.5e-3, 0.5e-3, 0.5e-3}};
+  auto r = read_repose_angles(few, {});
+  CHECK_FALSE(r.valid);
+  CHECK(r.reason.find("too few particles") != std::string::npos);
+  for (double a : angles_of(r).v) CHECK(std::isfinite(a));
+  auto none = read_repose_angles(HeapParticles{}, {});
+  CHECK_FALSE(none.valid);
+  CHECK(none.reason == "no particles");
+}

@@ -1,0 +1,293 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <functional>
+#include <map>
+
+#include "optimizer/baselines.hpp"
+#include "optimizer/calibration.hpp"
+#include "optimizer/linear_parameter.hpp"
+#include "optimizer/random.hpp"
+
+using namespace regocal;
+
+namespace {
+
+// An analytic stand-in for a DEM experiment: result fields are smooth functions of config keys,
+// with seeded Gaussian "seed-to-seed" scatter of `noise_sd`, and every request is counted.
+class AnalyticEvaluator final : public Evaluator {
+ public:
+  using Model = std::function<json(const json& params)>;
+  AnalyticEvaluator(Model model, double noise_sd) : model_(std::move(model)), noise_sd_(noise_sd) {}
+  Evaluation evaluate(const json& config, const RunContext&) override {
+    ++calls;
+    ++requests[config.dump()];
+    json result = model_(config.at("params"));
+    if (noise_sd_ > 0.0) {
+      // The noise depends on the config (seed and parameters), as a DEM run's would.
+      SeededRandom rng(std::hash<std::string>{}(config.dump()));
+      for (auto& [k, v] : result.items()) {
+        if (v.is_number()) v = v.get<double>() + noise_sd_ * rng.normal();
+      }
+    }
+    return Evaluation{result, false, ""};
+  }
+  int calls = 0;
+  std::map<std::string, int> requests;
+
+ private:
+  Model model_;
+  double noise_sd_;
+};
+
+json twin_result(const json& p) {
+  double a = p.at("a"), b = p.at("b"), c = p.at("c");
+  return json{{"y1", 10.0 * a + 2.0 * b + c},
+              {"y2", a * b + 3.0 * c * c},
+              {"y3", 4.0 * std::exp(-a) + 2.0 * std::log(c) + 0.5 * b},
+              {"y4", a * a + b / c}};
+}
+
+json twin_job(double a, double b, double c, double sigma) {
+  json truth = twin_result({{"a", a}, {"b", b}, {"c", c}});
+  json targets = json::array();
+  for (const char* f : {"y1", "y2", "y3", "y4"}) {
+    targets.push_back({{"name", f}, {"experiment", "twin"}, {"field", f}, {"value", truth[f]}, {"sigma", sigma}, {"unit", "1"}});
+  }
+  return json{{"name", "twin"},
+              {"simulant", "analytic"},
+              {"experiments", {{"twin", {{"experiment", "twin"}, {"seed", 1}, {"params", {{"a", 0.5}, {"b", 3.0}, {"c", 1.0}}}}}}},
+              {"parameters",
+               {{{"name", "a"}, {"unit", "1"}, {"bounds", {0.1, 0.9}}, {"keys", {{{"experiment", "twin"}, {"key", "params.a"}}}}},
+                {{"name", "b"}, {"unit", "1"}, {"bounds", {1.0, 5.0}}, {"keys", {{{"experiment", "twin"}, {"key", "params.b"}}}}},
+                {{"name", "c"}, {"unit", "1"}, {"bounds", {0.5, 2.0}}, {"log_scale", true},
+                 {"keys", {{{"experiment", "twin"}, {"key", "params.c"}}}}}}},
+              {"targets", targets},
+              {"budget", 40},
+              {"seed", 3},
+              {"batch_size", 2}};
+}
+
+JobSpecOptions analytic() { return JobSpecOptions{false}; }
+
+std::string error_field(const json& job) {
+  try {
+    parse_job_spec(job, ".", analytic());
+  } catch (const ConfigError& e) {
+    return e.field();
+  }
+  return "(no error)";
+}
+
+}  // namespace
+
+TEST_CASE("calibration recovers the parameters of a noisy analytic twin within its standard errors", "[calibration]") {
+  const double a = 0.62, b = 2.4, c = 1.3;
+  JobSpec spec = parse_job_spec(twin_job(a, b, c, 0.2), ".", analytic());
+  AnalyticEvaluator ev(twin_result, 0.02);
+  CalibrationResult r = calibrate(spec, ev);
+  const double truth[3] = {a, b, c};
+  for (int k = 0; k < 3; ++k) {
+    const auto& p = r.parameters[static_cast<size_t>(k)];
+    INFO(p.name << " = " << p.value << " +- " << p.stderr_ << " (true " << truth[k] << "), stop " << r.stop_reason
+                << ", evaluations " << ev.calls << ", misfit " << r.misfit);
+    CHECK(std::abs(p.value - truth[k]) <= 2.0 * p.stderr_);
+    CHECK(p.stderr_ < 0.1 * (p.upper - p.lower));  // the estimate means something
+  }
+  WARN("twin: " << ev.calls << " evaluations, stop " << r.stop_reason << ", misfit " << r.misfit << ", a=" << r.parameters[0].value
+                << "+-" << r.parameters[0].stderr_ << " b=" << r.parameters[1].value << "+-" << r.parameters[1].stderr_
+                << " c=" << r.parameters[2].value << "+-" << r.parameters[2].stderr_);
+  CHECK(ev.calls <= 40);
+  CHECK(r.misfit <= r.misfit_threshold * 2.0);
+  CHECK_FALSE(r.ridge.present);
+  CHECK(r.evaluations_simulated == ev.calls);
+  // The check evaluation is reported beside the surrogate.
+  CHECK(r.check_evaluation.contains("twin"));
+  for (const auto& t : r.residuals) CHECK(std::abs(t.simulated - t.surrogate) < 3.0 * t.sigma);
+}
+
+TEST_CASE("the loop never requests the same config twice, with batches and noise seeds", "[calibration]") {
+  json job = twin_job(0.3, 4.0, 0.8, 0.2);
+  job["batch_size"] = 3;
+  job["noise_seeds"] = 2;
+  job["budget"] = 30;
+  JobSpec spec = parse_job_spec(job, ".", analytic());
+  AnalyticEvaluator ev(twin_result, 0.05);
+  CalibrationResult r = calibrate(spec, ev);
+  int max_requests = 0;
+  for (const auto& [cfg, n] : ev.requests) max_requests = std::max(max_requests, n);
+  CHECK(max_requests == 1);
+  CHECK(ev.calls <= 30);
+  CHECK(static_cast<int>(ev.requests.size()) == ev.calls);
+  // The measured noise floor (sd 0.05) enters the residual report.
+  for (const auto& t : r.residuals) {
+    CHECK(t.noise_sd > 0.005);
+    CHECK(t.noise_sd < 0.25);
+  }
+}
+
+TEST_CASE("linear parameter solved in closed form", "[calibration][linear]") {
+  SECTION("weighted least squares on noise-free linear data") {
+    Eigen::VectorXd f(3), s(3), t(3);
+    f << 2.0e-9, 5.0e-9, 1.0e-9;  // fields at k0
+    s << 1e-10, 3e-10, 2e-10;
+    const double k0 = 1e-4, k = 3.7e-4;
+    t = f * (k / k0);
+    LinearSolution sol = solve_linear_parameter(f, t, s, k0, 1e-6, 1e-2);
+    CHECK(std::abs(sol.value - k) / k < 1e-9);
+    CHECK_FALSE(sol.clipped);
+    LinearSolution clipped = solve_linear_parameter(f, t, s, k0, 1e-6, 2e-4);
+    CHECK(clipped.clipped);
+    CHECK(clipped.value == 2e-4);
+  }
+  SECTION("a job whose only parameter is linear: one evaluation, exact k") {
+    const double W = 3.2, H = 2.0e9, k_true = 4.2e-4;  // wear volume = k W / H (Archard)
+    auto model = [=](const json& p) {
+      double k = p.at("k");
+      return json{{"shear_work_J", W}, {"wear_volume_m3", k * W / H}, {"mass_change_g", -k * W / H * 2.9e6}};
+    };
+    json job = {{"name", "wear"}, {"simulant", "analytic"},
+                {"experiments", {{"pod", {{"experiment", "pod"}, {"params", {{"k", 1e-4}}}}}}},
+                {"parameters", {{{"name", "k"}, {"unit", "1"}, {"bounds", {1e-6, 1e-2}}, {"solve", "linear"},
+                                 {"keys", {{{"experiment", "pod"}, {"key", "params.k"}}}}}}},
+                {"targets", {{{"name", "volume"}, {"experiment", "pod"}, {"field", "wear_volume_m3"}, {"value", k_true * W / H},
+                              {"sigma", 1e-14}, {"unit", "m3"}, {"depends_linearly_on", "k"}},
+                             {{"name", "mass"}, {"experiment", "pod"}, {"field", "mass_change_g"}, {"value", -k_true * W / H * 2.9e6},
+                              {"sigma", 1e-7}, {"unit", "g"}, {"depends_linearly_on", "k"}}}}};
+    JobSpec spec = parse_job_spec(job, ".", analytic());
+    CHECK(spec.parameters[0].reference == 1e-4);
+    AnalyticEvaluator ev(model, 0.0);
+    CalibrationResult r = calibrate(spec, ev);
+    CHECK(ev.calls == 1);
+    CHECK(std::abs(r.parameters[0].value - k_true) / k_true < 1e-9);
+    CHECK(r.misfit < 1e-12);
+  }
+  SECTION("searched friction plus linear wear coefficient") {
+    // Shear work depends on the friction mu; wear = k * shear work / H.
+    auto model = [](const json& p) {
+      double mu = p.at("mu"), k = p.at("k");
+      double work = 5.0 * mu + 2.0 * mu * mu;
+      return json{{"cof", mu * (1.0 - 0.2 * mu)}, {"shear_work_J", work}, {"wear_volume_m3", k * work * 1e-9}};
+    };
+    const double mu = 0.45, k = 2.5e-3;
+    json truth = model({{"mu", mu}, {"k", k}});
+    json job = {{"name", "pod"}, {"simulant", "analytic"},
+                {"experiments", {{"pod", {{"experiment", "pod"}, {"params", {{"mu", 0.3}, {"k", 1e-3}}}}}}},
+                {"parameters", {{{"name", "mu"}, {"unit", "1"}, {"bounds", {0.1, 0.9}}, {"keys", {{{"experiment", "pod"}, {"key", "params.mu"}}}}},
+                                {{"name", "k"}, {"unit", "1"}, {"bounds", {1e-5, 1e-1}}, {"solve", "linear"},
+                                 {"keys", {{{"experiment", "pod"}, {"key", "params.k"}}}}}}},
+                {"targets", {{{"name", "cof"}, {"experiment", "pod"}, {"field", "cof"}, {"value", truth["cof"]}, {"sigma", 0.01}, {"unit", "1"}},
+                             {{"name", "wear"}, {"experiment", "pod"}, {"field", "wear_volume_m3"}, {"value", truth["wear_volume_m3"]},
+                              {"sigma", 1e-12}, {"unit", "m3"}, {"depends_linearly_on", "k"}}}},
+                {"budget", 20}};
+    JobSpec spec = parse_job_spec(job, ".", analytic());
+    AnalyticEvaluator ev(model, 0.0);
+    CalibrationResult r = calibrate(spec, ev);
+    INFO("mu " << r.parameters[0].value << " +- " << r.parameters[0].stderr_ << ", k " << r.parameters[1].value << " +- "
+               << r.parameters[1].stderr_ << ", stop " << r.stop_reason << ", calls " << ev.calls);
+    CHECK(std::abs(r.parameters[0].value - mu) <= std::max(2.0 * r.parameters[0].stderr_, 1e-3));
+    CHECK(std::abs(r.parameters[1].value - k) <= std::max(2.0 * r.parameters[1].stderr_, 1e-3 * k));
+    CHECK(ev.calls <= 20);
+  }
+}
+
+TEST_CASE("a ridge y = f(a + b) is reported with its direction and a breaking target", "[calibration][ridge]") {
+  auto model = [](const json& p) {
+    double a = p.at("a"), b = p.at("b");
+    double s = a + b;
+    return json{{"angle_deg", 20.0 + 15.0 * s + 3.0 * s * s}, {"flow_s", 4.0 + 2.0 * std::sqrt(s)}, {"cof", 0.2 + 0.5 * a}};
+  };
+  json truth = model({{"a", 0.3}, {"b", 0.4}});
+  json job = {{"name", "ridge"}, {"simulant", "analytic"},
+              {"experiments", {{"repose", {{"experiment", "repose"}, {"params", {{"a", 0.5}, {"b", 0.5}}}}}}},
+              {"parameters", {{{"name", "a"}, {"unit", "1"}, {"bounds", {0.0, 1.0}}, {"keys", {{{"experiment", "repose"}, {"key", "params.a"}}}}},
+                              {{"name", "b"}, {"unit", "1"}, {"bounds", {0.0, 1.0}}, {"keys", {{{"experiment", "repose"}, {"key", "params.b"}}}}}}},
+              {"targets", {{{"name", "angle"}, {"experiment", "repose"}, {"field", "angle_deg"}, {"value", truth["angle_deg"]},
+                            {"sigma", 0.5}, {"unit", "deg"}},
+                           {{"name", "flow"}, {"experiment", "repose"}, {"field", "flow_s"}, {"value", truth["flow_s"]}, {"sigma", 0.05}, {"unit", "s"}}}},
+              {"budget", 20}};
+  JobSpec spec = parse_job_spec(job, ".", analytic());
+  AnalyticEvaluator ev(model, 0.0);
+  CalibrationResult r = calibrate(spec, ev);
+  INFO("condition " << r.ridge.condition_number << ", max |rho| " << r.ridge.max_abs_correlation << ": " << r.ridge.breaker);
+  REQUIRE(r.ridge.present);
+  CHECK(r.ridge.parameters.size() == 2);
+  // Direction (1, -1)/sqrt2 in range-scaled coordinates (both ranges are 1).
+  REQUIRE(r.ridge.direction.size() == 2);
+  CHECK(std::abs(r.ridge.direction[0]) == Approx(std::sqrt(0.5)).margin(0.05));
+  CHECK(r.ridge.direction[0] * r.ridge.direction[1] < 0.0);
+  CHECK((r.ridge.condition_number > 1e5 || r.ridge.max_abs_correlation > 0.95));
+  CHECK(r.ridge.breaker.find("'cof'") != std::string::npos);
+  // Along the ridge the sum is still determined.
+  CHECK(r.parameters[0].value + r.parameters[1].value == Approx(0.7).margin(0.01));
+}
+
+TEST_CASE("job-spec validation names the offending field", "[jobspec]") {
+  json good = twin_job(0.5, 3.0, 1.0, 0.2);
+  CHECK(error_field(good) == "(no error)");
+  json j = good;
+  j["budgett"] = 3;
+  CHECK(error_field(j) == "budgett");
+  j = good;
+  j["parameters"][1]["bounds"] = {2.0, 2.0};
+  CHECK(error_field(j) == "parameters[1].bounds");
+  j = good;
+  j["parameters"][0]["bounds"] = {0.9, 0.1};
+  CHECK(error_field(j) == "parameters[0].bounds");
+  j = good;
+  j["targets"][2]["sigma"] = 0.0;
+  CHECK(error_field(j) == "targets[2].sigma");
+  j = good;
+  j["targets"][2]["sigma"] = -1.0;
+  CHECK(error_field(j) == "targets[2].sigma");
+  j = good;
+  j["targets"][0]["experiment"] = "drum";
+  CHECK(error_field(j) == "targets[0].experiment");
+  j = good;
+  j["parameters"][2]["keys"][0]["key"] = "params.nope";
+  CHECK(error_field(j) == "parameters[2].keys[0].key");
+  j = good;
+  j["parameters"][0]["colour"] = "red";
+  CHECK(error_field(j) == "parameters[0].colour");
+  j = good;
+  j["targets"][0]["depends_linearly_on"] = "a";  // a is searched, not linear
+  CHECK(error_field(j) == "targets[0].depends_linearly_on");
+  j = good;
+  j["noise_seeds"] = 2;
+  j["noise_seed_key"] = "rng.seed";
+  CHECK(error_field(j) == "noise_seed_key");
+  // With the engine's registry required, an experiment it does not know is named.
+  try {
+    parse_job_spec(good, ".");
+    FAIL("an unknown engine experiment was accepted");
+  } catch (const ConfigError& e) {
+    CHECK(e.field() == "experiments.twin.experiment");
+  }
+  // A result field that does not exist is reported at the first evaluation, naming the target.
+  j = good;
+  j["targets"][3]["field"] = "angles_deg.h_over_r";
+  JobSpec spec = parse_job_spec(j, ".", analytic());
+  AnalyticEvaluator ev(twin_result, 0.0);
+  try {
+    calibrate(spec, ev);
+    FAIL("a missing result field was accepted");
+  } catch (const ConfigError& e) {
+    CHECK(e.field() == "targets[3].field");
+    CHECK(std::string(e.what()).find("angles_deg.h_over_r") != std::string::npos);
+    CHECK(ev.calls <= 7);  // the start design of max(2d+1, 5) points
+  }
+}
+
+TEST_CASE("baselines run on the same evaluator and misfit", "[baselines]") {
+  JobSpec spec = parse_job_spec(twin_job(0.62, 2.4, 1.3, 0.2), ".", analytic());
+  AnalyticEvaluator ev1(twin_result, 0.0), ev2(twin_result, 0.0);
+  BaselineResult lhs = run_lhs_best_of_n(spec, ev1, 12, 4.0);
+  CHECK(lhs.evaluations == 12);
+  CHECK(ev1.calls == 12);
+  CHECK(lhs.best_misfit == Approx(*std::min_element(lhs.misfit_history.begin(), lhs.misfit_history.end())));
+  BaselineResult bob = run_direct_bobyqa(spec, ev2, 60, 4.0);
+  CHECK(bob.evaluations <= 60);
+  // Smooth noise-free problem: BOBYQA reaches the misfit threshold.
+  CHECK(bob.best_misfit <= 4.0);
+  CHECK(bob.evaluations_to_threshold > 0);
+}

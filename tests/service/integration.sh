@@ -1,0 +1,159 @@
+#!/usr/bin/env bash
+# End-to-end check of `regocal serve` with curl: submit, poll, result; an identical resubmission
+# served from the cache; cancel; bad requests; SIGKILL mid-job, restart on the same database, the
+# job finishes and no evaluation is repeated; SIGTERM exits 0.
+#
+# usage: tests/service/integration.sh [path/to/regocal]     (needs curl and jq)
+set -euo pipefail
+
+REGOCAL=${1:-build/service/regocal}
+[[ -x "$REGOCAL" ]] || { echo "no regocal binary at '$REGOCAL'" >&2; exit 2; }
+tmp=$(mktemp -d)
+pid=""
+cleanup() {
+  if [[ -n "$pid" ]] && kill -0 "$pid" 2>/dev/null; then kill -KILL "$pid"; fi
+  rm -rf "$tmp"
+}
+trap cleanup EXIT
+export REGOCAL_TOKEN=integration-token
+AUTH=(-H "Authorization: Bearer $REGOCAL_TOKEN")
+DB="$tmp/store.db"
+run=0
+
+fail() { echo "FAIL: $*" >&2; for f in "$tmp"/err.*; do echo "--- $f" >&2; cat "$f" >&2; done; exit 1; }
+ok() { echo "ok: $*"; }
+
+start_server() {
+  run=$((run + 1))
+  "$REGOCAL" serve --db "$DB" --port 0 --workers 1 --threads-per-job 1 >"$tmp/out.$run" 2>"$tmp/err.$run" &
+  pid=$!
+  for _ in $(seq 1 100); do
+    [[ -s "$tmp/out.$run" ]] && break
+    sleep 0.1
+  done
+  url=$(head -n 1 "$tmp/out.$run")
+  [[ "$url" == http://127.0.0.1:* ]] || fail "server did not print its URL (got '$url')"
+}
+
+# GET a path, print the body; fail on a non-200 status.
+get() { curl -sS -f "$url$1"; }
+
+# Polls a job until jq filter $2 is true (timeout $3 s).
+wait_job() {
+  local path=$1 filter=$2 timeout=${3:-120} j
+  for _ in $(seq 1 $((timeout * 10))); do
+    j=$(get "$path")
+    if [[ $(jq -r "$filter" <<<"$j") == "true" ]]; then echo "$j"; return 0; fi
+    sleep 0.1
+  done
+  fail "timed out on $path ($filter): $j"
+}
+
+stored_runs() { "$REGOCAL" runs list --db "$DB" --limit 10000 2>/dev/null | wc -l; }
+
+# A tiny calibration: 60 particles settling for 0.1 s per evaluation, friction against packing.
+job() {
+  jq -n --argjson budget "$1" --arg simulant "$2" '{
+    name: "integration settle", simulant: $simulant, budget: $budget, seed: 1,
+    experiments: {settle: {
+      experiment: "box_settle", seed: 1,
+      materials: {regolith: {density_kg_m3: 2500, youngs_modulus_Pa: 1e7, poisson_ratio: 0.25},
+                  steel: {density_kg_m3: 7950, youngs_modulus_Pa: 2e11, poisson_ratio: 0.3}},
+      pairs: {"regolith-regolith": {restitution: 0.5, sliding_friction: 0.5, rolling_friction: 0.1},
+              "regolith-steel": {restitution: 0.5, sliding_friction: 0.5, rolling_friction: 0.1}},
+      particles: {material: "regolith", count: 60,
+                  size_distribution: {kind: "uniform", min_radius_m: 0.0008, max_radius_m: 0.001}},
+      box: {size_m: [0.01, 0.01, 0.02], wall_material: "steel", fill_height_m: 0.02},
+      settle: {max_time_s: 0.1, kinetic_energy_per_particle_J: 1e-10},
+      output: {interval_s: 0.05}}},
+    parameters: [{name: "sliding_friction", unit: "1", bounds: [0.1, 0.9],
+                  keys: [{experiment: "settle", key: "pairs.regolith-regolith.sliding_friction"}]}],
+    targets: [{name: "packing", experiment: "settle", field: "packing_fraction", value: 0.5, sigma: 0.02, unit: "1"}]}'
+}
+
+submit() {  # prints "status body"
+  curl -sS -o "$tmp/body" -w '%{http_code}' "${AUTH[@]}" -H 'Content-Type: application/json' --data-binary "$1" "$url/v1/jobs"
+}
+
+start_server
+[[ $(get /v1/health | jq -r .status) == ok ]] || fail health
+ok "server up at $url"
+
+# --- submit, poll, result ---
+code=$(submit "$(job 3 itest)")
+[[ $code == 202 ]] || fail "submit: $code $(cat "$tmp/body")"
+job1=$(jq -r .url "$tmp/body")
+j=$(wait_job "$job1" '.state == "succeeded" or .state == "failed"')
+[[ $(jq -r .state <<<"$j") == succeeded ]] || fail "job 1: $j"
+sim1=$(jq .result.evaluations_simulated <<<"$j")
+[[ $sim1 -ge 2 && $(stored_runs) -eq $sim1 ]] || fail "job 1 simulated $sim1, stored $(stored_runs)"
+ok "job 1 succeeded: $sim1 evaluations simulated, friction $(jq .result.parameters.sliding_friction.value <<<"$j")"
+
+# --- identical resubmission: all from the cache ---
+code=$(submit "$(job 3 itest)")
+[[ $code == 202 ]] || fail "resubmit: $code"
+j=$(wait_job "$(jq -r .url "$tmp/body")" '.state == "succeeded" or .state == "failed"')
+[[ $(jq .result.evaluations_simulated <<<"$j") == 0 && $(jq .result.evaluations_cached <<<"$j") == "$sim1" ]] || fail "resubmission: $j"
+ok "identical resubmission: 0 simulated, $sim1 cached"
+
+# --- bad requests: 4xx, server keeps serving ---
+expect() {  # expect CODE curl-args...
+  local want=$1; shift
+  local got
+  got=$(curl -sS -o "$tmp/err_body" -w '%{http_code}' "$@")
+  [[ $got == "$want" ]] || fail "expected $want, got $got for $*: $(cat "$tmp/err_body")"
+  jq -e '.error.message' "$tmp/err_body" >/dev/null || fail "no JSON error body for $*"
+}
+expect 401 -H 'Content-Type: application/json' --data-binary "$(job 3 x)" "$url/v1/jobs"
+expect 401 -H 'Authorization: Bearer wrong' -H 'Content-Type: application/json' --data-binary "$(job 3 x)" "$url/v1/jobs"
+expect 415 "${AUTH[@]}" -H 'Content-Type: text/plain' --data-binary "$(job 3 x)" "$url/v1/jobs"
+expect 400 "${AUTH[@]}" -H 'Content-Type: application/json' --data-binary '{"name": ' "$url/v1/jobs"
+expect 400 "${AUTH[@]}" -H 'Content-Type: application/json' --data-binary "$(job 1000 x)" "$url/v1/jobs"
+expect 400 "${AUTH[@]}" -H 'Content-Type: application/json' --data-binary "$(job 3 x | jq '.budget = "ten"')" "$url/v1/jobs"
+expect 400 "${AUTH[@]}" -H 'Content-Type: application/json' --data-binary "$(job 3 x | jq '.extra = 1')" "$url/v1/jobs"
+head -c 2000000 /dev/zero | tr '\0' ' ' >"$tmp/huge.json"
+expect 413 "${AUTH[@]}" -H 'Content-Type: application/json' --data-binary @"$tmp/huge.json" "$url/v1/simulations"
+expect 404 "$url/v1/nope"
+expect 405 -X PUT "$url/v1/jobs"
+[[ $(get /v1/health | jq -r .status) == ok ]] || fail "health after bad requests"
+ok "bad requests: 401 401 415 400 400 400 400 413 404 405, still serving"
+
+# --- cancel a running job ---
+code=$(submit "$(job 30 cancel-me)")
+jc=$(jq -r .url "$tmp/body")
+wait_job "$jc" '.state == "running" and (.progress.evaluations_done // 0) >= 1' >/dev/null
+code=$(curl -sS -o /dev/null -w '%{http_code}' -X DELETE "${AUTH[@]}" "$url$jc")
+[[ $code == 202 ]] || fail "cancel: $code"
+j=$(wait_job "$jc" '.state != "running"')
+[[ $(jq -r .state <<<"$j") == cancelled ]] || fail "cancel ended as $j"
+ok "running job cancelled after $(jq .progress.evaluations_done <<<"$j") evaluations"
+
+# --- SIGKILL mid-job, restart, resume without repeating an evaluation ---
+code=$(submit "$(job 8 resume)")
+[[ $code == 202 ]] || fail "submit resume job: $code"
+jr=$(jq -r .url "$tmp/body")
+before_job=$(stored_runs)
+wait_job "$jr" '(.progress.evaluations_done // 0) >= 2' >/dev/null
+kill -KILL "$pid"
+wait "$pid" 2>/dev/null || true
+done_before_kill=$(( $(stored_runs) - before_job ))
+ok "SIGKILL with $done_before_kill evaluations of the job committed"
+start_server
+j=$(wait_job "$jr" '.state == "succeeded" or .state == "failed" or .state == "cancelled"' 180)
+[[ $(jq -r .state <<<"$j") == succeeded ]] || fail "resumed job: $j"
+sim=$(jq .result.evaluations_simulated <<<"$j")
+cached=$(jq .result.evaluations_cached <<<"$j")
+total_job_runs=$(( $(stored_runs) - before_job ))
+[[ $cached -ge $done_before_kill ]] || fail "restart repeated work: cached $cached < $done_before_kill committed before the kill"
+[[ $total_job_runs -eq $((sim + cached)) ]] || fail "stored $total_job_runs runs for the job, expected simulated $sim + cached $cached"
+[[ $(jq .attempts <<<"$j") == 2 ]] || fail "attempts: $(jq .attempts <<<"$j")"
+ok "resumed after SIGKILL: $cached evaluations from before the kill served cached, $sim simulated, none repeated"
+
+# --- metrics and SIGTERM ---
+get /metrics | grep -q '^regocal_jobs{state="succeeded"} 3$' || fail "metrics after restart: $(get /metrics | head -5)"
+kill -TERM "$pid"
+if wait "$pid"; then status=0; else status=$?; fi
+pid=""
+[[ $status == 0 ]] || fail "SIGTERM exit status $status"
+ok "SIGTERM: exit 0"
+echo "integration: all passed"

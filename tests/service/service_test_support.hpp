@@ -1,0 +1,143 @@
+#pragma once
+// Shared by the service tests: a temporary database, an in-process server on an ephemeral port,
+// a real HTTP client, and a tiny box_settle config (60 particles, 0.05 s simulated) so that a
+// calibration job of a few evaluations finishes in seconds.
+#include <httplib.h>
+
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <filesystem>
+#include <memory>
+#include <random>
+#include <string>
+#include <thread>
+
+#include "engine/config/config_reader.hpp"
+#include "service/http/server.hpp"
+
+namespace regocal::test {
+
+class TempDir {
+ public:
+  TempDir() {
+    std::random_device rd;
+    path_ = std::filesystem::temp_directory_path() / ("regocal-service-test-" + std::to_string(rd()) + std::to_string(rd()));
+    std::filesystem::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  std::string file(const std::string& name) const { return (path_ / name).string(); }
+
+ private:
+  std::filesystem::path path_;
+};
+
+inline json tiny_settle_config(double sliding_friction = 0.5) {
+  return {{"experiment", "box_settle"},
+          {"seed", 1},
+          {"materials",
+           {{"regolith", {{"density_kg_m3", 2500}, {"youngs_modulus_Pa", 1e7}, {"poisson_ratio", 0.25}}},
+            {"steel", {{"density_kg_m3", 7950}, {"youngs_modulus_Pa", 2e11}, {"poisson_ratio", 0.3}}}}},
+          {"pairs",
+           {{"regolith-regolith", {{"restitution", 0.5}, {"sliding_friction", sliding_friction}, {"rolling_friction", 0.1}}},
+            {"regolith-steel", {{"restitution", 0.5}, {"sliding_friction", 0.5}, {"rolling_friction", 0.1}}}}},
+          {"particles",
+           {{"material", "regolith"},
+            {"count", 60},
+            {"size_distribution", {{"kind", "uniform"}, {"min_radius_m", 0.0008}, {"max_radius_m", 0.001}}}}},
+          {"box", {{"size_m", {0.01, 0.01, 0.02}}, {"wall_material", "steel"}, {"fill_height_m", 0.02}}},
+          {"settle", {{"max_time_s", 0.05}, {"kinetic_energy_per_particle_J", 1e-10}}},
+          {"output", {{"interval_s", 0.025}}}};
+}
+
+// One searched parameter (regolith-regolith sliding friction) against the packing fraction.
+inline json tiny_job(int budget, const std::string& simulant = "test-simulant", double max_time_s = 0.05) {
+  json config = tiny_settle_config();
+  config["settle"]["max_time_s"] = max_time_s;
+  return {{"name", "tiny settle"},
+          {"simulant", simulant},
+          {"experiments", {{"settle", config}}},
+          {"parameters",
+           {{{"name", "sliding_friction"},
+             {"unit", "1"},
+             {"bounds", {0.1, 0.9}},
+             {"keys", {{{"experiment", "settle"}, {"key", "pairs.regolith-regolith.sliding_friction"}}}}}}},
+          {"targets",
+           {{{"name", "packing"}, {"experiment", "settle"}, {"field", "packing_fraction"}, {"value", 0.5}, {"sigma", 0.02}, {"unit", "1"}}}},
+          {"budget", budget},
+          {"seed", 1}};
+}
+
+struct TestServer {
+  std::unique_ptr<http::Server> server;
+  std::unique_ptr<httplib::Client> client;
+  std::string token;
+
+  explicit TestServer(const std::string& db_path, std::string token_ = "test-token", std::size_t max_body = 1 << 20) : token(std::move(token_)) {
+    http::ServerOptions o;
+    o.db_path = db_path;
+    o.port = 0;
+    o.workers = 1;
+    o.threads_per_job = 1;
+    o.http_threads = 4;
+    o.token = token;
+    o.idle_poll_s = 0.05;
+    o.limits.max_body_bytes = max_body;
+    server = std::make_unique<http::Server>(o);
+    server->start();
+    client = std::make_unique<httplib::Client>("127.0.0.1", server->port());
+    client->set_read_timeout(60, 0);
+  }
+
+  httplib::Headers auth() const { return {{"Authorization", "Bearer " + token}}; }
+
+  httplib::Result get(const std::string& path, const httplib::Headers& h = {}) { return client->Get(path.c_str(), h); }
+  httplib::Result post(const std::string& path, const json& body) { return client->Post(path.c_str(), auth(), body.dump(), "application/json"); }
+  httplib::Result del(const std::string& path) { return client->Delete(path.c_str(), auth()); }
+
+  json get_json(const std::string& path) {
+    auto r = get(path);
+    REQUIRE(r);
+    INFO(path << " -> " << r->status << " " << r->body);
+    REQUIRE(r->status == 200);
+    return json::parse(r->body);
+  }
+
+  // Polls until the job reaches one of the states (or fails the test after `timeout_s`).
+  json wait_for(const std::string& url, const std::vector<std::string>& states, double timeout_s = 120.0) {
+    auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+    json j;
+    while (std::chrono::steady_clock::now() < deadline) {
+      j = get_json(url);
+      if (std::find(states.begin(), states.end(), j["state"].get<std::string>()) != states.end()) return j;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    FAIL("timed out waiting for " << url << "; last: " << j.dump());
+    return j;
+  }
+
+  // Polls until `pred(job)` holds.
+  template <class P>
+  json wait_until(const std::string& url, P pred, double timeout_s = 120.0) {
+    auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+    json j;
+    while (std::chrono::steady_clock::now() < deadline) {
+      j = get_json(url);
+      if (pred(j)) return j;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    FAIL("timed out waiting on " << url << "; last: " << j.dump());
+    return j;
+  }
+};
+
+// Value of an unlabelled or labelled sample in Prometheus text ("name" or "name{a=\"b\"}").
+inline double metric(const std::string& text, const std::string& sample) {
+  auto pos = text.find("\n" + sample + " ");
+  if (pos == std::string::npos) return -1.0;
+  return std::stod(text.substr(pos + sample.size() + 2));
+}
+
+}  // namespace regocal::test
