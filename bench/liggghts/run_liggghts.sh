@@ -103,7 +103,8 @@ run_repose() {
     grep -q "REPOSE WARNING" "$dir/repose.log" && echo "repose mu=$mu: a settling stage hit its cap, see $dir/repose.log"
     local out="$RESULTS_DIR/final_positions_mu${mu}.txt"
     local angle
-    angle=$(python3 "$HERE/repose_angle.py" "$dir/final_dump.txt" --out "$out" | head -1)
+    python3 "$HERE/repose_angle.py" "$dir/final_dump.txt" --out "$out" > "$dir/angle.txt"
+    angle=$(head -1 "$dir/angle.txt")
     printf '%s\t%s\t%s\t%s\t%s\n' "$mu" "$NP" "$load" "$(elapsed "$t0" "$t1")" "$angle" >> "$sum"
     tail -1 "$sum"
   done

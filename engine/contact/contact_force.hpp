@@ -17,6 +17,7 @@ namespace regocal {
 struct ContactHistory {
   Vec3 tangential_spring_m;
   Vec3 rolling_torque_Nm;
+  double jkr_contact_radius_m = 0;  // warm start of the JKR solve
   std::uint8_t touching = 0;  // in contact at the last step (JKR contacts persist in tension)
   std::uint8_t sliding = 0;   // Coulomb state at the last step
 };
@@ -49,7 +50,7 @@ inline double contact_range_m(const PairLaw& law, double radius_eff_m) {
 }
 
 // Computes the contact force; returns false (and clears the history) when the bodies are not in contact.
-inline bool contact_force(const PairLaw& law, const ContactGeometry& g, ContactHistory& h, double dt_s,
+[[gnu::always_inline]] inline bool contact_force(const PairLaw& law, const ContactGeometry& g, ContactHistory& h, double dt_s,
                           ContactForce& out) {
   const bool jkr = law.adhesion == AdhesionModel::Jkr && law.surface_energy_J_m2 > 0;
   double contact_radius_m, elastic_N, friction_normal_N;
@@ -63,12 +64,16 @@ inline bool contact_force(const PairLaw& law, const ContactGeometry& g, ContactH
     out.elastic_energy_J = 0.4 * elastic_N * g.overlap_m;  // 8/15 E* sqrt(R) d^2.5
   } else {
     // A JKR contact forms on touching and persists in tension down to -d_sep.
-    const double d_sep = jkr_separation_distance_m(g.radius_eff_m, law.effective_youngs_Pa, law.surface_energy_J_m2);
-    if (g.overlap_m <= 0 && !(h.touching && g.overlap_m > -d_sep)) {
+    // (d_sep costs a cube root: only evaluated for contacts in tension.)
+    if (g.overlap_m <= 0 &&
+        !(h.touching && g.overlap_m > -jkr_separation_distance_m(g.radius_eff_m, law.effective_youngs_Pa,
+                                                                 law.surface_energy_J_m2))) {
       h = ContactHistory{};
       return false;
     }
-    contact_radius_m = jkr_contact_radius_m(g.overlap_m, g.radius_eff_m, law.effective_youngs_Pa, law.surface_energy_J_m2);
+    contact_radius_m = jkr_contact_radius_m(g.overlap_m, g.radius_eff_m, law.effective_youngs_Pa, law.surface_energy_J_m2,
+                                            h.touching ? h.jkr_contact_radius_m : 0.0);
+    h.jkr_contact_radius_m = contact_radius_m;
     elastic_N = jkr_normal_force_N(contact_radius_m, g.radius_eff_m, law.effective_youngs_Pa, law.surface_energy_J_m2);
     out.elastic_energy_J = 0;  // not tracked for adhesive contacts
   }
@@ -77,6 +82,8 @@ inline bool contact_force(const PairLaw& law, const ContactGeometry& g, ContactH
   const double v_n = dot(g.relative_velocity_m_s, g.normal);
   const double normal_stiffness = 2.0 * law.effective_youngs_Pa * contact_radius_m;  // S_n
   const double c_n = viscous_damping_N_s_m(law.damping_beta, normal_stiffness, g.mass_eff_kg);
+  // S_t / S_n = 4 G* / E* for every overlap, so the tangential dashpot follows from the normal one
+  // without a second square root: c_t = c_n sqrt(S_t / S_n).
   const double normal_N = elastic_N - c_n * v_n;
   // Friction and rolling limits scale with the normal load; with adhesion, with the load plus twice
   // the pull-off force (Thornton & Yin 1991), so an adhesive contact in tension still has friction.
@@ -85,7 +92,7 @@ inline bool contact_force(const PairLaw& law, const ContactGeometry& g, ContactH
 
   const Vec3 v_t = g.relative_velocity_m_s - v_n * g.normal;
   const double tangential_stiffness = 8.0 * law.effective_shear_Pa * contact_radius_m;  // S_t
-  const double c_t = viscous_damping_N_s_m(law.damping_beta, tangential_stiffness, g.mass_eff_kg);
+  const double c_t = c_n * law.tangential_damping_scale;
   bool sliding = h.sliding != 0;
   Vec3 f_t = mindlin_tangential_force_N(h.tangential_spring_m, sliding, g.normal, v_t, dt_s, tangential_stiffness, c_t,
                                         friction_normal_N, law.static_friction, law.dynamic_friction);

@@ -17,20 +17,39 @@ namespace regocal {
 // The JKR contact radius for overlap d (may be negative down to -d_sep): the root of
 // x^4/R - c x - d = 0 with x = sqrt(a), c = sqrt(2 pi w / E*), on the stable branch. The function is
 // convex in x, so Newton's method from a start right of the root converges monotonically.
+//
+// `previous_radius_m` (> 0) is the contact radius of the same contact at the last step: the radius
+// changes little per step, so Newton started there needs one or two iterations instead of ~8 from
+// the cold start. A warm start on the stable branch can only leave it when the contact is about to
+// separate (f' -> 0); then the cold start is used.
 inline double jkr_contact_radius_m(double overlap_m, double radius_eff_m, double effective_youngs_Pa,
-                                   double surface_energy_J_m2) {
+                                   double surface_energy_J_m2, double previous_radius_m = 0.0) {
   const double w = 2.0 * surface_energy_J_m2;
   const double c = std::sqrt(2.0 * M_PI * w / effective_youngs_Pa);
-  const double xa = std::cbrt(c * radius_eff_m);  // root for d = 0
-  const double xb = std::sqrt(std::sqrt(radius_eff_m * std::max(overlap_m, 0.0)));
-  double x = xa + xb;  // (xa + xb)^4 / R >= c (xa + xb) + d: right of the root
-  for (int it = 0; it < 30; ++it) {
-    const double x3 = x * x * x;
-    const double f = x3 * x / radius_eff_m - c * x - overlap_m;
-    const double fp = 4.0 * x3 / radius_eff_m - c;
-    const double step = f / fp;
-    x -= step;
-    if (std::abs(step) <= 1e-14 * x) break;
+  auto newton = [&](double x, int max_iterations, bool& ok) {
+    for (int it = 0; it < max_iterations; ++it) {
+      const double x3 = x * x * x;
+      const double f = x3 * x / radius_eff_m - c * x - overlap_m;
+      const double fp = 4.0 * x3 / radius_eff_m - c;
+      if (!(fp > 0)) break;  // left the stable branch
+      const double step = f / fp;
+      x -= step;
+      if (std::abs(step) <= 1e-13 * x) {
+        ok = x > 0;
+        return x;
+      }
+    }
+    ok = false;
+    return x;
+  };
+  bool ok = false;
+  double x = 0;
+  if (previous_radius_m > 0) x = newton(std::sqrt(previous_radius_m), 6, ok);
+  if (!ok) {
+    const double xa = std::cbrt(c * radius_eff_m);  // root for d = 0
+    const double xb = std::sqrt(std::sqrt(radius_eff_m * std::max(overlap_m, 0.0)));
+    // (xa + xb)^4 / R >= c (xa + xb) + d: right of the root, where Newton converges monotonically.
+    x = newton(xa + xb, 60, ok);
   }
   return x * x;
 }

@@ -17,6 +17,7 @@ struct PairLaw {
   // Damping: beta = ln e / sqrt(ln^2 e + pi^2) (seed section 2.6.3), negative for e < 1.
   double restitution = 0.5;
   double damping_beta = 0;
+  double tangential_damping_scale = 0;  // sqrt(S_t / S_n) = sqrt(4 G* / E*)
   // Coulomb: sticking up to mu_s |F|, sliding at mu_d |F| (mu_d <= mu_s).
   double static_friction = 0.5;
   double dynamic_friction = 0.5;

@@ -22,11 +22,11 @@ inline Vec3 epsd_rolling_torque_Nm(Vec3& spring_torque_Nm, const Vec3& normal, c
   spring_torque_Nm -= dot(spring_torque_Nm, normal) * normal;
   spring_torque_Nm -= (k_r * dt_s) * rolling_rate_rad_s;
   const double cap = mu_r * radius_eff_m * std::abs(normal_force_N);
-  const double mag = norm(spring_torque_Nm);
+  const double mag2 = norm2(spring_torque_Nm);
   Vec3 torque = spring_torque_Nm;
-  if (mag > cap) {
+  if (mag2 > cap * cap) {
     // Fully mobilised: plastic rolling at the limit torque, no viscous part (Ai et al. 2011).
-    spring_torque_Nm *= cap / mag;
+    spring_torque_Nm *= cap / std::sqrt(mag2);
     return spring_torque_Nm;
   }
   if (damping_ratio > 0) {

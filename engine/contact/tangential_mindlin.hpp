@@ -27,10 +27,11 @@ inline Vec3 mindlin_tangential_force_N(Vec3& spring_m, bool& sliding, const Vec3
   Vec3 force = (-stiffness_N_m) * spring_m - damping_N_s_m * tangential_velocity_m_s;
   const double limit_static = static_friction * normal_force_for_friction_N;
   const double limit_dynamic = dynamic_friction * normal_force_for_friction_N;
-  const double f = norm(force);
+  const double f2 = norm2(force);
   const double limit = sliding ? limit_dynamic : limit_static;
-  if (f > limit) {
+  if (f2 > limit * limit) {  // squared: the square root is only paid when the contact slides
     sliding = true;
+    const double f = std::sqrt(f2);
     if (f > 0) force *= limit_dynamic / f;
     // Spring consistent with the limited force: S_t xi = -(F_t + c_t v_t).
     spring_m = stiffness_N_m > 0 ? (-1.0 / stiffness_N_m) * (force + damping_N_s_m * tangential_velocity_m_s) : Vec3{};

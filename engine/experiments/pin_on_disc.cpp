@@ -42,7 +42,7 @@ struct PinOnDiscConfig {
   // pin
   int pin_material = 0;
   double pressure_Pa = 0, length_m = 0, full_width_m = 0, height_m = 0;
-  double slice_width_diameters = 0, front_height_diameters = 0, triangle_size_diameters = 0;
+  double slice_width_diameters = 0, front_height_diameters = 0, triangle_size_diameters = 0, lead_angle_deg = 90;
   double dashpot_N_s_m = 0, mass_kg = 0;  // mass 0 = slice mass
   // disc and cell
   int disc_material = 0, side_wall_material = 0;
@@ -83,6 +83,10 @@ PinOnDiscConfig read(const json& config, json* resolved) {
   c.slice_width_diameters = pin.number("slice_width_diameters", closed(2.0, 200.0), 4.0);
   c.front_height_diameters = pin.number("front_height_diameters", closed(2.0, 200.0), 10.0);
   c.triangle_size_diameters = pin.number("triangle_size_diameters", closed(0.2, 5.0), 1.0);
+  // Angle of the leading face to the disc: 90 = square edge (the lab pin); a chamfer is meant to
+  // drag simulant into a converging gap (docs/pin_on_disc.md: not yet stable, a particle got
+  // through the chamfer edge in the one run tried).
+  c.lead_angle_deg = pin.number("leading_face_angle_deg", closed(15.0, 90.0), 90.0);
   c.dashpot_N_s_m = pin.number("dashpot_N_s_m", closed(0.0, 1e6), 100.0);
   c.mass_kg = pin.number("mass_kg", closed(0.0, 100.0), 0.0);
   pin.finish();
@@ -210,6 +214,9 @@ json run(const json& resolved, const RunContext& ctx) {
   plane("side_y_min", c.side_wall_material, {0, 0, 0}, {0, 1, 0}, false);
   plane("side_y_max", c.side_wall_material, {0, W, 0}, {0, -1, 0}, false);
   plane("feed_end", c.side_wall_material, {-feed, 0, 0}, {1, 0, 0}, false);
+  // While the layer settles under the load nothing feeds it, so a weak layer would be squeezed out
+  // at the open trailing end: a frictionless wall holds it there and is moved away when the disc starts.
+  const int trailing = plane("settle_trailing_end", c.side_wall_material, {L, 0, 0}, {-1, 0, 0}, false);
 
   const double tri = c.triangle_size_diameters * d_ref;
   const int nx = std::max(1, static_cast<int>(std::lround(L / tri)));
@@ -218,7 +225,9 @@ json run(const json& resolved, const RunContext& ctx) {
   const int nz = std::max(1, static_cast<int>(std::lround(front_h / tri)));
   const double pin_z0 = fill_top + 0.1 * d_ref;
   MeshWall pin;
-  pin.mesh = make_pin_mesh(L, W, front_h, pin_z0, nx, ny, nz, "pin");
+  const double lead_run = front_h / std::tan(c.lead_angle_deg * M_PI / 180.0);
+  if (lead_run > 0.9 * feed) throw ConfigError("cell.feed_length_diameters", "the feed zone must be longer than the pin's chamfer (pin.front_height_diameters / tan(pin.leading_face_angle_deg))");
+  pin.mesh = make_pin_mesh(L, W, front_h, c.lead_angle_deg >= 90.0 ? 0.0 : lead_run, pin_z0, nx, ny, nz, "pin");
   pin.mesh.material = c.setup.materials.material(c.pin_material).name;
   pin.material = c.pin_material;
   pin.one_sided = true;
@@ -236,7 +245,7 @@ json run(const json& resolved, const RunContext& ctx) {
 
   MeshWall& mw = sys.mesh(pin_index);
   const double dt = settings.time_step_s;
-  auto pin_bottom_z = [&] { return pin_z0 + mw.displacement_z_m; };
+  auto pin_bottom_z = [&] { return pin_z0 + mw.mesh.offset_m.z; };
   auto check_geometry = [&] {
     if (pin_bottom_z() < 0.5 * r_min)
       throw SimulationError("step " + std::to_string(sys.step_count()) +
@@ -244,7 +253,28 @@ json run(const json& resolved, const RunContext& ctx) {
                             "raise cell.layer_thickness_diameters or lower pin.pressure_Pa");
   };
 
-  // ---- settle ----
+  // ---- fill: the loose insertion falls onto the disc under gravity, the pin held above it ----
+  mw.load_controlled = false;
+  StageSpec fill;
+  fill.name = "fill";
+  fill.min_time_s = c.settle_min_s;
+  fill.max_time_s = c.settle_max_s;
+  fill.threshold = c.settle_ke_J;
+  fill.value = [&] { return kinetic_energy_per_particle_J(sys); };
+  fill.progress_begin = 0.0;
+  fill.progress_end = 0.1;
+  StageReport fill_report = run_stage(sys, fill, ctx, c.setup.output.interval_s);
+  // Lower the pin onto the highest particle under it (a rigid translation), then load it.
+  double top = 0;
+  for (std::size_t i = 0; i < sys.particles().size(); ++i) {
+    const Vec3& x = sys.particles().position_m[i];
+    if (x.x > -sys.particles().radius_m[i] && x.x < L + sys.particles().radius_m[i])
+      top = std::max(top, x.z + sys.particles().radius_m[i]);
+  }
+  mw.mesh.translate({0, 0, top + 0.02 * d_ref - pin_bottom_z()});
+  mw.load_controlled = true;
+
+  // ---- settle under the load ----
   StageSpec settle;
   settle.name = "settle";
   settle.min_time_s = c.settle_min_s;
@@ -253,7 +283,7 @@ json run(const json& resolved, const RunContext& ctx) {
   settle.value = [&] { return std::abs(mw.mesh.velocity_m_s.z); };
   settle.done = [&] { return kinetic_energy_per_particle_J(sys) < c.settle_ke_J; };
   settle.every_step = check_geometry;
-  settle.progress_begin = 0.0;
+  settle.progress_begin = 0.1;
   settle.progress_end = 0.25;
   StageReport settle_report = run_stage(sys, settle, ctx, c.setup.output.interval_s);
   const double settled_gap_m = pin_bottom_z();
@@ -265,6 +295,7 @@ json run(const json& resolved, const RunContext& ctx) {
   mw.wear = WearState(mw.mesh);
   mw.wear_enabled = true;
   sys.plane(disc).surface_velocity_m_s = {c.sliding_speed_m_s, 0, 0};
+  sys.plane(trailing).point_m = {L + 1.0, 0, 0};  // out of reach: the trailing end is open while sliding
   const double disp0 = mw.displacement_z_m, t0 = sys.time_s();
   const bool shear_law = c.wear_physical.law == WearLaw::ShearWork;
   const double k_physical = shear_law ? c.wear_physical.volume_per_shear_work_m3_J
@@ -272,14 +303,18 @@ json run(const json& resolved, const RunContext& ctx) {
 
   std::mt19937_64 rng(c.setup.seed * 0x9E3779B97F4A7C15ULL + 17);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
-  long recirculated = 0;
+  long recirculated = 0, thrown_over = 0;
   // Particles past the trailing edge are dropped back onto the feed bed near its upstream end,
   // above every particle they could touch (no overlap by construction), moving with the disc.
   auto recirculate = [&] {
     Particles& p = sys.particles();
     const double x_out = L + 2 * d_ref;
+    const double z_over = pin_bottom_z() + 0.5 * front_h;
     for (std::size_t i = 0; i < p.size(); ++i) {
-      if (p.position_m[i].x < x_out) continue;
+      // Past the trailing edge, or thrown over the chamfer onto the pin (its top is not modelled).
+      const bool over = p.position_m[i].x > 0 && p.position_m[i].z > z_over;
+      if (p.position_m[i].x < x_out && !over) continue;
+      if (over) ++thrown_over;
       const double r = p.radius_m[i];
       const double x = -feed + r + 0.5 * d_ref * unit(rng);
       const double y = r + (W - 2 * r) * unit(rng);
@@ -300,10 +335,9 @@ json run(const json& resolved, const RunContext& ctx) {
     const double zb = pin_bottom_z();
     for (std::size_t i = 0; i < p.size(); ++i) {
       const Vec3& x = p.position_m[i];
-      if (x.x > 0 && x.x < L && x.z > zb + 0.5 * p.radius_m[i])
+      if (x.x > 0 && x.x < L && x.z > zb + 0.5 * p.radius_m[i] && x.z < zb + 0.5 * front_h)
         throw SimulationError("step " + std::to_string(sys.step_count()) + ": particle id " + std::to_string(p.id[i]) +
-                              " got inside the pin (the pile ahead of it overtopped the leading face): raise "
-                              "pin.front_height_diameters or lower cell.layer_thickness_diameters");
+                              " at (" + std::to_string(x.x) + ", " + std::to_string(x.y) + ", " + std::to_string(x.z) + ") m, pin bottom at " + std::to_string(zb) + " m, got through the pin's face (too fast for the time step or too large an overlap)");
     }
   };
   auto total = [](const std::vector<double>& v) {
@@ -357,8 +391,8 @@ json run(const json& resolved, const RunContext& ctx) {
     check_geometry();
     if (slide_steps % c.apply_every_steps == 0) wear_now();
     if (slide_steps % c.recirculate_every_steps == 0) {
-      check_inside_pin();
       recirculate();
+      check_inside_pin();
     }
     if (slide_steps % sample_steps == 0) {
       wear_now();  // all work up to the sample becomes volume, so the series is exact at the samples
@@ -415,7 +449,7 @@ json run(const json& resolved, const RunContext& ctx) {
   result["simulated_s"] = sys.time_s();
   result["time_step_s"] = dt;
   result["rayleigh_time_step_s"] = c.setup.rayleigh_step_s;
-  result["stages"] = json::array({settle_report.to_json(), slide_report.to_json()});
+  result["stages"] = json::array({fill_report.to_json(), settle_report.to_json(), slide_report.to_json()});
   result["particle_reference_diameter_m"] = d_ref;
   result["slice_width_m"] = W;
   result["slice_face_area_m2"] = face_area;
@@ -425,6 +459,7 @@ json run(const json& resolved, const RunContext& ctx) {
   result["settled_gap_m"] = settled_gap_m;
   result["final_gap_m"] = pin_bottom_z();
   result["recirculated_particles"] = recirculated;
+  result["particles_thrown_over_pin"] = thrown_over;
   result["sliding_distance_m"] = distance;
   result["cof_steady"] = cof_steady;
   result["shear_work_J"] = s.shear_work_J.back();
@@ -527,3 +562,4 @@ const Experiment& pin_on_disc_experiment() {
 }
 
 }  // namespace regocal
+

@@ -7,12 +7,13 @@
 
 namespace regocal {
 
-// Bottom face [0, length] x [0, width] at z = bottom_z_m in nx x ny cells; leading face at x = 0
-// from bottom_z_m to bottom_z_m + front_height_m in ny x nz cells (two triangles per cell).
+// Bottom face [0, length] x [0, width] at z = bottom_z_m in nx x ny cells; leading face from the
+// edge x = 0 up to bottom_z_m + front_height_m, leaning forward by lead_run_m at its top (a chamfer
+// at angle atan(front_height / lead_run) to the disc; 0 = vertical), in ny x nz cells.
 // The first 2 nx ny triangles are the bottom face. Topology built. Throws ConfigError naming the
 // argument for a non-positive size or a cell count outside [1, 100000].
-TriangleMesh make_pin_mesh(double length_m, double width_m, double front_height_m, double bottom_z_m, int nx,
-                           int ny, int nz, const std::string& name = "pin");
+TriangleMesh make_pin_mesh(double length_m, double width_m, double front_height_m, double lead_run_m,
+                           double bottom_z_m, int nx, int ny, int nz, const std::string& name = "pin");
 
 // True when triangle t belongs to the bottom (worn) face of a mesh made by make_pin_mesh.
 inline bool is_pin_face_triangle(int t, int nx, int ny) { return t < 2 * nx * ny; }

@@ -19,6 +19,7 @@ PairLaw make_pair_law(const Material& a, const Material& b, double restitution, 
                                 2 * (2 - b.poisson_ratio) * (1 + b.poisson_ratio) / b.youngs_modulus_Pa);
   p.restitution = restitution;
   p.damping_beta = damping_beta_from_restitution(restitution);
+  p.tangential_damping_scale = std::sqrt(4.0 * p.effective_shear_Pa / p.effective_youngs_Pa);
   p.static_friction = static_friction;
   p.dynamic_friction = dynamic_friction;
   p.rolling_friction = rolling_friction;

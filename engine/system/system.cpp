@@ -103,8 +103,8 @@ void System::rebuild_lists(const std::vector<char>* remove) {
   for (auto& l : mesh_lists_) apply_order(l.slots, order, kMeshSlots);
   const std::size_t n = p.size();
   position_at_build_ = p.position_m;
-  pair_reaction_force_N_.assign(neighbors_.pairs().size(), Vec3{});
-  pair_reaction_torque_N_m_.assign(neighbors_.pairs().size(), Vec3{});
+  pair_reaction_.assign(neighbors_.pairs().size(), Reaction{});
+  pair_active_.assign(neighbors_.pairs().size(), 0);
   for (auto& f : plane_particle_force_) f.assign(n, Vec3{});
   for (auto& f : cylinder_particle_force_) f.assign(n, Vec3{});
 
@@ -161,8 +161,7 @@ void System::compute_forces() {
       const double dist2 = norm2(d);
       const double touch = r_i + r_j + range_m_;
       if (dist2 >= touch * touch && !hist[k].touching) {
-        pair_reaction_force_N_[k] = Vec3{};
-        pair_reaction_torque_N_m_[k] = Vec3{};
+        pair_active_[k] = 0;
         continue;
       }
       const double dist = std::sqrt(dist2);
@@ -180,8 +179,7 @@ void System::compute_forces() {
       g.rolling_inertia_kg_m2 = ri_i * ri_j / (ri_i + ri_j);
       ContactForce cf;
       if (!contact_force(materials_.pair(p.material[i], p.material[j]), g, hist[k], dt, cf)) {
-        pair_reaction_force_N_[k] = Vec3{};
-        pair_reaction_torque_N_m_[k] = Vec3{};
+        pair_active_[k] = 0;
         continue;
       }
       ++contacts;
@@ -189,8 +187,8 @@ void System::compute_forces() {
       const Vec3 n_x_ft = cross(g.normal, cf.tangential_force_N);
       f_i += cf.force_N;
       t_i += cf.rolling_torque_Nm - a_i * n_x_ft;
-      pair_reaction_force_N_[k] = -cf.force_N;
-      pair_reaction_torque_N_m_[k] = -cf.rolling_torque_Nm - a_j * n_x_ft;
+      pair_active_[k] = 1;
+      pair_reaction_[k] = {-cf.force_N, -cf.rolling_torque_Nm - a_j * n_x_ft};
     }
     p.force_N[i] = f_i;
     p.torque_N_m[i] = t_i;
@@ -207,8 +205,9 @@ void System::compute_forces() {
       Vec3 f = p.force_N[i], t = p.torque_N_m[i];
       for (std::uint32_t q = pl.incoming_start[i]; q < pl.incoming_start[i + 1]; ++q) {
         const std::uint32_t k = pl.incoming_pair[q];
-        f += pair_reaction_force_N_[k];
-        t += pair_reaction_torque_N_m_[k];
+        if (!pair_active_[k]) continue;
+        f += pair_reaction_[k].force_N;
+        t += pair_reaction_[k].torque_N_m;
       }
       const double r_i = p.radius_m[i];
       auto apply_wall = [&](const PairLaw& law, const Vec3& normal, double overlap, const Vec3& wall_v,
@@ -238,7 +237,7 @@ void System::compute_forces() {
         ContactHistory& h = plane_history_[w][i];
         Vec3* store = pw.measure_force ? &plane_particle_force_[w][i] : nullptr;
         if (!plane_gap(pw, p.position_m[i], r_i, gap) || (gap >= range_m_ && !h.touching)) {
-          h = ContactHistory{};
+          if (h.touching) h = ContactHistory{};  // write only when there is something to clear
           if (store) *store = Vec3{};
           continue;
         }
@@ -251,8 +250,8 @@ void System::compute_forces() {
         Vec3 normal;
         ContactHistory& h = cylinder_history_[w][i];
         Vec3* store = cw.measure_force ? &cylinder_particle_force_[w][i] : nullptr;
-        if (!cylinder_gap(cw, p.position_m[i], r_i, gap, normal) || (gap >= range_m_ && !h.touching)) {
-          h = ContactHistory{};
+        if (!cylinder_gap(cw, p.position_m[i], r_i, gap, normal, range_m_) || (gap >= range_m_ && !h.touching)) {
+          if (h.touching) h = ContactHistory{};
           if (store) *store = Vec3{};
           continue;
         }
@@ -355,15 +354,9 @@ void System::blow_up(std::size_t i, const std::string& what) const {
 }
 
 void System::check_state() const {
+  // Called when the fused screen in step() found a bad particle: name the first one.
   const Particles& p = particles_;
   const double vmax2 = settings_.max_speed_m_s * settings_.max_speed_m_s;
-  int bad = 0;
-#pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(+ : bad)
-  for (std::size_t i = 0; i < p.size(); ++i) {
-    const double v2 = norm2(p.velocity_m_s[i]);
-    if (!(v2 <= vmax2) || !is_finite(p.position_m[i]) || !is_finite(p.angular_velocity_rad_s[i])) ++bad;
-  }
-  if (bad == 0) return;
   for (std::size_t i = 0; i < p.size(); ++i) {
     if (!is_finite(p.position_m[i]) || !is_finite(p.velocity_m_s[i]) || !is_finite(p.angular_velocity_rad_s[i]))
       blow_up(i, "state is not finite (NaN or inf): numerical blow-up");
@@ -414,14 +407,21 @@ void System::step() {
   }
   if (std::sqrt(max_disp2) + max_mesh_disp > 0.5 * settings_.skin_m) rebuild_lists(nullptr);
   compute_forces();
-#pragma omp parallel for schedule(static) num_threads(settings_.threads)
+  // Second half kick, fused with the speed / finiteness screen (NaN fails every comparison).
+  const double vmax2 = settings_.max_speed_m_s * settings_.max_speed_m_s;
+  int bad = 0;
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(+ : bad)
   for (std::size_t i = 0; i < n; ++i) {
     p.velocity_m_s[i] += (0.5 * dt * p.inv_mass_1_kg[i]) * p.force_N[i];
     p.angular_velocity_rad_s[i] += (0.5 * dt * p.inv_inertia_1_kg_m2[i]) * p.torque_N_m[i];
+    const double v2 = norm2(p.velocity_m_s[i]);
+    const double w2 = norm2(p.angular_velocity_rad_s[i]);
+    const double x2 = norm2(p.position_m[i]);
+    if (!(v2 <= vmax2) || !(w2 < 1e300) || !(x2 < 1e300)) ++bad;
   }
   time_s_ += dt;
   ++steps_;
-  check_state();
+  if (bad) check_state();
 }
 
 void System::run(long steps, const std::function<void(long)>& each) {
@@ -466,7 +466,7 @@ double System::bytes_per_particle() const {
   double bytes = 0;
   bytes += particles_.size() * (5 * sizeof(Vec3) + 3 * sizeof(double) + sizeof(std::uint16_t) + sizeof(std::uint32_t));
   const PairList& pl = neighbors_.pairs();
-  bytes += pl.partner.size() * (sizeof(std::uint32_t) * 2 + sizeof(ContactHistory) + 2 * sizeof(Vec3));
+  bytes += pl.partner.size() * (sizeof(std::uint32_t) * 2 + sizeof(ContactHistory) + sizeof(Reaction) + 1);
   bytes += (pl.row_start.size() + pl.incoming_start.size()) * sizeof(std::uint32_t);
   bytes += position_at_build_.size() * sizeof(Vec3);
   for (const auto& h : plane_history_) bytes += h.size() * sizeof(ContactHistory);

@@ -120,8 +120,13 @@ class System {
   std::vector<std::unique_ptr<MeshWall>> meshes_;
   std::vector<MeshSearchGrid> mesh_grids_;
 
-  // Per-pair reaction buffers (force and torque on the second particle of each pair).
-  std::vector<Vec3> pair_reaction_force_N_, pair_reaction_torque_N_m_;
+  // Per-pair reaction (force and torque on the second particle of each pair), read in pass 2 only
+  // where pair_active_ says the pair was in contact: idle neighbour pairs cost one byte per step.
+  struct Reaction {
+    Vec3 force_N, torque_N_m;
+  };
+  std::vector<Reaction> pair_reaction_;
+  std::vector<std::uint8_t> pair_active_;
   // Per particle and wall: contact histories (planes, cylinders) and measured forces.
   std::vector<std::vector<ContactHistory>> plane_history_, cylinder_history_;
   std::vector<std::vector<Vec3>> plane_particle_force_, cylinder_particle_force_;

@@ -21,11 +21,17 @@ struct CylinderWall {
 
 // Nearest point of the finite inner surface to the sphere centre; returns false when the sphere
 // is outside the tube between its rims (the wall is one-sided: it holds particles in).
-inline bool cylinder_gap(const CylinderWall& w, const Vec3& center, double radius, double& gap_m, Vec3& normal) {
+// `reach_m`: gaps beyond it are of no interest, and the common case (well inside the tube) returns
+// false without a square root.
+inline bool cylinder_gap(const CylinderWall& w, const Vec3& center, double radius, double& gap_m, Vec3& normal,
+                         double reach_m = 0.0) {
   const Vec3 d = center - w.base_center_m;
   const double s = dot(d, w.axis);
   const Vec3 radial = d - s * w.axis;
-  const double rho = norm(radial);
+  const double rho2 = norm2(radial);
+  const double inner = w.radius_m - radius - reach_m;
+  if (s >= 0 && s <= w.height_m && inner > 0 && rho2 < inner * inner) return false;
+  const double rho = std::sqrt(rho2);
   if (rho <= 0) return false;
   const Vec3 e_r = radial / rho;
   if (s >= 0 && s <= w.height_m) {

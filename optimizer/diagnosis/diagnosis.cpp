@@ -44,7 +44,7 @@ DiagnosisSpec parse_diagnosis_spec(const json& root_json, const std::string& bas
   FieldReader root(root_json, "", nullptr);
   DiagnosisSpec spec;
   spec.name = root.text("name");
-  spec.simulant = root.text("simulant", std::vector<std::string>{}, "");
+  spec.simulant = root.has("simulant") ? root.text("simulant") : "";
   if (root.has("job") == root.has("job_file")) root.fail("job", "give exactly one of 'job' (inline) or 'job_file'");
   try {
     if (root.has("job")) {
@@ -90,7 +90,7 @@ DiagnosisSpec parse_diagnosis_spec(const json& root_json, const std::string& bas
   }
   spec.seeds = static_cast<int>(root.integer("seeds", 5, 64, 5));
   spec.first_seed = root.integer("first_seed", 0, 1000000000L, 1);
-  std::string material = root.text("regolith_material", std::vector<std::string>{}, "regolith");
+  std::string material = root.has("regolith_material") ? root.text("regolith_material") : "regolith";
 
   spec.targets.assign(spec.job.targets.size(), DiagnosisTarget{});
   if (root.has("targets")) {
@@ -342,7 +342,7 @@ class EffectLayer final : public Evaluator {
     return c;
   }
 
-  void finish(Evaluation& ev, const std::string& experiment, const EffectValues& values) const {
+  void finish(Evaluation& ev, const std::string& experiment, const EffectValues& values) {
     json obs = json::object();
     for (size_t i = 0; i < targets_.size(); ++i) {
       if (targets_[i].experiment == experiment) obs[obs_key(i)] = observe(i, ev.result, values);

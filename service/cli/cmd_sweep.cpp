@@ -2,14 +2,18 @@
 //                [--jobs N] [--threads N] [--db FILE] --out DIR
 // Runs the points through the Evaluator seam: the embedded engine, or with --db the run cache in
 // front of it (a point already simulated with the same canonical config is served from the store).
+#include <cmath>
+#include <fstream>
 #include <iostream>
 #include <memory>
+#include <sstream>
 
 #include "db/cached_evaluator.hpp"
 #include "db/database.hpp"
 #include "engine/evaluator/evaluator.hpp"
 #include "service/cli/command.hpp"
 #include "service/common/run_output.hpp"
+#include "optimizer/fit/response_laws.hpp"
 #include "service/common/sweep.hpp"
 
 namespace regocal::cli {
@@ -80,6 +84,68 @@ int sweep(const Args& args) {
   std::cout << "wrote " << *out << "/sweep.csv and " << *out << "/angle_*.svg\n";
   return failed ? 1 : 0;
 }
+
+// regocal fit-law SWEEP.csv --law logistic|linear [--angle h_over_r] [--x-scale S] [--include-invalid] [--out FIT.json]
+// Fits the seed's law (eq 4.1 logistic in friction, eq 4.2 linear in surface energy) to a sweep's
+// angle column with Ceres; every valid row is one point (seeds are separate points). --x-scale
+// multiplies the swept value first (1000 turns J/m^2 into the seed's mJ/m^2).
+int fit_law(const Args& args) {
+  ArgParser a(args);
+  const std::string law = a.option("law").value_or("logistic");
+  const std::string angle = a.option("angle").value_or("h_over_r");
+  const double scale = std::stod(a.option("x-scale").value_or("1"));
+  auto out = a.option("out");
+  // h/r is defined on heaps the band operators reject (too flat for a bottom band): allow them.
+  const bool include_invalid = a.flag("include-invalid");
+  auto pos = a.positionals();
+  if (pos.size() != 1) throw UsageError("expected exactly one SWEEP.csv");
+  if (law != "logistic" && law != "linear") throw UsageError("--law must be logistic or linear");
+  std::ifstream in(pos[0]);
+  if (!in) throw std::runtime_error("cannot open " + pos[0]);
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> header;
+  {
+    std::stringstream ss(line);
+    std::string h;
+    while (std::getline(ss, h, ',')) header.push_back(h);
+  }
+  int col = -1, valid_col = -1;
+  for (size_t i = 0; i < header.size(); ++i) {
+    if (header[i] == "angle_" + angle + "_deg") col = static_cast<int>(i);
+    if (header[i] == "valid") valid_col = static_cast<int>(i);
+  }
+  if (col < 0) throw UsageError("no column angle_" + angle + "_deg in " + pos[0]);
+  std::vector<double> x, y;
+  int skipped = 0;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    std::string v;
+    while (std::getline(ss, v, ',')) f.push_back(v);
+    if (static_cast<int>(f.size()) <= col) continue;
+    const double yv = std::strtod(f[col].c_str(), nullptr);
+    if ((!include_invalid && valid_col >= 0 && f[valid_col] != "1") || !std::isfinite(yv)) {
+      ++skipped;
+      continue;
+    }
+    x.push_back(scale * std::stod(f[0]));
+    y.push_back(yv);
+  }
+  LawFit fit = law == "logistic" ? fit_logistic_law(x, y) : fit_linear_law(x, y);
+  json j = fit.to_json();
+  j["angle"] = angle;
+  j["x"] = header[0];
+  j["x_scale"] = scale;
+  j["rows_skipped_invalid"] = skipped;
+  if (out) write_json_file(*out, j);
+  std::cout << j.dump(2) << "\n";
+  return 0;
+}
+
+const Command fit_command("fit-law",
+                          "fit-law SWEEP.csv --law logistic|linear [--angle h_over_r] [--x-scale S] [--include-invalid] [--out FIT.json]",
+                          fit_law);
 
 const Command command("sweep",
                       "sweep CONFIG.json --param dotted.key --values a,b,c [--seeds 1,2,3] [--set k=v ...] [--jobs N] "

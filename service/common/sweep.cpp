@@ -156,7 +156,9 @@ void write_sweep_svgs(const std::string& dir, const SweepSpec& spec, const std::
   bool numeric = true;
   for (const auto& v : spec.values) numeric = numeric && v.is_number();
   for (const char* a : kAngles) {
-    PlotSeries mean{"mean over seeds (bars: min-max)"}, each{"each seed"};
+    PlotSeries mean, each;
+    mean.label = "mean over seeds (bars: min-max)";
+    each.label = "each seed";
     mean.markers = true;
     each.line = false;
     each.markers = true;

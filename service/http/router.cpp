@@ -129,8 +129,25 @@ json json_body(const httplib::Request& req) {
   }
 }
 
-Query::Query(const httplib::Request& req, std::vector<std::string> allowed) : req_(req) {
-  for (const auto& [name, value] : req.params) {
+Query::Query(const httplib::Request& req, std::vector<std::string> allowed) {
+  const auto q = req.target.find('?');
+  if (q != std::string::npos) {
+    const std::string query = req.target.substr(q + 1);
+    size_t start = 0;
+    while (start <= query.size()) {
+      size_t end = query.find('&', start);
+      if (end == std::string::npos) end = query.size();
+      const std::string pair = query.substr(start, end - start);
+      if (!pair.empty()) {
+        const size_t eq = pair.find('=');
+        std::string key = httplib::detail::decode_url(pair.substr(0, eq), true);
+        std::string value = eq == std::string::npos ? "" : httplib::detail::decode_url(pair.substr(eq + 1), true);
+        params_.emplace(std::move(key), std::move(value));
+      }
+      start = end + 1;
+    }
+  }
+  for (const auto& [name, value] : params_) {
     if (std::find(allowed.begin(), allowed.end(), name) == allowed.end()) {
       std::string list;
       for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
@@ -140,16 +157,16 @@ Query::Query(const httplib::Request& req, std::vector<std::string> allowed) : re
 }
 
 std::optional<std::string> Query::text(const std::string& name) const {
-  auto n = req_.get_param_value_count(name.c_str());
+  auto n = params_.count(name);
   if (n == 0) return std::nullopt;
   if (n > 1) throw HttpError(400, name, "may be given only once");
-  return req_.get_param_value(name.c_str());
+  return params_.find(name)->second;
 }
 
 std::vector<std::string> Query::texts(const std::string& name) const {
   std::vector<std::string> out;
-  auto n = req_.get_param_value_count(name.c_str());
-  for (size_t i = 0; i < n; ++i) out.push_back(req_.get_param_value(name.c_str(), i));
+  auto [b, e] = params_.equal_range(name);
+  for (auto it = b; it != e; ++it) out.push_back(it->second);
   return out;
 }
 

@@ -56,7 +56,9 @@ void send_json(httplib::Response& res, int status, const json& body);
 // offset when it does not parse.
 json json_body(const httplib::Request& req);
 
-// Query parameters checked against the names a route accepts (400 naming an unknown one).
+// Query parameters checked against the names a route accepts (400 naming an unknown one). Parsed
+// from the request target, splitting each pair at its FIRST '=', so a value may hold '='
+// (param=dotted.key=min:max); httplib's own parser keeps only the text after the last one.
 class Query {
  public:
   Query(const httplib::Request& req, std::vector<std::string> allowed);
@@ -66,7 +68,7 @@ class Query {
   bool boolean(const std::string& name, bool fallback) const;
 
  private:
-  const httplib::Request& req_;
+  std::multimap<std::string, std::string> params_;
 };
 
 }  // namespace regocal::http

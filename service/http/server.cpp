@@ -117,13 +117,7 @@ void read_run_filters(const Query& q, RunQuery& rq) {
   rq.engine_version = q.text("engine_version");
   if (auto t = q.text("since")) rq.created_from_s = parse_time_s("since", *t);
   if (auto t = q.text("until")) rq.created_until_s = parse_time_s("until", *t);
-  for (const auto& p : q.texts("param")) {
-    try {
-      rq.params.push_back(parse_param_range(p));
-    } catch (const ConfigError& e) {
-      throw HttpError(400, "param", std::string(e.what()));
-    }
-  }
+  for (const auto& p : q.texts("param")) rq.params.push_back(parse_param_range(p));  // ConfigError on "param"
 }
 
 }  // namespace
@@ -446,6 +440,9 @@ void Server::start() {
   const int http_threads = s.options.http_threads;
   h.new_task_queue = [http_threads] { return new httplib::ThreadPool(static_cast<size_t>(http_threads)); };
   h.set_payload_max_length(s.options.limits.max_body_bytes);
+  // httplib writes headers and body separately; with Nagle's algorithm the body then waits for the
+  // client's delayed ACK (~40 ms on Linux) on every keep-alive response.
+  h.set_tcp_nodelay(true);
   h.set_read_timeout(10, 0);
   h.set_write_timeout(10, 0);
   // Errors httplib answers itself (413, 400 for an unparsable request line) get our JSON body too.

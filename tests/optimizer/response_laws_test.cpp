@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include <Eigen/Dense>
+
 #include <cmath>
 #include <random>
 
@@ -33,7 +35,25 @@ TEST_CASE("logistic law eq 4.1 recovers the seed's parameters from noisy synthet
   // Noise 0.8 deg on a 41 deg rise: R^2 close to 1 and the rms residual close to the noise.
   REQUIRE(fit.r_squared > 0.99);
   REQUIRE(fit.rms_residual == Approx(0.8).margin(0.3));
-  REQUIRE(fit.stderr_of("L_deg") < 3.0);
+  // The standard errors are those of the linearised model: s^2 (J'J)^-1 with J by central
+  // differences here, independent of Ceres' covariance code.
+  const int n = static_cast<int>(mu.size());
+  Eigen::MatrixXd J(n, 4);
+  double ssr = 0;
+  for (int i = 0; i < n; ++i) {
+    const double r = logistic_law(mu[i], fit.values[0], fit.values[1], fit.values[2], fit.values[3]) - phi[i];
+    ssr += r * r;
+    for (int q = 0; q < 4; ++q) {
+      double hi[4], lo[4];
+      for (int t = 0; t < 4; ++t) hi[t] = lo[t] = fit.values[t];
+      const double h = 1e-6 * std::max(1.0, std::abs(fit.values[q]));
+      hi[q] += h;
+      lo[q] -= h;
+      J(i, q) = (logistic_law(mu[i], hi[0], hi[1], hi[2], hi[3]) - logistic_law(mu[i], lo[0], lo[1], lo[2], lo[3])) / (2 * h);
+    }
+  }
+  const Eigen::MatrixXd cov = (J.transpose() * J).inverse() * (ssr / (n - 4));
+  for (int q = 0; q < 4; ++q) REQUIRE(fit.stderrs[q] == Approx(std::sqrt(cov(q, q))).epsilon(0.01));
 }
 
 TEST_CASE("linear law eq 4.2 recovers slope and intercept with standard errors", "[response_laws]") {

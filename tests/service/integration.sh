@@ -51,9 +51,12 @@ wait_job() {
 
 stored_runs() { "$REGOCAL" runs list --db "$DB" --limit 10000 2>/dev/null | wc -l; }
 
-# A tiny calibration: 60 particles settling for 0.1 s per evaluation, friction against packing.
+# A tiny calibration: 60 particles settling for $4 s (default 0.1) per evaluation (the kinetic
+# energy threshold is never reached, so every evaluation runs that long), friction
+# against a packing fraction of $3 (default 0.5; 0.9 is never reached, so the job does not
+# converge early and runs long enough to be cancelled or killed).
 job() {
-  jq -n --argjson budget "$1" --arg simulant "$2" '{
+  jq -n --argjson budget "$1" --arg simulant "$2" --argjson target "${3:-0.5}" --argjson t "${4:-0.1}" '{
     name: "integration settle", simulant: $simulant, budget: $budget, seed: 1,
     experiments: {settle: {
       experiment: "box_settle", seed: 1,
@@ -64,11 +67,11 @@ job() {
       particles: {material: "regolith", count: 60,
                   size_distribution: {kind: "uniform", min_radius_m: 0.0008, max_radius_m: 0.001}},
       box: {size_m: [0.01, 0.01, 0.02], wall_material: "steel", fill_height_m: 0.02},
-      settle: {max_time_s: 0.1, kinetic_energy_per_particle_J: 1e-10},
+      settle: {max_time_s: $t, kinetic_energy_per_particle_J: 1e-30},
       output: {interval_s: 0.05}}},
     parameters: [{name: "sliding_friction", unit: "1", bounds: [0.1, 0.9],
                   keys: [{experiment: "settle", key: "pairs.regolith-regolith.sliding_friction"}]}],
-    targets: [{name: "packing", experiment: "settle", field: "packing_fraction", value: 0.5, sigma: 0.02, unit: "1"}]}'
+    targets: [{name: "packing", experiment: "settle", field: "packing_fraction", value: $target, sigma: 0.02, unit: "1"}]}'
 }
 
 submit() {  # prints "status body"
@@ -114,12 +117,12 @@ expect 400 "${AUTH[@]}" -H 'Content-Type: application/json' --data-binary "$(job
 head -c 2000000 /dev/zero | tr '\0' ' ' >"$tmp/huge.json"
 expect 413 "${AUTH[@]}" -H 'Content-Type: application/json' --data-binary @"$tmp/huge.json" "$url/v1/simulations"
 expect 404 "$url/v1/nope"
-expect 405 -X PUT "$url/v1/jobs"
+expect 405 -X PUT -H 'Content-Type: application/json' --data-binary '{}' "$url/v1/jobs"
 [[ $(get /v1/health | jq -r .status) == ok ]] || fail "health after bad requests"
 ok "bad requests: 401 401 415 400 400 400 400 413 404 405, still serving"
 
 # --- cancel a running job ---
-code=$(submit "$(job 30 cancel-me)")
+code=$(submit "$(job 30 cancel-me 0.9 0.3)")
 jc=$(jq -r .url "$tmp/body")
 wait_job "$jc" '.state == "running" and (.progress.evaluations_done // 0) >= 1' >/dev/null
 code=$(curl -sS -o /dev/null -w '%{http_code}' -X DELETE "${AUTH[@]}" "$url$jc")
@@ -129,11 +132,11 @@ j=$(wait_job "$jc" '.state != "running"')
 ok "running job cancelled after $(jq .progress.evaluations_done <<<"$j") evaluations"
 
 # --- SIGKILL mid-job, restart, resume without repeating an evaluation ---
-code=$(submit "$(job 8 resume)")
+code=$(submit "$(job 12 resume 0.9 0.25)")  # its own configs: nothing cached yet
 [[ $code == 202 ]] || fail "submit resume job: $code"
 jr=$(jq -r .url "$tmp/body")
 before_job=$(stored_runs)
-wait_job "$jr" '(.progress.evaluations_done // 0) >= 2' >/dev/null
+wait_job "$jr" '.progress.stage == "search"' >/dev/null  # past the initial design batch
 kill -KILL "$pid"
 wait "$pid" 2>/dev/null || true
 done_before_kill=$(( $(stored_runs) - before_job ))

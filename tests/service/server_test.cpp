@@ -36,7 +36,7 @@ void require_error(const httplib::Result& r, int status, const std::string& fiel
 
 }  // namespace
 
-TEST_CASE("health, version, metrics; 404 and 405 as JSON", "[service]") {
+TEST_CASE("health version and metrics with 404 and 405 as JSON errors", "[service]") {
   TempDir dir;
   TestServer s(dir.file("store.db"));
   json h = s.get_json("/v1/health");
@@ -91,7 +91,7 @@ TEST_CASE("docs/openapi.json documents exactly the routes the server answers", "
   CHECK(served.size() == 14);
 }
 
-TEST_CASE("a job runs to a result; an identical resubmission is served from the cache", "[service]") {
+TEST_CASE("a job runs to a result and an identical resubmission is served from the cache", "[service]") {
   TempDir dir;
   const std::string db = dir.file("store.db");
   TestServer s(db);
@@ -153,13 +153,16 @@ TEST_CASE("a job runs to a result; an identical resubmission is served from the 
   CHECK(s.get_json("/v1/jobs?simulant=MGS-1")["jobs"].empty());
   CHECK(s.get_json("/v1/jobs?state=queued")["jobs"].empty());
   require_error(s.get("/v1/jobs?state=done"), 400, "state");
+  // A succeeded job cannot be cancelled.
+  require_error(s.del(url), 409, "id");
+  CHECK(s.get_json(url)["state"] == "succeeded");
 }
 
-TEST_CASE("cancel: a queued job at once, a running job at its next evaluation boundary", "[service]") {
+TEST_CASE("cancel stops a queued job at once and a running job at its next evaluation boundary", "[service]") {
   TempDir dir;
   const std::string db = dir.file("store.db");
   TestServer s(db);  // one worker: the second job waits in the queue
-  auto a = s.post("/v1/jobs", tiny_job(40, "test-simulant", 0.1));
+  auto a = s.post("/v1/jobs", tiny_job(40, "test-simulant", 0.3, 0.9));
   auto b = s.post("/v1/jobs", tiny_job(5, "other"));
   REQUIRE(a);
   REQUIRE(b);
@@ -189,12 +192,15 @@ TEST_CASE("cancel: a queued job at once, a running job at its next evaluation bo
   CHECK(s.get_json(url_b)["state"] == "cancelled");
   CHECK(stored_runs(db) == runs);  // nothing ran after the cancel
 
-  // A finished job cannot be cancelled; an unknown one is 404.
-  require_error(s.del(url_a), 409, "id");
+  // Cancelling again is harmless (DELETE is idempotent); an unknown job is 404.
+  auto again = s.del(url_a);
+  REQUIRE(again);
+  CHECK(again->status == 200);
+  CHECK(json::parse(again->body)["state"] == "cancelled");
   require_error(s.del("/v1/jobs/999"), 404, "id");
 }
 
-TEST_CASE("bad requests get a 4xx naming the field, and the server keeps serving", "[service]") {
+TEST_CASE("bad requests get a 4xx naming the field and the server keeps serving", "[service]") {
   TempDir dir;
   TestServer s(dir.file("store.db"), "s3cret-token", 64 * 1024);
   auto alive = [&] { CHECK(s.get_json("/v1/health")["status"] == "ok"); };
@@ -271,7 +277,7 @@ TEST_CASE("bad requests get a 4xx naming the field, and the server keeps serving
   CHECK(s.get_json("/v1/jobs")["jobs"].empty());
 }
 
-TEST_CASE("simulations: 202 and an id when new, 200 from the cache afterwards", "[service]") {
+TEST_CASE("simulations answer 202 with an id when new and 200 from the cache afterwards", "[service]") {
   TempDir dir;
   TestServer s(dir.file("store.db"));
   json config = tiny_settle_config(0.3);
@@ -307,7 +313,7 @@ TEST_CASE("simulations: 202 and an id when new, 200 from the cache afterwards", 
   require_error(s.get("/v1/jobs/" + std::to_string(accepted["id"].get<long>())), 404, "id");
 }
 
-TEST_CASE("runs listing: filters, keyset pages, CSV", "[service]") {
+TEST_CASE("runs listing with filters and keyset pages and CSV", "[service]") {
   TempDir dir;
   const std::string db_path = dir.file("store.db");
   std::vector<std::string> keys;
@@ -369,7 +375,7 @@ TEST_CASE("runs listing: filters, keyset pages, CSV", "[service]") {
   require_error(s.get("/v1/runs/" + std::string(64, 'f')), 404, "key");
 }
 
-TEST_CASE("simulants: create with measurements, list, get; a second create is 409", "[service]") {
+TEST_CASE("simulants are created with measurements and listed and a second create is 409", "[service]") {
   TempDir dir;
   TestServer s(dir.file("store.db"));
   json body = {{"name", "MGS-1"},
@@ -400,18 +406,19 @@ TEST_CASE("simulants: create with measurements, list, get; a second create is 40
   require_error(s.get("/v1/simulants/JSC-2A"), 404, "name");
 }
 
-TEST_CASE("a stopped server requeues its running job; the next one resumes it without repeating an evaluation", "[service]") {
+TEST_CASE("a stopped server requeues its running job and the next one resumes it without repeating an evaluation", "[service]") {
   TempDir dir;
   const std::string db = dir.file("store.db");
   std::string url;
   std::size_t runs_before = 0;
   {
     TestServer s(db);
-    auto r = s.post("/v1/jobs", tiny_job(6, "test-simulant", 0.1));
+    auto r = s.post("/v1/jobs", tiny_job(12, "test-simulant", 0.3, 0.9));
     REQUIRE(r);
     REQUIRE(r->status == 202);
     url = json::parse(r->body)["url"].get<std::string>();
-    s.wait_until(url, [](const json& j) { return j["progress"].is_object() && j["progress"]["evaluations_done"] >= 2; });
+    // The initial design is one batch; stop once the one-at-a-time search has begun.
+    s.wait_until(url, [](const json& j) { return j["progress"].is_object() && j["progress"]["stage"] == "search"; });
     s.server->stop();  // what SIGTERM does: the evaluation in flight finishes, the job is requeued
     runs_before = stored_runs(db);
     Database d(db);
@@ -421,7 +428,7 @@ TEST_CASE("a stopped server requeues its running job; the next one resumes it wi
     CHECK(job->attempts == 1);
   }
   CHECK(runs_before >= 2);
-  CHECK(runs_before < 6);
+  CHECK(runs_before < 12);
   TestServer s2(db);
   json done = s2.wait_for(url, {"succeeded", "failed", "cancelled"});
   INFO(done.dump());

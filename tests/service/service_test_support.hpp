@@ -53,9 +53,15 @@ inline json tiny_settle_config(double sliding_friction = 0.5) {
 }
 
 // One searched parameter (regolith-regolith sliding friction) against the packing fraction.
-inline json tiny_job(int budget, const std::string& simulant = "test-simulant", double max_time_s = 0.05) {
+// A target of 0.9 (above the densest sphere packing, 0.74) is never reached: such a job runs its
+// whole budget (or until it stalls) instead of converging early, for cancel and restart tests.
+inline json tiny_job(int budget, const std::string& simulant = "test-simulant", double max_time_s = 0.05,
+                     double target_packing = 0.5) {
   json config = tiny_settle_config();
   config["settle"]["max_time_s"] = max_time_s;
+  // 60 particles come to rest in a few hundredths of a second; a threshold this low makes every
+  // evaluation simulate the whole max_time_s, so its length is known.
+  config["settle"]["kinetic_energy_per_particle_J"] = 1e-30;
   return {{"name", "tiny settle"},
           {"simulant", simulant},
           {"experiments", {{"settle", config}}},
@@ -65,7 +71,7 @@ inline json tiny_job(int budget, const std::string& simulant = "test-simulant", 
              {"bounds", {0.1, 0.9}},
              {"keys", {{{"experiment", "settle"}, {"key", "pairs.regolith-regolith.sliding_friction"}}}}}}},
           {"targets",
-           {{{"name", "packing"}, {"experiment", "settle"}, {"field", "packing_fraction"}, {"value", 0.5}, {"sigma", 0.02}, {"unit", "1"}}}},
+           {{{"name", "packing"}, {"experiment", "settle"}, {"field", "packing_fraction"}, {"value", target_packing}, {"sigma", 0.02}, {"unit", "1"}}}},
           {"budget", budget},
           {"seed", 1}};
 }

@@ -1,0 +1,7 @@
+#!/bin/sh
+# Full twin matrix of the model-gap diagnosis (5 noise realisations per cell) on the reduced lab
+# model; results go to docs/diagnosis.md by hand from twin.json. Usage: bench/diagnosis_twin.sh BUILD_DIR [OUT]
+set -eu
+BUILD=${1:?build dir}
+OUT=${2:-diagnosis-twin-full}
+"$BUILD/service/regocal" diagnose-twin --replicates 5 --out "$OUT"

@@ -1,0 +1,247 @@
+#include "optimizer/diagnosis/twin.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "optimizer/diagnosis/reduced_lab.hpp"
+#include "optimizer/random.hpp"
+
+namespace regocal {
+
+namespace {
+
+struct TwinTarget {
+  const char* name;
+  const char* experiment;
+  const char* field;
+  double sigma;
+  const char* unit;
+  const char* group;
+  int replicates;
+  double distance_m;        // < 0: no covariate
+  const char* lab_operator;  // "" = none
+};
+
+// The lab's target structure (configs/jobs/diagnose_lhs1.json) plus the heap's apex angle and the
+// poured packing, which the twin design adds so that rolling resistance, cohesion and width can be
+// told from sliding friction. Sigmas: standard errors of the lab means where replicates exist.
+const std::vector<TwinTarget>& twin_targets() {
+  static const std::vector<TwinTarget> t = {
+      {"repose h/r", "repose", "angles_deg.h_over_r", 0.63, "deg", "repose", 5, -1, ""},
+      {"repose bottom slope", "repose", "angles_deg.h_over_r", 1.3, "deg", "repose", 10, -1, "bottom"},
+      {"repose apex", "repose", "angles_deg.top", 1.0, "deg", "repose", 0, -1, ""},
+      {"poured packing", "repose", "column_packing_fraction", 0.01, "1", "packing", 0, -1, ""},
+      {"mass R2", "pin", "predicted_mass_change_g.R2", 0.003, "g", "pin mass", 0, 12, ""},
+      {"mass R6", "pin", "predicted_mass_change_g.R6", 0.003, "g", "pin mass", 0, 36, ""},
+      {"mass R15", "pin", "predicted_mass_change_g.R15", 0.003, "g", "pin mass", 0, 90, ""},
+      {"mass R30", "pin", "predicted_mass_change_g.R30", 0.003, "g", "pin mass", 0, 180, ""},
+      {"cof run-in", "pin", "cof_steady", 0.03, "1", "friction", 0, 1, ""},
+      {"cof steady", "pin", "cof_steady", 0.03, "1", "friction", 0, 100, ""},
+      {"pin lift", "pin", "pin_displacement_m", 1e-4, "m", "displacement", 0, 30, ""},
+  };
+  return t;
+}
+
+const double kTruth[3] = {0.45, 0.4, 8e-12};  // mu_s, mu_pin, k_wear m^3/J
+
+json twin_configs() {
+  return {{"repose", {{"experiment", "reduced_repose"}, {"seed", 1},
+                      {"pairs", {{"regolith-regolith", {{"sliding_friction", 0.5}, {"rolling_friction", 0.0}, {"surface_energy_J_m2", 1e-7}}}}},
+                      {"particles", {{"size_distribution", {{"kind", "uniform"}, {"min_radius_m", 3.75e-5}, {"max_radius_m", 3.75e-5}}}}}}},
+          {"pin", {{"experiment", "reduced_pin_on_disc"}, {"seed", 1}, {"pairs", {{"regolith-ptfe", {{"sliding_friction", 0.5}}}}},
+                   {"wear", {{"volume_per_shear_work_m3_J", 1e-11}}}}}};
+}
+
+// Noise-free truth values of every target with the hidden effect's first parameter at `a`
+// (shape parameters at their null), or the missing-effect pattern scaled by `a`.
+std::vector<double> truth_values(const std::string& hidden, double a) {
+  json cfg = twin_configs();
+  cfg["repose"]["pairs"]["regolith-regolith"]["sliding_friction"] = kTruth[0];
+  cfg["pin"]["pairs"]["regolith-ptfe"]["sliding_friction"] = kTruth[1];
+  cfg["pin"]["wear"]["volume_per_shear_work_m3_J"] = kTruth[2];
+  std::vector<Effect> lib = effect_library();
+  const Effect* eff = nullptr;
+  for (const auto& e : lib) if (e.name == hidden) eff = &e;
+  std::vector<double> p;
+  if (eff) {
+    for (const auto& ep : eff->parameters) p.push_back(ep.null_value);
+    p[0] = a;
+    if (eff->level == "engine") {
+      for (auto& [id, c] : cfg.items()) {
+        for (const auto& k : eff->keys) {
+          const json* base = find_result_field(c, k.key);
+          if (!base) continue;
+          apply_override(c, k.key, json(k.relative ? base->get<double>() * (1 + k.coefficient * a) : k.coefficient * a));
+        }
+      }
+    }
+  }
+  std::map<std::string, json> results;
+  for (auto& [id, c] : cfg.items()) results[id] = reduced_lab_result(c, false);
+  std::vector<double> y;
+  for (const auto& t : twin_targets()) {
+    const json& r = results[t.experiment];
+    ObservationContext ctx{&r, t.field, find_result_field(r, t.field)->get<double>(), {}, t.lab_operator};
+    if (t.distance_m >= 0) ctx.covariates["sliding_distance_m"] = t.distance_m;
+    double v = ctx.value;
+    if (eff && eff->level == "observation" && effect_applies(*eff, ctx)) v += eff->term(p, ctx);
+    y.push_back(v);
+  }
+  if (hidden == "missing") {
+    // Not in the library: grain interlocking that steepens the apex and loosens the packing while
+    // the bottom slope stays (a signature no library effect has), in sigma units times a.
+    const double pattern[11] = {-0.3, 0, 1.0, -0.8, 0, 0, 0, 0, 0, 0, 0};
+    for (size_t i = 0; i < y.size(); ++i) y[i] += a * pattern[i] * twin_targets()[i].sigma;
+  }
+  return y;
+}
+
+}  // namespace
+
+json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double* achieved) {
+  const auto& tt = twin_targets();
+  std::vector<double> y0 = truth_values("none", 0.0);
+  std::vector<double> y = y0;
+  double reached = 0.0;
+  if (hidden != "none" && magnitude > 0) {
+    auto shift = [&](double a) {
+      std::vector<double> ya = truth_values(hidden, a);
+      double mx = 0;
+      for (size_t i = 0; i < ya.size(); ++i) mx = std::max(mx, std::abs(ya[i] - y0[i]) / tt[i].sigma);
+      return mx;
+    };
+    double lo = 0, hi = 1.0;
+    if (hidden != "missing") {
+      for (const auto& e : effect_library()) {
+        if (e.name == hidden) lo = e.parameters[0].null_value, hi = e.parameters[0].upper;
+      }
+      if (lo == hi) throw ConfigError("hidden", "unknown effect '" + hidden + "'");
+    } else {
+      hi = 100.0;
+    }
+    double a = hi;
+    if (shift(hi) > magnitude) {
+      double l = lo, h = hi;
+      for (int it = 0; it < 80; ++it) {
+        double mid = 0.5 * (l + h);
+        (shift(mid) < magnitude ? l : h) = mid;
+      }
+      a = 0.5 * (l + h);
+    }
+    y = truth_values(hidden, a);
+    reached = shift(a);
+  }
+  if (achieved) *achieved = reached;
+  SeededRandom rng(noise_seed);
+  json targets = json::array(), info = json::object();
+  for (size_t i = 0; i < tt.size(); ++i) {
+    const auto& t = tt[i];
+    targets.push_back({{"name", t.name}, {"experiment", t.experiment}, {"field", t.field}, {"value", y[i] + t.sigma * rng.normal()},
+                       {"sigma", t.sigma}, {"unit", t.unit}});
+    json in = {{"group", t.group}, {"replicates", t.replicates}};
+    if (t.distance_m >= 0) in["covariates"] = {{"sliding_distance_m", t.distance_m}};
+    if (std::string(t.lab_operator).size()) in["lab_operator"] = t.lab_operator;
+    info[t.name] = in;
+  }
+  json job = {{"name", "twin " + hidden}, {"simulant", "reduced"}, {"experiments", twin_configs()},
+              {"parameters",
+               {{{"name", "mu_s"}, {"unit", "1"}, {"bounds", {0.1, 0.9}},
+                 {"keys", {{{"experiment", "repose"}, {"key", "pairs.regolith-regolith.sliding_friction"}}}}},
+                {{"name", "mu_pin"}, {"unit", "1"}, {"bounds", {0.1, 0.9}},
+                 {"keys", {{{"experiment", "pin"}, {"key", "pairs.regolith-ptfe.sliding_friction"}}}}},
+                {{"name", "k_wear"}, {"unit", "m^3/J"}, {"bounds", {1e-12, 1e-10}}, {"log_scale", true},
+                 {"keys", {{{"experiment", "pin"}, {"key", "wear.volume_per_shear_work_m3_J"}}}}}}},
+              {"targets", targets}, {"budget", 60}, {"seed", 5}, {"batch_size", 2}};
+  return {{"name", "twin " + hidden + " at " + std::to_string(magnitude) + " sigma"}, {"simulant", "reduced model"},
+          {"job", job}, {"targets", info}, {"seeds", 5}, {"max_refits", 3}, {"max_effects", 3}};
+}
+
+TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned long noise_seed, int threads) {
+  TwinCase c;
+  c.truth = hidden;
+  c.magnitude = magnitude;
+  json j = twin_diagnosis_spec(hidden, magnitude, noise_seed, &c.achieved);
+  DiagnosisSpec spec = parse_diagnosis_spec(j, ".", JobSpecOptions{false});
+  ReducedLabEvaluator ev;
+  DiagnosisOptions o;
+  o.threads = threads;
+  DiagnosisReport r = diagnose(spec, ev, o);
+  c.selected = r.selected;
+  c.verdict = r.selected.empty() ? "unattributed" : r.selected.front();
+  c.gap_flagged = r.gap_map.misfit;
+  c.top_score_p = std::numeric_limits<double>::quiet_NaN();
+  for (const auto& v : r.effects) if (v.name == hidden) c.top_score_p = v.p_adjusted;
+  return c;
+}
+
+TwinReport run_twin_matrix(const TwinOptions& options) {
+  TwinReport rep;
+  rep.evaluator = "reduced lab model (optimizer/diagnosis/reduced_lab.hpp), not the DEM engine";
+  std::vector<std::string> truths;
+  for (const auto& e : effect_library()) truths.push_back(e.name);
+  std::vector<std::tuple<std::string, double, int>> plan;
+  for (const auto& t : truths)
+    for (double m : options.magnitudes)
+      for (int r = 0; r < options.replicates; ++r) plan.emplace_back(t, m, r);
+  for (double m : options.magnitudes)
+    for (int r = 0; r < options.replicates; ++r) plan.emplace_back("none", m, r), plan.emplace_back("missing", m, r);
+  int done = 0;
+  for (const auto& [t, m, r] : plan) {
+    unsigned long seed = options.seed + 7919UL * static_cast<unsigned long>(done);
+    TwinCase c = run_twin_case(t, t == "none" ? 0.0 : m, seed, options.threads);
+    c.magnitude = m;
+    c.replicate = r;
+    rep.cases.push_back(c);
+    ++done;
+    if (options.progress) options.progress(c, done, static_cast<int>(plan.size()));
+  }
+  rep.truth_labels = truths;
+  rep.truth_labels.push_back("none");
+  rep.truth_labels.push_back("missing");
+  rep.verdict_labels = truths;
+  rep.verdict_labels.push_back("unattributed");
+  rep.confusion.assign(rep.truth_labels.size(), std::vector<double>(rep.verdict_labels.size(), 0.0));
+  auto index = [](const std::vector<std::string>& v, const std::string& s) {
+    return static_cast<size_t>(std::find(v.begin(), v.end(), s) - v.begin());
+  };
+  int nulls = 0, null_flags = 0, attributable = 0, wrong = 0;
+  for (const auto& c : rep.cases) {
+    rep.confusion[index(rep.truth_labels, c.truth)][index(rep.verdict_labels, c.verdict)] += 1;
+    if (c.truth == "none") {
+      ++nulls;
+      null_flags += c.verdict != "unattributed";
+    } else {
+      ++attributable;
+      wrong += c.verdict != "unattributed" && c.verdict != c.truth;
+    }
+  }
+  for (double m : options.magnitudes) {
+    int n = 0, ok = 0;
+    for (const auto& c : rep.cases) {
+      if (c.truth == "none" || c.truth == "missing" || c.magnitude != m) continue;
+      ++n;
+      ok += c.verdict == c.truth;
+    }
+    rep.recall.emplace_back(m, n ? static_cast<double>(ok) / n : 0.0);
+  }
+  rep.false_flag_rate = nulls ? static_cast<double>(null_flags) / nulls : 0.0;
+  rep.wrong_attribution_rate = attributable ? static_cast<double>(wrong) / attributable : 0.0;
+  return rep;
+}
+
+json to_json(const TwinReport& r) {
+  json cases = json::array();
+  for (const auto& c : r.cases) {
+    cases.push_back({{"truth", c.truth}, {"magnitude_sigma", c.magnitude}, {"achieved_sigma", c.achieved}, {"replicate", c.replicate},
+                     {"verdict", c.verdict}, {"selected", c.selected}, {"gap_flagged", c.gap_flagged},
+                     {"truth_score_p_adjusted", std::isfinite(c.top_score_p) ? json(c.top_score_p) : json(nullptr)}});
+  }
+  json recall = json::object();
+  for (const auto& [m, v] : r.recall) recall[std::to_string(static_cast<int>(m)) + "_sigma"] = v;
+  return {{"evaluator", r.evaluator}, {"confusion", {{"truth", r.truth_labels}, {"verdict", r.verdict_labels}, {"counts", r.confusion}}},
+          {"recall", recall}, {"false_flag_rate", r.false_flag_rate}, {"wrong_attribution_rate", r.wrong_attribution_rate},
+          {"targets", {{"recall_at_2_sigma", ">= 0.8"}, {"false_flag_rate", "<= 0.05"}, {"wrong_attribution_rate", "<= 0.10"}}},
+          {"cases", cases}};
+}
+
+}  // namespace regocal

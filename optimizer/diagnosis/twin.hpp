@@ -1,0 +1,51 @@
+#pragma once
+// Twin harness: synthetic measurement sets with a hidden effect of the library (or none, or an
+// effect missing from the library) at magnitudes that move the targets by m measurement sigma
+// (max over targets of |shift| / sigma = m), measurement noise added, diagnosed with the base model.
+// The right verdict is the hidden effect; for the null and missing-effect twins it is
+// 'unattributed'. The evaluator is the reduced lab model (optimizer/diagnosis/reduced_lab.hpp):
+// the engine's repose/pin_on_disc are too slow for hundreds of diagnoses on a shared machine.
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "optimizer/diagnosis/diagnosis.hpp"
+
+namespace regocal {
+
+struct TwinCase {
+  std::string truth;        // effect name, "none" or "missing"
+  double magnitude = 0;     // requested, in noise sigma
+  double achieved = 0;      // reached (less when the prior range ends first)
+  int replicate = 0;
+  std::string verdict;      // first accepted effect, or "unattributed"
+  std::vector<std::string> selected;
+  bool gap_flagged = false; // global chi-square test rejected the base model
+  double top_score_p = 1;   // adjusted p-value of the truth's score test (NaN for none/missing)
+};
+
+struct TwinOptions {
+  std::vector<double> magnitudes = {1, 2, 4};
+  int replicates = 1;  // noise realisations per (effect, magnitude)
+  unsigned long seed = 11;
+  int threads = 1;
+  std::function<void(const TwinCase&, int done, int total)> progress;
+};
+
+struct TwinReport {
+  std::string evaluator;
+  std::vector<TwinCase> cases;
+  std::vector<std::string> truth_labels, verdict_labels;
+  std::vector<std::vector<double>> confusion;  // counts [truth][verdict]
+  std::vector<std::pair<double, double>> recall;  // magnitude -> recall over library-effect twins
+  double false_flag_rate = 0;         // null twins with an accepted effect
+  double wrong_attribution_rate = 0;  // effect/missing twins with an accepted effect that is not the truth
+};
+
+// The diagnosis spec (JSON) of one twin: measured values = truth + noise; also used by the tests.
+json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double* achieved = nullptr);
+TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned long noise_seed, int threads = 1);
+TwinReport run_twin_matrix(const TwinOptions& options);
+json to_json(const TwinReport& report);
+
+}  // namespace regocal

@@ -1,0 +1,132 @@
+// The pin_on_disc experiment end to end on a tiny slice (coarse particles, a 3 mm pin, 2 mm of
+// sliding): the pin carries the applied pressure in steady state, its worn face stays
+// non-inverted, the same seed gives the same numbers, depth is proportional to k, and bad
+// configs are refused naming the field.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+#include "engine/experiments/experiment.hpp"
+
+using namespace regocal;
+
+namespace {
+
+json tiny_config() {
+  return json::parse(R"({
+    "experiment": "pin_on_disc",
+    "seed": 3,
+    "materials": {
+      "lhs1": {"density_kg_m3": 1300, "youngs_modulus_Pa": 3.5e8, "poisson_ratio": 0.25},
+      "ptfe": {"density_kg_m3": 2100, "youngs_modulus_Pa": 1.2e9, "poisson_ratio": 0.4},
+      "steel": {"density_kg_m3": 7950, "youngs_modulus_Pa": 2.0e11, "poisson_ratio": 0.3},
+      "side_wall": {"density_kg_m3": 7950, "youngs_modulus_Pa": 2.0e11, "poisson_ratio": 0.3}
+    },
+    "pairs": {
+      "lhs1-lhs1": {"restitution": 0.3, "sliding_friction": 0.1, "rolling_friction": 0.3},
+      "lhs1-ptfe": {"restitution": 0.3, "sliding_friction": 0.5, "rolling_friction": 0.3},
+      "lhs1-steel": {"restitution": 0.5, "sliding_friction": 0.5, "rolling_friction": 0.3},
+      "lhs1-side_wall": {"restitution": 0.3, "sliding_friction": 0.0},
+      "ptfe-steel": {"restitution": 0.3, "sliding_friction": 0.35}
+    },
+    "particles": {"material": "lhs1", "size_distribution": {"kind": "uniform", "min_radius_m": 0.00036, "max_radius_m": 0.00044}},
+    "pin": {"material": "ptfe", "pressure_Pa": 2e5, "length_m": 0.003, "slice_width_diameters": 3,
+            "front_height_diameters": 6, "dashpot_N_s_m": 100},
+    "disc": {"material": "steel", "sliding_speed_m_s": 0.1},
+    "cell": {"side_wall_material": "side_wall", "layer_thickness_diameters": 2, "feed_length_diameters": 6},
+    "wear": {"law": "shear_work", "volume_per_shear_work_m3_J": 1.3e-12, "acceleration_factor": 1e4, "apply_every_steps": 50},
+    "settle": {"min_time_s": 0.005, "max_time_s": 0.08, "pin_speed_m_s": 0.002, "kinetic_energy_per_particle_J": 1e-10},
+    "slide": {"distance_m": 0.002, "sample_interval_m": 0.0001, "steady_from_fraction": 0.5},
+    "lab": {"simulant": "LHS-1", "source": "dissertation Table 4.1", "run_distances_m": [12, 36, 90, 180],
+            "measured_mass_change_g": {"R2": 0.011, "R6": 0.009, "R15": -0.002, "R30": -0.016}},
+    "output": {"interval_s": 1.0}
+  })");
+}
+
+json run_tiny(json config, int threads = 1) {
+  RunContext ctx;
+  ctx.threads = threads;
+  return run_experiment(config, ctx);
+}
+
+}  // namespace
+
+TEST_CASE("pin_on_disc: steady normal stress on the pin equals the applied pressure; face non-inverted", "[pin_on_disc]") {
+  const json r = run_tiny(tiny_config());
+  REQUIRE(r["sliding_distance_m"].get<double>() == Approx(0.002).epsilon(0.01));
+  REQUIRE(r["mean_normal_stress_Pa"].get<double>() == Approx(2e5).epsilon(0.05));
+  REQUIRE(r["particles_in_contact"].get<double>() > 3);
+  REQUIRE(r["shear_work_J"].get<double>() > 0);
+  // Accelerated wear moved the face, but no triangle flipped.
+  REQUIRE(r["wear_depth_max_m"].get<double>() > 0);
+  REQUIRE(r["pin_mesh_non_inverted"].get<bool>());
+  REQUIRE(r["pin_min_normal_alignment"].get<double>() > 0.99);
+  // The volume is k_run times the accumulated shear work (eq. 2.41).
+  REQUIRE(r["wear_volume_m3"].get<double>() ==
+          Approx(r["wear_coefficient_m3_J"].get<double>() * r["shear_work_J"].get<double>()).epsilon(1e-9));
+  // Extrapolation: the mass change scales with the run distance and is a loss.
+  const json& p = r["predicted_mass_change_g"];
+  REQUIRE(p["R30"].get<double>() < 0);
+  REQUIRE(p["R30"].get<double>() / p["R2"].get<double>() == Approx(15.0).epsilon(1e-9));
+  REQUIRE(r["time_series"]["cof"].size() == r["time_series"]["sliding_distance_m"].size());
+}
+
+TEST_CASE("pin_on_disc: the same seed gives the same result, bitwise, at 1 and 2 threads", "[pin_on_disc]") {
+  json c = tiny_config();
+  c["slide"]["distance_m"] = 0.001;
+  c["slide"]["sample_interval_m"] = 0.0001;
+  const json a = run_tiny(c, 1), b = run_tiny(c, 2);
+  for (const char* key : {"cof_steady", "shear_work_J", "wear_volume_m3", "wear_depth_mean_m", "pin_displacement_m",
+                          "mean_normal_stress_Pa"})
+    REQUIRE(a[key].get<double>() == b[key].get<double>());
+  REQUIRE(a["steps"] == b["steps"]);
+  c["seed"] = 4;
+  const json d = run_tiny(c, 1);
+  REQUIRE(d["shear_work_J"].get<double>() != a["shear_work_J"].get<double>());
+}
+
+TEST_CASE("pin_on_disc: wear depth is proportional to k over four decades (issue point 5)", "[pin_on_disc]") {
+  std::vector<double> ks = {1e-13, 1e-12, 1e-11, 1e-10, 1e-9}, depths;
+  for (double k : ks) {
+    json c = tiny_config();
+    c["slide"]["distance_m"] = 0.001;
+    c["wear"]["volume_per_shear_work_m3_J"] = k;
+    c["wear"]["acceleration_factor"] = 1.0;
+    depths.push_back(run_tiny(c)["wear_depth_mean_m"].get<double>());
+  }
+  // Least squares through the origin d = c k, and R^2 of that fit.
+  double skd = 0, skk = 0, mean = 0;
+  for (std::size_t i = 0; i < ks.size(); ++i) skd += ks[i] * depths[i], skk += ks[i] * ks[i], mean += depths[i];
+  mean /= ks.size();
+  const double slope = skd / skk;
+  double ss_res = 0, ss_tot = 0;
+  for (std::size_t i = 0; i < ks.size(); ++i) {
+    ss_res += std::pow(depths[i] - slope * ks[i], 2);
+    ss_tot += std::pow(depths[i] - mean, 2);
+  }
+  REQUIRE(slope > 0);
+  REQUIRE(1 - ss_res / ss_tot > 0.999);
+  // depth / k is the same to 1% at every k (the small-k runs are not masked by the large-k point).
+  for (std::size_t i = 0; i < ks.size(); ++i) REQUIRE(depths[i] / ks[i] == Approx(slope).epsilon(0.01));
+}
+
+TEST_CASE("pin_on_disc: bad configs are refused naming the field", "[pin_on_disc]") {
+  json c = tiny_config();
+  c["pin"]["pressure_Pa"] = 5e7;
+  REQUIRE_THROWS_WITH(canonical_form(c), Catch::Contains("pin.pressure_Pa"));
+  c = tiny_config();
+  c["pairs"].erase("ptfe-steel");
+  REQUIRE_THROWS_WITH(run_tiny(c), Catch::Contains("pairs.ptfe-steel"));
+  c = tiny_config();
+  c["particles"]["count"] = 100;
+  REQUIRE_THROWS_WITH(canonical_form(c), Catch::Contains("particles.count"));
+  c = tiny_config();
+  c["wear"]["acceleration_factor"] = 0.5;
+  REQUIRE_THROWS_WITH(canonical_form(c), Catch::Contains("wear.acceleration_factor"));
+  c = tiny_config();
+  c["lab"]["measured_mass_change_g"].erase("R15");
+  REQUIRE_THROWS_WITH(canonical_form(c), Catch::Contains("lab.measured_mass_change_g.R15"));
+  c = tiny_config();
+  c["pin"]["slice_width_diamters"] = 3;  // a typo is not silently ignored
+  REQUIRE_THROWS_WITH(canonical_form(c), Catch::Contains("pin.slice_width_diamters"));
+}
