@@ -10,24 +10,10 @@ namespace regocal {
 
 namespace {
 
-std::vector<std::string> split_dotted(const std::string& dotted) {
-  std::vector<std::string> parts;
-  std::string cur;
-  for (char c : dotted) {
-    if (c == '.') {
-      parts.push_back(cur);
-      cur.clear();
-    } else {
-      cur += c;
-    }
-  }
-  parts.push_back(cur);
-  return parts;
-}
 
 // Finds a dotted key in a config; a pair `pairs.a-b` also matches `pairs.b-a` (as apply_override does).
 const json* find_config_key(const json& config, const std::string& dotted) {
-  auto parts = split_dotted(dotted);
+  auto parts = split_dotted_key(dotted);
   const json* node = &config;
   for (size_t i = 0; i < parts.size(); ++i) {
     if (!node->is_object() || parts[i].empty()) return nullptr;
@@ -62,7 +48,7 @@ std::map<std::string, json> read_overrides(const FieldReader& root, const std::s
     if (!spec.experiments.count(id)) r.fail(id, "names no experiment of this job; experiments are the keys of 'experiments'");
     if (!v.is_object()) r.fail(id, "must be an object of dotted.key: value overrides");
     for (auto it = v.begin(); it != v.end(); ++it) {
-      auto parts = split_dotted(it.key());
+      auto parts = split_dotted_key(it.key());
       if (std::find(parts.begin(), parts.end(), "") != parts.end()) {
         r.fail(id + "." + it.key(), "is not a valid dotted key");
       }
@@ -75,7 +61,7 @@ std::map<std::string, json> read_overrides(const FieldReader& root, const std::s
 }  // namespace
 
 const json* find_result_field(const json& result, const std::string& dotted) {
-  auto parts = split_dotted(dotted);
+  auto parts = split_dotted_key(dotted);
   const json* node = &result;
   for (const auto& p : parts) {
     if (!node->is_object()) return nullptr;

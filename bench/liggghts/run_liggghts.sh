@@ -11,6 +11,10 @@
 #   RESULTS_DIR  where repose final positions go (default bench/liggghts/results)
 #   REPOSE_MUS   sliding frictions for the repose runs (default "0.2 0.5 0.8")
 #   REPOSE_VARS  extra "-var name value" pairs for repose.in (default: "-var mur 0.1 -var v 0.01")
+#   REPOSE_SEEDS insertion seeds for the repose runs (default: empty = the deck's own 32452843, files
+#                final_positions_mu<MU>.txt); with seeds every (mu, seed) is run and the files are
+#                final_positions_mu<MU>_seed<S>.txt. LIGGGHTS wants primes > 10000, e.g.
+#                "32452843 49979687 67867967".
 #
 # Speed metric: particle-steps per second = N * steps / (LIGGGHTS "Loop time" of the timed
 # run), i.e. the wall time of the timed `run` alone; the process wall time (start-up,
@@ -26,11 +30,15 @@ LOG_DIR=${LOG_DIR:-$HERE/logs}
 RESULTS_DIR=${RESULTS_DIR:-$HERE/results}
 REPOSE_MUS=${REPOSE_MUS:-"0.2 0.5 0.8"}
 REPOSE_VARS=${REPOSE_VARS:-"-var mur 0.1 -var v 0.01"}
+REPOSE_SEEDS=${REPOSE_SEEDS:-}
 LIGGGHTS=${LIGGGHTS:-$(command -v liggghts || true)}
 
 die() { echo "run_liggghts.sh: $*" >&2; exit 2; }
 [[ "$NP" =~ ^[1-9][0-9]*$ ]] || die "NP must be an integer >= 1, got '$NP'"
 [[ "$REPEATS" =~ ^[1-9][0-9]*$ ]] || die "REPEATS must be an integer >= 1, got '$REPEATS'"
+for s in $REPOSE_SEEDS; do
+  [[ "$s" =~ ^[1-9][0-9]{4,}$ ]] || die "REPOSE_SEEDS entries must be integers > 10000 (primes), got '$s'"
+done
 case "$WHAT" in all|speed|cylinder|box|repose) ;; *)
   die "WHAT must be one of all|speed|cylinder|box|repose, got '$WHAT'";; esac
 [[ -n "$LIGGGHTS" && -x "$LIGGGHTS" ]] || die "no liggghts binary (apt-get install -y liggghts, or set LIGGGHTS)"
@@ -86,27 +94,32 @@ EOF
 }
 
 run_repose() {
-  local sum="$RESULTS_DIR/repose_summary_np${NP}.tsv"
-  printf 'mu\tnp\tload_1_5_15\twall_s\tangle_line\n' > "$sum"
+  local sum="$RESULTS_DIR/repose_summary_np${NP}${REPOSE_SEEDS:+_seeds}.tsv"
+  printf 'mu\tseed\tnp\tload_1_5_15\twall_s\tangle_line\n' > "$sum"
+  local seeds=${REPOSE_SEEDS:-default}
   for mu in $REPOSE_MUS; do
-    local dir="$LOG_DIR/repose_mu${mu}_np${NP}"
-    mkdir -p "$dir"
-    python3 "$HERE/make_cylinder_stl.py" "$dir/cyl.stl" --radius 0.010 --height 0.030 > "$dir/stl.txt"
-    local load t0 t1
-    load=$(cut -d' ' -f1-3 /proc/loadavg)
-    t0=$(now)
-    # shellcheck disable=SC2086  # REPOSE_VARS is a list of words on purpose
-    (cd "$dir" && "${LAUNCH[@]}" -in "$HERE/repose.in" -var mu "$mu" $REPOSE_VARS \
-        -var stl cyl.stl -var dumpfile final_dump.txt -log repose.log > repose.stdout 2>&1) \
-      || die "repose mu=$mu failed, see $dir/repose.stdout"
-    t1=$(now)
-    grep -q "REPOSE WARNING" "$dir/repose.log" && echo "repose mu=$mu: a settling stage hit its cap, see $dir/repose.log"
-    local out="$RESULTS_DIR/final_positions_mu${mu}.txt"
-    local angle
-    python3 "$HERE/repose_angle.py" "$dir/final_dump.txt" --out "$out" > "$dir/angle.txt"
-    angle=$(head -1 "$dir/angle.txt")
-    printf '%s\t%s\t%s\t%s\t%s\n' "$mu" "$NP" "$load" "$(elapsed "$t0" "$t1")" "$angle" >> "$sum"
-    tail -1 "$sum"
+    for seed in $seeds; do
+      local tag="mu${mu}" seedvar=()
+      if [[ "$seed" != default ]]; then tag="mu${mu}_seed${seed}"; seedvar=(-var seed "$seed"); fi
+      local dir="$LOG_DIR/repose_${tag}_np${NP}"
+      mkdir -p "$dir"
+      python3 "$HERE/make_cylinder_stl.py" "$dir/cyl.stl" --radius 0.010 --height 0.030 > "$dir/stl.txt"
+      local load t0 t1
+      load=$(cut -d' ' -f1-3 /proc/loadavg)
+      t0=$(now)
+      # shellcheck disable=SC2086  # REPOSE_VARS is a list of words on purpose
+      (cd "$dir" && "${LAUNCH[@]}" -in "$HERE/repose.in" -var mu "$mu" $REPOSE_VARS "${seedvar[@]}" \
+          -var stl cyl.stl -var dumpfile final_dump.txt -log repose.log > repose.stdout 2>&1) \
+        || die "repose $tag failed, see $dir/repose.stdout"
+      t1=$(now)
+      grep -q "REPOSE WARNING" "$dir/repose.log" && echo "repose $tag: a settling stage hit its cap, see $dir/repose.log"
+      local out="$RESULTS_DIR/final_positions_${tag}.txt"
+      local angle
+      python3 "$HERE/repose_angle.py" "$dir/final_dump.txt" --out "$out" > "$dir/angle.txt"
+      angle=$(head -1 "$dir/angle.txt")
+      printf '%s\t%s\t%s\t%s\t%s\t%s\n' "$mu" "$seed" "$NP" "$load" "$(elapsed "$t0" "$t1")" "$angle" >> "$sum"
+      tail -1 "$sum"
+    done
   done
 }
 

@@ -279,8 +279,7 @@ std::pair<std::string, std::string> split_pair_name(const std::string& field, co
   return {pair.substr(0, dash), pair.substr(dash + 1)};
 }
 
-void apply_override(json& config, const std::string& dotted_key, const json& value) {
-  if (dotted_key.empty()) throw ConfigError("--set", "empty key");
+std::vector<std::string> split_dotted_key(const std::string& dotted_key) {
   std::vector<std::string> parts;
   std::string cur;
   for (char c : dotted_key) {
@@ -292,6 +291,12 @@ void apply_override(json& config, const std::string& dotted_key, const json& val
     }
   }
   parts.push_back(cur);
+  return parts;
+}
+
+void apply_override(json& config, const std::string& dotted_key, const json& value) {
+  if (dotted_key.empty()) throw ConfigError("--set", "empty key");
+  const std::vector<std::string> parts = split_dotted_key(dotted_key);
   json* node = &config;
   for (size_t i = 0; i < parts.size(); ++i) {
     std::string part = parts[i];

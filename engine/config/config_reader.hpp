@@ -96,6 +96,9 @@ json load_json_file(const std::string& path);
 void apply_override(json& config, const std::string& assignment);
 void apply_override(json& config, const std::string& dotted_key, const json& value);
 
+// "a.b.c" -> {"a", "b", "c"} (empty components kept, so callers can reject them).
+std::vector<std::string> split_dotted_key(const std::string& dotted_key);
+
 // "steel" + "regolith" -> "regolith-steel": a pair is the same whichever order it is written in.
 std::string canonical_pair_name(const std::string& a, const std::string& b);
 // Splits "a-b" into its two material names; throws ConfigError for anything else.

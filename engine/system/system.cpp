@@ -104,7 +104,8 @@ void System::rebuild_lists(const std::vector<char>* remove) {
   const std::size_t n = p.size();
   position_at_build_ = p.position_m;
   pair_reaction_.assign(neighbors_.pairs().size(), Reaction{});
-  pair_active_.assign(neighbors_.pairs().size(), 0);
+  pair_active_.resize(neighbors_.pairs().size());
+  for (std::size_t k = 0; k < pair_active_.size(); ++k) pair_active_[k] = neighbors_.pairs().history[k].touching;
   for (auto& f : plane_particle_force_) f.assign(n, Vec3{});
   for (auto& f : cylinder_particle_force_) f.assign(n, Vec3{});
 
@@ -160,13 +161,12 @@ void System::compute_forces() {
       const double r_j = p.radius_m[j];
       const double dist2 = norm2(d);
       const double touch = r_i + r_j + range_m_;
-      if (dist2 >= touch * touch && !hist[k].touching) {
-        pair_active_[k] = 0;
-        continue;
-      }
+      // pair_active_ holds last step's contact state (a byte per pair), so idle neighbour pairs never
+      // touch their 64-byte history.
+      if (dist2 >= touch * touch && !pair_active_[k]) continue;
       const double dist = std::sqrt(dist2);
       ContactGeometry g;
-      g.normal = d / dist;
+      g.normal = d * (1.0 / dist);
       g.overlap_m = r_i + r_j - dist;
       const double a_i = r_i - 0.5 * std::max(g.overlap_m, 0.0), a_j = r_j - 0.5 * std::max(g.overlap_m, 0.0);
       const Vec3 w_j = p.angular_velocity_rad_s[j];

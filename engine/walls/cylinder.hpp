@@ -33,7 +33,7 @@ inline bool cylinder_gap(const CylinderWall& w, const Vec3& center, double radiu
   if (s >= 0 && s <= w.height_m && inner > 0 && rho2 < inner * inner) return false;
   const double rho = std::sqrt(rho2);
   if (rho <= 0) return false;
-  const Vec3 e_r = radial / rho;
+  const Vec3 e_r = radial * (1.0 / rho);
   if (s >= 0 && s <= w.height_m) {
     if (rho > w.radius_m) return false;
     gap_m = (w.radius_m - rho) - radius;
@@ -47,7 +47,7 @@ inline bool cylinder_gap(const CylinderWall& w, const Vec3& center, double radiu
   const double dist = norm(v);
   if (dist <= 0 || dist > radius + radius) return false;
   gap_m = dist - radius;
-  normal = v / dist;
+  normal = v * (1.0 / dist);
   return true;
 }
 

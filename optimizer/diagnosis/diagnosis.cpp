@@ -844,10 +844,28 @@ DiagnosisReport Diagnosis::run() {
     if (rep.effects[a].p_value != rep.effects[b].p_value) return rep.effects[a].p_value < rep.effects[b].p_value;
     return rep.effects[a].score > rep.effects[b].score;
   });
+  // Candidates for the full refit: the top `max_refits` by score p-value. The score test is
+  // linearised at the incumbent; when the base model is rejected (global chi-square or a flagged
+  // group) a nonlinear base model may have absorbed the effect by moving its parameters far
+  // (sliding friction up the flat end of the repose law, for rolling resistance), so the top
+  // candidates are refitted even without a significant score. Acceptance stays with the refit
+  // criteria (delta BIC, held-out shrinkage, groups, bounds).
+  bool any_flag = rep.gap_map.misfit;
+  for (const auto& g : rep.gap_map.groups) any_flag = any_flag || g.flagged;
+  bool any_significant = false;
+  for (const auto& v : rep.effects) any_significant = any_significant || v.significant;
+  const bool screen_all = any_flag || any_significant;
   std::vector<size_t> candidates;
   for (size_t i : order) {
-    if (rep.effects[i].significant && static_cast<int>(candidates.size()) < spec_.max_refits) candidates.push_back(i);
-    else if (!rep.effects[i].significant) rep.effects[i].reason = "score test not significant (adjusted p " + std::to_string(rep.effects[i].p_adjusted) + ")";
+    const EffectVerdict& v = rep.effects[i];
+    bool eligible = v.dof > 0 && (v.significant || screen_all);
+    if (eligible && static_cast<int>(candidates.size()) < spec_.max_refits) {
+      candidates.push_back(i);
+    } else {
+      rep.effects[i].reason = !screen_all ? "score test not significant (adjusted p " + std::to_string(v.p_adjusted) + ") and the base model is not rejected"
+                              : v.dof == 0 ? "absorbed entirely by the base parameters on this data (no score degrees of freedom)"
+                                           : "not among the top " + std::to_string(spec_.max_refits) + " score candidates (adjusted p " + std::to_string(v.p_adjusted) + ")";
+    }
   }
   std::vector<size_t> all(n_);
   for (size_t i = 0; i < n_; ++i) all[i] = i;

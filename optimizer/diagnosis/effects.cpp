@@ -120,7 +120,8 @@ std::vector<Effect> effect_library(const std::string& regolith_material) {
     e.needs_dem_runs = false;
     // Sections 4.1-4.3: lift between 10 and 50 m, up to -0.5 mm (LHS-1) / -0.7 mm (LMS-1).
     e.parameters = {{"lift_m", "m", 0.0, 0.0, 1.5e-3, false, false}, {"growth_length_m", "m", 10.0, 1.0, 100.0, true, true}};
-    e.fields = {"pin_displacement_m"};
+    // The simulated window's displacement and its extrapolation to the lab's run lengths.
+    e.fields = {"pin_displacement_m", "predicted_pin_displacement_m"};
     e.covariate = "sliding_distance_m";
     e.term = [](const std::vector<double>& p, const ObservationContext& ctx) {
       return -p[0] * (1.0 - std::exp(-covariate(ctx, "sliding_distance_m") / p[1]));

@@ -50,10 +50,14 @@ json reduced_lab_result(const json& config, bool seed_scatter) {
     double cof = 0.05 + 0.4 * mu_p;
     double wr = cof * 12.8;  // J/m
     double scatter = 1.0 + noise(0.02);
-    json m = json::object();
+    json m = json::object(), d = json::object();
     const char* labels[4] = {"R2", "R6", "R15", "R30"};
     const double s[4] = {12, 36, 90, 180};
-    for (int i = 0; i < 4; ++i) m[labels[i]] = -2100.0 * k * wr * s[i] * 1e3 * scatter;
+    for (int i = 0; i < 4; ++i) {
+      m[labels[i]] = -2100.0 * k * wr * s[i] * 1e3 * scatter;
+      d[labels[i]] = k * wr * s[i] / 64e-6 * scatter;  // worn height = volume / pin face area
+    }
+    r["predicted_pin_displacement_m"] = d;
     r["cof_steady"] = cof + noise(0.005);
     r["shear_work_rate_J_per_m"] = {{"full_pin", wr}};
     r["predicted_mass_change_g"] = m;

@@ -14,7 +14,9 @@
 //    signature over the read-outs), not fitted to DEM runs.
 //  pin_on_disc: cof_steady = 0.05 + 0.4 mu_pin; shear work rate W' = cof * 12.8 N (0.2 MPa on 8 x 8 mm);
 //    predicted_mass_change_g.Rk = -rho_PTFE k W' s_k (Archard on shear work, s = 12, 36, 90, 180 m);
-//    pin_displacement_m = k W' s_run / A_pin over the simulated 10 mm.
+//    pin_displacement_m = k W' s_run / A_pin over the simulated 10 mm;
+//    predicted_pin_displacement_m.Rk = k W' s_k / A_pin (the worn height at the end of run k, the
+//    displacement time series the lab records, read at the run lengths).
 // Seed-to-seed scatter: normal, sd 0.4 deg per angle, 0.003 packing, 0.005 cof, 2 % of the mass change,
 // seeded by the config (seed and parameters) like a DEM run.
 #include "engine/evaluator/evaluator.hpp"

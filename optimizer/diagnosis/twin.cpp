@@ -22,23 +22,34 @@ struct TwinTarget {
   const char* lab_operator;  // "" = none
 };
 
-// The lab's target structure (configs/jobs/diagnose_lhs1.json) plus the heap's apex angle and the
-// poured packing, which the twin design adds so that rolling resistance, cohesion and width can be
-// told from sliding friction. Sigmas: standard errors of the lab means where replicates exist.
+// The lab's target structure (configs/jobs/diagnose_lhs1.json) read as the lab recorded it: the
+// friction and displacement time series at several sliding distances (not one number each), the
+// pin mass at R2..R30, the repose heap read with h/r and by the lab's bottom slope, plus the heap's
+// apex angle and the poured packing, which separate rolling resistance, cohesion and the size
+// width from sliding friction. Sigmas: standard errors of the lab means where replicates exist,
+// reading precision of the figures otherwise (docs/diagnosis.md, "Twin design").
 const std::vector<TwinTarget>& twin_targets() {
-  static const std::vector<TwinTarget> t = {
-      {"repose h/r", "repose", "angles_deg.h_over_r", 0.63, "deg", "repose", 5, -1, ""},
-      {"repose bottom slope", "repose", "angles_deg.h_over_r", 1.3, "deg", "repose", 10, -1, "bottom"},
-      {"repose apex", "repose", "angles_deg.top", 1.0, "deg", "repose", 0, -1, ""},
-      {"poured packing", "repose", "column_packing_fraction", 0.01, "1", "packing", 0, -1, ""},
-      {"mass R2", "pin", "predicted_mass_change_g.R2", 0.003, "g", "pin mass", 0, 12, ""},
-      {"mass R6", "pin", "predicted_mass_change_g.R6", 0.003, "g", "pin mass", 0, 36, ""},
-      {"mass R15", "pin", "predicted_mass_change_g.R15", 0.003, "g", "pin mass", 0, 90, ""},
-      {"mass R30", "pin", "predicted_mass_change_g.R30", 0.003, "g", "pin mass", 0, 180, ""},
-      {"cof run-in", "pin", "cof_steady", 0.03, "1", "friction", 0, 1, ""},
-      {"cof steady", "pin", "cof_steady", 0.03, "1", "friction", 0, 100, ""},
-      {"pin lift", "pin", "pin_displacement_m", 1e-4, "m", "displacement", 0, 30, ""},
-  };
+  static const std::vector<TwinTarget> t = [] {
+    std::vector<TwinTarget> v = {
+        {"repose h/r", "repose", "angles_deg.h_over_r", 0.63, "deg", "repose", 5, -1, ""},
+        {"repose bottom slope", "repose", "angles_deg.h_over_r", 1.3, "deg", "repose", 10, -1, "bottom"},
+        {"repose apex", "repose", "angles_deg.top", 1.0, "deg", "repose", 0, -1, ""},
+        {"poured packing", "repose", "column_packing_fraction", 0.005, "1", "packing", 0, -1, ""},
+        {"mass R2", "pin", "predicted_mass_change_g.R2", 0.003, "g", "pin mass", 0, 12, ""},
+        {"mass R6", "pin", "predicted_mass_change_g.R6", 0.003, "g", "pin mass", 0, 36, ""},
+        {"mass R15", "pin", "predicted_mass_change_g.R15", 0.003, "g", "pin mass", 0, 90, ""},
+        {"mass R30", "pin", "predicted_mass_change_g.R30", 0.003, "g", "pin mass", 0, 180, ""},
+        {"displacement R2", "pin", "predicted_pin_displacement_m.R2", 2e-5, "m", "displacement", 0, 12, ""},
+        {"displacement R6", "pin", "predicted_pin_displacement_m.R6", 2e-5, "m", "displacement", 0, 36, ""},
+        {"displacement R15", "pin", "predicted_pin_displacement_m.R15", 2e-5, "m", "displacement", 0, 90, ""},
+        {"displacement R30", "pin", "predicted_pin_displacement_m.R30", 2e-5, "m", "displacement", 0, 180, ""},
+    };
+    // The friction time series, read at doubling distances (the run-in lasts the first 8-10 m).
+    static const char* names[8] = {"cof at 0.5 m", "cof at 1 m", "cof at 2 m", "cof at 4 m", "cof at 8 m", "cof at 16 m", "cof at 32 m", "cof at 64 m"};
+    double s = 0.5;
+    for (int i = 0; i < 8; ++i, s *= 2) v.push_back({names[i], "pin", "cof_steady", 0.03, "1", "friction", 0, s, ""});
+    return v;
+  }();
   return t;
 }
 
@@ -90,25 +101,36 @@ std::vector<double> truth_values(const std::string& hidden, double a) {
   if (hidden == "missing") {
     // Not in the library: grain interlocking that steepens the apex and loosens the packing while
     // the bottom slope stays (a signature no library effect has), in sigma units times a.
-    const double pattern[11] = {-0.3, 0, 1.0, -0.8, 0, 0, 0, 0, 0, 0, 0};
-    for (size_t i = 0; i < y.size(); ++i) y[i] += a * pattern[i] * twin_targets()[i].sigma;
+    const std::map<std::string, double> pattern = {{"repose h/r", -0.3}, {"repose apex", 1.0}, {"poured packing", -0.8}};
+    for (size_t i = 0; i < y.size(); ++i) {
+      auto it = pattern.find(twin_targets()[i].name);
+      if (it != pattern.end()) y[i] += a * it->second * twin_targets()[i].sigma;
+    }
   }
   return y;
 }
 
 }  // namespace
 
-json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double* achieved) {
+json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double* achieved, double* peak) {
   const auto& tt = twin_targets();
   std::vector<double> y0 = truth_values("none", 0.0);
   std::vector<double> y = y0;
-  double reached = 0.0;
+  double reached = 0.0, peak_reached = 0.0;
   if (hidden != "none" && magnitude > 0) {
-    auto shift = [&](double a) {
+    // Magnitude: the RMS shift, in measurement sigma, over the targets the effect moves at all
+    // (its signature measurements). The largest single shift is reported beside it (peak).
+    auto shift = [&](double a, double* peak = nullptr) {
       std::vector<double> ya = truth_values(hidden, a);
-      double mx = 0;
-      for (size_t i = 0; i < ya.size(); ++i) mx = std::max(mx, std::abs(ya[i] - y0[i]) / tt[i].sigma);
-      return mx;
+      double mx = 0, ss = 0;
+      int moved = 0;
+      for (size_t i = 0; i < ya.size(); ++i) {
+        double d = std::abs(ya[i] - y0[i]) / tt[i].sigma;
+        mx = std::max(mx, d);
+        if (d > 1e-9) ss += d * d, ++moved;
+      }
+      if (peak) *peak = mx;
+      return moved ? std::sqrt(ss / moved) : 0.0;
     };
     double lo = 0, hi = 1.0;
     if (hidden != "missing") {
@@ -129,9 +151,10 @@ json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned l
       a = 0.5 * (l + h);
     }
     y = truth_values(hidden, a);
-    reached = shift(a);
+    reached = shift(a, &peak_reached);
   }
   if (achieved) *achieved = reached;
+  if (peak) *peak = peak_reached;
   SeededRandom rng(noise_seed);
   json targets = json::array(), info = json::object();
   for (size_t i = 0; i < tt.size(); ++i) {
@@ -160,7 +183,7 @@ TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned lon
   TwinCase c;
   c.truth = hidden;
   c.magnitude = magnitude;
-  json j = twin_diagnosis_spec(hidden, magnitude, noise_seed, &c.achieved);
+  json j = twin_diagnosis_spec(hidden, magnitude, noise_seed, &c.achieved, &c.peak);
   DiagnosisSpec spec = parse_diagnosis_spec(j, ".", JobSpecOptions{false});
   ReducedLabEvaluator ev;
   DiagnosisOptions o;
@@ -232,7 +255,7 @@ TwinReport run_twin_matrix(const TwinOptions& options) {
 json to_json(const TwinReport& r) {
   json cases = json::array();
   for (const auto& c : r.cases) {
-    cases.push_back({{"truth", c.truth}, {"magnitude_sigma", c.magnitude}, {"achieved_sigma", c.achieved}, {"replicate", c.replicate},
+    cases.push_back({{"truth", c.truth}, {"magnitude_sigma", c.magnitude}, {"achieved_sigma", c.achieved}, {"peak_sigma", c.peak}, {"replicate", c.replicate},
                      {"verdict", c.verdict}, {"selected", c.selected}, {"gap_flagged", c.gap_flagged},
                      {"truth_score_p_adjusted", std::isfinite(c.top_score_p) ? json(c.top_score_p) : json(nullptr)}});
   }

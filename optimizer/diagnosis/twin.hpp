@@ -1,7 +1,7 @@
 #pragma once
 // Twin harness: synthetic measurement sets with a hidden effect of the library (or none, or an
 // effect missing from the library) at magnitudes that move the targets by m measurement sigma
-// (max over targets of |shift| / sigma = m), measurement noise added, diagnosed with the base model.
+// (RMS over the targets the effect moves of |shift| / sigma = m), measurement noise added, diagnosed with the base model.
 // The right verdict is the hidden effect; for the null and missing-effect twins it is
 // 'unattributed'. The evaluator is the reduced lab model (optimizer/diagnosis/reduced_lab.hpp):
 // the engine's repose/pin_on_disc are too slow for hundreds of diagnoses on a shared machine.
@@ -16,7 +16,8 @@ namespace regocal {
 struct TwinCase {
   std::string truth;        // effect name, "none" or "missing"
   double magnitude = 0;     // requested, in noise sigma
-  double achieved = 0;      // reached (less when the prior range ends first)
+  double achieved = 0;      // reached (less when the prior range ends first): RMS shift / sigma over the moved targets
+  double peak = 0;          // the largest single-target shift / sigma
   int replicate = 0;
   std::string verdict;      // first accepted effect, or "unattributed"
   std::vector<std::string> selected;
@@ -43,7 +44,8 @@ struct TwinReport {
 };
 
 // The diagnosis spec (JSON) of one twin: measured values = truth + noise; also used by the tests.
-json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double* achieved = nullptr);
+json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double* achieved = nullptr,
+                         double* peak = nullptr);
 TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned long noise_seed, int threads = 1);
 TwinReport run_twin_matrix(const TwinOptions& options);
 json to_json(const TwinReport& report);

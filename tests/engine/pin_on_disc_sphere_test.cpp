@@ -1,6 +1,6 @@
 // The wear bookkeeping of the pin-on-disc experiment on a case with a closed-form answer: one
-// sphere pressed by a load-controlled, wear-enabled plate (the pin) onto a frictionless disc, held
-// in place while the plate slides over it. Then every step the contact slides at v with
+// sphere pressed by a load-controlled, wear-enabled plate (the pin) onto a disc whose friction and
+// rolling resistance keep it in place while the plate slides over it. Then every step the contact slides at v with
 // |F_t| = mu F, so the shear work is W = mu F L (L = v t) and the Archard volume is V = k W
 // (seed eq. 2.41); the wear lies on the triangles along the track. Also: the pin mesh builder and
 // a worn pin face staying non-inverted.
@@ -24,7 +24,9 @@ MaterialTable sphere_table(double mu_pin) {
             {"steel", {{"density_kg_m3", 7950}, {"youngs_modulus_Pa", 2e11}, {"poisson_ratio", 0.3}}}};
   json p = {{"a-a", {{"restitution", 0.3}, {"sliding_friction", 0.3}}},
             {"a-ptfe", {{"restitution", 0.3}, {"sliding_friction", mu_pin}}},
-            {"a-steel", {{"restitution", 0.3}, {"sliding_friction", 0.0}}}};
+            // The disc keeps the sphere in place: static friction 0.9 > mu_pin, and a rolling limit
+            // mu_r r F = r F above the torque 2 r mu_pin F of the pin's friction about the disc contact.
+            {"a-steel", {{"restitution", 0.3}, {"sliding_friction", 0.9}, {"rolling_friction", 1.0}}}};
   return MaterialTable::from_config(FieldReader(m, "materials", nullptr), FieldReader(p, "pairs", nullptr));
 }
 
@@ -59,15 +61,9 @@ TEST_CASE("one sphere under a load-controlled sliding pin: W = mu F L and V = k 
   const int m = sys.add_mesh(std::move(pin));
   sys.validate_pairs();
   MeshWall& mw = sys.mesh(m);
-  auto hold = [&] {  // the sphere is held: no x/y motion, no spin (z stays free)
-    sys.particles().velocity_m_s[0].x = 0;
-    sys.particles().velocity_m_s[0].y = 0;
-    sys.particles().angular_velocity_rad_s[0] = {};
-  };
   // Press until the pin is at rest on the sphere.
   for (int i = 0; i < 40000; ++i) {
     sys.step();
-    hold();
   }
   REQUIRE(mw.contact_force_N.z == Approx(F).epsilon(1e-3));
   // Slide the pin at -v in x (the sphere moves +v relative to it) with wear on.
@@ -80,7 +76,6 @@ TEST_CASE("one sphere under a load-controlled sliding pin: W = mu F L and V = k 
   long steps = 0;
   while (sys.time_s() - t0 < 0.1) {  // 5 mm of sliding
     sys.step();
-    hold();
     force_time += mw.contact_force_N.z * s.time_step_s;
     ++steps;
     if (steps % 500 == 0) apply_wear(mw.mesh, mw.wear, mw.wear_model);
@@ -104,6 +99,8 @@ TEST_CASE("one sphere under a load-controlled sliding pin: W = mu F L and V = k 
   REQUIRE(on_track / summary.total_volume_m3 > 0.99);
   // The pin followed the load only in z: its x velocity is the imposed one.
   REQUIRE(mw.mesh.velocity_m_s.x == -v);
+  // The sphere stayed put (it did not roll away with the pin): its shift is the elastic spring travel.
+  REQUIRE(std::abs(sys.particles().position_m[0].x) < 0.1 * r);  // elastic tangential + rolling springs only
   for (int t = 0; t < mw.mesh.triangle_count(); ++t) REQUIRE(dot(mw.mesh.normals[t], mw.mesh.reference_normals[t]) > 0.999);
 }
 
