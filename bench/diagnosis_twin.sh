@@ -1,6 +1,6 @@
 #!/bin/sh
 # Full twin matrix of the model-gap diagnosis (5 noise realisations per cell) on the reduced lab
-# model; results go to docs/diagnosis.md by hand from twin.json. Usage: bench/diagnosis_twin.sh BUILD_DIR [OUT]
+# model (about 17 CPU minutes); results go to docs/diagnosis.md by hand from twin.json. Usage: bench/diagnosis_twin.sh BUILD_DIR [OUT]
 set -eu
 BUILD=${1:?build dir}
 OUT=${2:-diagnosis-twin-full}

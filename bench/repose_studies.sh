@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Angle-of-repose studies with the quick fidelity (results and commands in docs/repose.md).
 # Usage: bench/repose_studies.sh [STUDY ...]   (default: all)
-#   STUDY in: timing seeds standard friction_rolling friction rolling surface_energy lift_speed
+#   STUDY in: means timing seeds standard friction_rolling friction rolling surface_energy lift_speed
 #             wall_friction fill_height liggghts liggghts_walls liggghts_lift
 # Environment: REGOCAL (binary, default build-repose2/service/regocal), OUT (default /tmp/repose_studies),
 #              JOBS (concurrent runs, default 2), THREADS (total threads, default 2, so 1 per run),
@@ -19,8 +19,9 @@ CFG="$ROOT/configs/experiments/repose_quick.json"
 PP="pairs.lhs1-lhs1"
 mkdir -p "$OUT"
 
-# seed_mean SWEEP.csv OUT_MEAN.csv: mean over seeds per swept value. A mean row is valid only when
-# every seed's heap was valid for the band operators; NaN angles are left out of their mean.
+# seed_mean SWEEP.csv OUT_MEAN.csv: mean over seeds per swept value. h/r is averaged over every seed
+# (it is defined on every heap); the band operators (bottom, top, sides) only over the seeds whose
+# heap was valid for them (NaN when none was). A mean row is valid when at least one seed was.
 seed_mean() {
   python3 - "$1" "$2" <<'EOF'
 import csv, math, statistics, sys
@@ -35,10 +36,12 @@ with open(sys.argv[2], "w", newline="") as f:
     w = csv.writer(f)
     w.writerow([key, "seed", "valid"] + cols)
     for v, g in groups.items():
-        out = [v, "mean", 1 if all(r["valid"] == "1" for r in g) else 0]
+        out = [v, "mean", 1 if any(r["valid"] == "1" for r in g) else 0]
         line = []
         for c in cols:
-            xs = [float(r[c]) for r in g if r[c] not in ("", "nan") and math.isfinite(float(r[c]))]
+            band = c.startswith("angle_") and c != "angle_h_over_r_deg"
+            xs = [float(r[c]) for r in g if r[c] not in ("", "nan") and math.isfinite(float(r[c]))
+                  and (not band or r["valid"] == "1")]
             m = statistics.mean(xs) if xs else float("nan")
             out.append(m)
             if c.startswith("angle_h_over_r") or c.startswith("angle_bottom") or c == "wall_s" or c == "particles_lost":
@@ -58,6 +61,13 @@ sweep() {  # sweep NAME PARAM VALUES [extra args...]
   seed_mean "$OUT/$name/sweep.csv" "$OUT/${name}_mean.csv" | tee -a "$OUT/$name.txt"
 }
 
+# Recompute OUT/NAME_mean.csv (and print the seed means) for every OUT/NAME/sweep.csv present.
+study_means() {
+  for f in "$OUT"/*/sweep.csv; do
+    local name; name=$(basename "$(dirname "$f")")
+    echo "== $name"; seed_mean "$f" "$OUT/${name}_mean.csv"
+  done
+}
 # Quick baseline wall / CPU time: 3 runs each at 1 and 2 threads, one at a time.
 study_timing() {
   for t in 1 2; do for i in 1 2 3; do
@@ -96,7 +106,8 @@ study_liggghts() {
   sweep liggghts "$PP.sliding_friction" 0.2,0.5,0.8 --set "$PP.surface_energy_J_m2=0"
   for f in "$ROOT"/bench/liggghts/results/final_positions_mu*.txt; do
     local b; b=$(basename "$f" .txt)
-    "$REGOCAL" readout "$f" --out "$OUT/readout_$b" > "$OUT/readout_$b.json"
+    # readout exits 1 when the heap is invalid for the band operators; its JSON is still written.
+    "$REGOCAL" readout "$f" --out "$OUT/readout_$b" > "$OUT/readout_$b.json" || true
   done
 }
 LIG_WALLS=(--set materials.steel_tube.youngs_modulus_Pa=1e6 --set materials.steel_tube.poisson_ratio=0.25

@@ -36,7 +36,13 @@ double unit_derivative(const ParameterSpec& p, double u) {
 // Result fields that describe the run, not the physics: never proposed as targets.
 bool bookkeeping_field(const std::string& f) {
   static const std::set<std::string> names = {"particles", "steps", "simulated_s", "wall_s", "threads", "seed"};
-  return names.count(f) > 0 || f.find("seed") != std::string::npos;
+  // Read-out internals (how many points a regression used, the band it used, bin widths) and
+  // particle counts change with a parameter but are not measurable quantities of the lab test.
+  static const std::set<std::string> leaves = {"points", "particle_count", "bin_width_m", "radius_min_m", "radius_max_m",
+                                               "time_step_s", "rayleigh_time_step_s", "intercept_m"};
+  const std::string leaf = f.substr(f.rfind('.') == std::string::npos ? 0 : f.rfind('.') + 1);
+  return names.count(f) > 0 || f.find("seed") != std::string::npos || leaves.count(leaf) > 0 || leaf.rfind("particles", 0) == 0 ||
+         f.rfind("stages", 0) == 0;
 }
 
 std::string fmt(double v, int precision = 4) {
@@ -247,8 +253,12 @@ std::string ridge_breaker(const JobSpec& spec, const Runner& runner, const Eigen
   std::string names;
   for (const auto& p : ridge_params) names += (names.empty() ? "" : " and ") + p;
   std::ostringstream s;
-  s << "The targets constrain " << names << " only in combination (their gradients are nearly perpendicular to the ridge direction, |cos| <= "
-    << fmt(target_cosine, 2) << "). ";
+  if (ridge_params.size() == 1) {
+    s << "The targets do not constrain " << names << " at the optimum (no target changes along it, |cos| <= " << fmt(target_cosine, 2) << "). ";
+  } else {
+    s << "The targets constrain " << names << " only in combination (their gradients are nearly perpendicular to the ridge direction, |cos| <= "
+      << fmt(target_cosine, 2) << "). ";
+  }
   if (!candidates.empty() && candidates.front().cosine > std::max(0.2, 3.0 * target_cosine)) {
     const auto& c = candidates.front();
     s << "A measured target on '" << c.field << "' of experiment '" << c.experiment << "' would break it: its sensitivity points "

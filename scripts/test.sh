@@ -4,6 +4,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+# Tests run two at a time (ctest -j): idle OpenMP threads must sleep, not spin, or two test
+# processes with two threads each starve each other on a 2-core machine.
+export OMP_WAIT_POLICY=PASSIVE
 jobs=$(nproc 2>/dev/null || echo 2)
 ctest --test-dir build --output-on-failure -j"$jobs"
 if [ -f tests/service/integration.sh ]; then

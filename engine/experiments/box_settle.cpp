@@ -39,12 +39,6 @@ BoxSettleConfig read(const json& config, json* resolved) {
   return c;
 }
 
-json resolve(const json& config) {
-  json resolved = json::object();
-  read(config, &resolved);
-  return resolved;
-}
-
 json run(const json& resolved, const RunContext& ctx) {
   BoxSettleConfig c = read(resolved, nullptr);
   SystemSettings settings = c.setup.settings;
@@ -114,7 +108,7 @@ json run(const json& resolved, const RunContext& ctx) {
 }  // namespace
 
 const Experiment& box_settle_experiment() {
-  static const Experiment e{"box_settle", "particles settle under gravity in a closed box", resolve, run};
+  static const Experiment e{"box_settle", "particles settle under gravity in a closed box", resolve_by_reading<read>, run};
   return e;
 }
 

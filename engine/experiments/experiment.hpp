@@ -37,6 +37,15 @@ struct Experiment {
   json (*run)(const json& resolved_config, const RunContext& context);
 };
 
+// The `resolve` of an experiment whose `read(config, resolved*)` validates a config and records the
+// canonical form as it goes (FieldReader does the recording): one definition for all experiments.
+template <auto Read>
+json resolve_by_reading(const json& config) {
+  json resolved = json::object();
+  Read(config, &resolved);
+  return resolved;
+}
+
 // All experiments the engine knows ("box_settle", "repose", "pin_on_disc", ...).
 const std::vector<Experiment>& experiments();
 // Throws ConfigError on field "experiment" when the name is unknown.

@@ -137,12 +137,6 @@ PinOnDiscConfig read(const json& config, json* resolved) {
   return c;
 }
 
-json resolve(const json& config) {
-  json resolved = json::object();
-  read(config, &resolved);
-  return resolved;
-}
-
 struct Fit {
   double slope = 0, intercept = 0, r2 = 0;
 };
@@ -557,7 +551,7 @@ json run(const json& resolved, const RunContext& ctx) {
 
 const Experiment& pin_on_disc_experiment() {
   static const Experiment e{"pin_on_disc", "a load-controlled PTFE pin slice worn by simulant dragged under it by a sliding disc",
-                            resolve, run};
+                            resolve_by_reading<read>, run};
   return e;
 }
 

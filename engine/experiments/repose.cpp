@@ -141,12 +141,6 @@ ReposeConfig read(const json& input, json* resolved) {
   return c;
 }
 
-json resolve(const json& config) {
-  json resolved = json::object();
-  read(config, &resolved);
-  return resolved;
-}
-
 double round_to(double v, double q) { return std::round(v / q) * q; }
 
 double heap_top_m(const Particles& p) {
@@ -321,7 +315,7 @@ json run(const json& resolved, const RunContext& ctx) {
 }  // namespace
 
 const Experiment& repose_experiment() {
-  static const Experiment e{"repose", "cylinder-lift angle of repose on a finite plate (seed 4.4.1-4.4.2)", resolve,
+  static const Experiment e{"repose", "cylinder-lift angle of repose on a finite plate (seed 4.4.1-4.4.2)", resolve_by_reading<read>,
                             run};
   return e;
 }

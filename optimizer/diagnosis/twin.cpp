@@ -176,7 +176,7 @@ json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned l
                  {"keys", {{{"experiment", "pin"}, {"key", "wear.volume_per_shear_work_m3_J"}}}}}}},
               {"targets", targets}, {"budget", 60}, {"seed", 5}, {"batch_size", 2}};
   return {{"name", "twin " + hidden + " at " + std::to_string(magnitude) + " sigma"}, {"simulant", "reduced model"},
-          {"job", job}, {"targets", info}, {"seeds", 5}, {"max_refits", 3}, {"max_effects", 3}};
+          {"job", job}, {"targets", info}, {"seeds", 5}, {"max_refits", 7}, {"max_effects", 3}};
 }
 
 TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned long noise_seed, int threads) {

@@ -1,7 +1,7 @@
 // regocal diagnose-twin [--quick] [--out DIR] [--replicates N]
 // The twin harness (optimizer/diagnosis/twin.hpp) on the reduced lab model: hidden effects at 1, 2
 // and 4 noise sigma, null and missing-effect twins; writes twin.json and twin_confusion.svg.
-// --quick: one noise realisation per cell (the CI matrix); default: 5.
+// --quick: one noise realisation per cell (the CI matrix, tests/optimizer/diagnosis_twin_test.cpp); default: 5.
 #include <filesystem>
 #include <iostream>
 

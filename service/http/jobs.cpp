@@ -4,14 +4,26 @@
 #include <cmath>
 
 #include "optimizer/calibration.hpp"
+#include "optimizer/diagnosis/diagnosis.hpp"
 
 namespace regocal::http {
 
 JobKind job_kind(const json& spec) {
-  return spec.is_object() && spec.size() == 1 && spec.contains("simulation") ? JobKind::simulation : JobKind::calibration;
+  if (spec.is_object() && spec.size() == 1 && spec.contains("simulation")) return JobKind::simulation;
+  // The copied "simulant" lets GET /v1/jobs?simulant= style filters and the jobs table see it.
+  if (spec.is_object() && spec.contains("diagnosis") && (spec.size() == 1 || (spec.size() == 2 && spec.contains("simulant")))) {
+    return JobKind::diagnosis;
+  }
+  return JobKind::calibration;
 }
 
 json simulation_job_spec(const json& config) { return json{{"simulation", config}}; }
+
+json diagnosis_job_spec(const json& spec) {
+  json j = {{"diagnosis", spec}};
+  if (spec.is_object() && spec.contains("simulant") && spec["simulant"].is_string()) j["simulant"] = spec["simulant"];
+  return j;
+}
 
 JobSpec validate_calibration_spec(const json& body, const RequestLimits& limits) {
   if (!body.is_object()) throw ConfigError("", "the job spec must be a JSON object");
@@ -62,6 +74,25 @@ json validate_simulation_config(const json& config, const RequestLimits& limits)
   return canonical;
 }
 
+void validate_diagnosis_spec(const json& body, const RequestLimits& limits) {
+  if (!body.is_object()) throw ConfigError("", "the diagnosis spec must be a JSON object");
+  if (body.contains("job_file")) throw ConfigError("job_file", "is not accepted over HTTP: put the job inline as 'job'");
+  if (!body.contains("job")) throw ConfigError("job", "is required (the calibration job of the base model, inline)");
+  try {
+    validate_calibration_spec(body["job"], limits);
+  } catch (const ConfigError& e) {
+    std::string msg = e.what();
+    const std::string prefix = "field '" + e.field() + "': ";
+    if (!e.field().empty() && msg.rfind(prefix, 0) == 0) msg = msg.substr(prefix.size());
+    throw ConfigError("job" + (e.field().empty() ? std::string() : "." + e.field()), msg);
+  }
+  DiagnosisSpec spec = parse_diagnosis_spec(body, "");
+  if (spec.refit_budget > limits.max_budget) {
+    throw ConfigError("refit_budget", "is " + std::to_string(spec.refit_budget) + "; this server allows at most " +
+                                          std::to_string(limits.max_budget) + " DEM evaluations per fit");
+  }
+}
+
 namespace {
 
 json finite_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
@@ -103,6 +134,22 @@ json run_simulation_job(const Job& job, JobContext& context) {
   };
   Evaluation e = context.evaluator.evaluate(config, rc);
   return {{"key", e.key}, {"cached", e.cached}, {"result", e.result}};
+}
+
+json run_diagnosis_job(const Job& job, JobContext& context) {
+  DiagnosisSpec spec = parse_diagnosis_spec(job.spec.at("diagnosis"), "");
+  DiagnosisOptions options;
+  options.threads = context.threads;
+  // As for calibrations: no cancel flag, the job's evaluator stops at the next evaluation boundary.
+  options.progress = [&](const DiagnosisProgress& p) {
+    context.report({{"stage", p.stage},
+                    {"message", p.message},
+                    {"evaluations_done", p.evaluations},
+                    {"evaluations_cached", p.cached},
+                    {"evaluations_simulated", p.evaluations - p.cached},
+                    {"attempt", job.attempts}});
+  };
+  return to_json(diagnose(spec, context.evaluator, options));
 }
 
 }  // namespace regocal::http

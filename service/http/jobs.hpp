@@ -1,9 +1,11 @@
 #pragma once
 // What the queue runs. The jobs table holds two kinds of job, told apart by the stored spec:
 //  - calibration: the job spec exactly as `regocal calibrate` reads it (optimizer/job_spec.hpp);
-//  - simulation:  {"simulation": CONFIG}, one DEM evaluation (POST /v1/simulations).
-// A calibration spec can never look like a simulation: parse_job_spec rejects unknown top-level
-// fields. A new kind (e.g. diagnoses) adds a wrapper key here, a runner, and its routes.
+//  - simulation:  {"simulation": CONFIG}, one DEM evaluation (POST /v1/simulations);
+//  - diagnosis:   {"diagnosis": SPEC}, a model-gap diagnosis exactly as `regocal diagnose` reads it
+//    (optimizer/diagnosis/diagnosis.hpp), POST /v1/diagnoses.
+// A calibration spec can never look like a wrapper: parse_job_spec rejects unknown top-level
+// fields. A new kind adds a wrapper key here, a runner, and its routes.
 #include <functional>
 #include <stdexcept>
 #include <string>
@@ -15,14 +17,18 @@
 
 namespace regocal::http {
 
-enum class JobKind { calibration, simulation };
+enum class JobKind { calibration, simulation, diagnosis };
 JobKind job_kind(const json& stored_spec);
 json simulation_job_spec(const json& config);
+json diagnosis_job_spec(const json& spec);  // {"diagnosis": spec, "simulant": spec.simulant if given}
 
 // Submission checks; throw ConfigError naming the field. Configs must be inline: a job spec's
 // "config_file" would let a client make the server read its files, so it is refused.
 JobSpec validate_calibration_spec(const json& spec, const RequestLimits& limits);
 json validate_simulation_config(const json& config, const RequestLimits& limits);  // -> canonical form
+// A diagnosis spec with an inline "job" (no "job_file", no "config_file"): its job passes the
+// calibration checks (fields prefixed "job."), and its refit budget the server's budget limit.
+void validate_diagnosis_spec(const json& spec, const RequestLimits& limits);
 
 // Thrown at an evaluation boundary when the job must stop: cancelled by a client, or the server
 // is shutting down (then the job goes back to the queue instead of being cancelled).
@@ -50,5 +56,7 @@ using JobRunner = std::function<json(const Job&, JobContext&)>;
 json run_calibration_job(const Job& job, JobContext& context);
 // Simulation: {"key", "cached", "result"}.
 json run_simulation_job(const Job& job, JobContext& context);
+// Diagnosis: to_json(DiagnosisReport), the object the CLI writes to diagnosis.json (without "plots").
+json run_diagnosis_job(const Job& job, JobContext& context);
 
 }  // namespace regocal::http

@@ -201,9 +201,34 @@ struct Server::Impl {
   Job job_of_kind(Database& db, std::int64_t id, JobKind kind) {
     auto job = JobStore(db).get(id);
     if (!job || job_kind(job->spec) != kind) {
-      throw HttpError(404, "id", std::string("no ") + (kind == JobKind::calibration ? "job" : "simulation") + " with id " + std::to_string(id));
+      const char* what = kind == JobKind::calibration ? "job" : kind == JobKind::simulation ? "simulation" : "diagnosis";
+      throw HttpError(404, "id", std::string("no ") + what + " with id " + std::to_string(id));
     }
     return *job;
+  }
+
+  // POST /v1/diagnoses: the spec of `regocal diagnose` with the job inline; queued like a job.
+  void submit_diagnosis(const Request& r, httplib::Response& res) {
+    Query(r.http, {});
+    json body = json_body(r.http);
+    validate_diagnosis_spec(body, options.limits);
+    auto lease = connections->acquire();
+    std::int64_t id = JobStore(*lease).create(diagnosis_job_spec(body));
+    pool->notify();
+    const std::string url = "/v1/diagnoses/" + std::to_string(id);
+    res.set_header("Location", url);
+    send_json(res, 202, {{"id", id}, {"url", url}, {"state", "queued"}});
+  }
+
+  void get_diagnosis(const Request& r, httplib::Response& res) {
+    Query(r.http, {});
+    auto lease = connections->acquire();
+    Job job = job_of_kind(*lease, id_param(r), JobKind::diagnosis);
+    json v = job_view(job, false, "diagnoses");
+    v["name"] = job.spec["diagnosis"].contains("name") ? job.spec["diagnosis"]["name"] : json(nullptr);
+    v["spec"] = job.spec["diagnosis"];
+    v["result"] = job.result.is_object() ? job.result : json(nullptr);
+    send_json(res, 200, v);
   }
 
   void get_job(const Request& r, httplib::Response& res) {
@@ -392,6 +417,8 @@ void Server::Impl::add_routes() {
   router.add("GET", "/v1/runs/{key}", false, bind(&Impl::get_run));
   router.add("POST", "/v1/simulations", true, bind(&Impl::submit_simulation));
   router.add("GET", "/v1/simulations/{id}", false, bind(&Impl::get_simulation));
+  router.add("POST", "/v1/diagnoses", true, bind(&Impl::submit_diagnosis));
+  router.add("GET", "/v1/diagnoses/{id}", false, bind(&Impl::get_diagnosis));
   router.add("GET", "/v1/simulants", false, bind(&Impl::list_simulants));
   router.add("POST", "/v1/simulants", true, bind(&Impl::add_simulant));
   router.add("GET", "/v1/simulants/{name}", false, bind(&Impl::get_simulant));
@@ -434,7 +461,8 @@ void Server::start() {
   wo.name = "serve-" + std::to_string(::getpid());
   s.pool = std::make_unique<WorkerPool>(wo, s.metrics,
                                         std::map<JobKind, JobRunner>{{JobKind::calibration, run_calibration_job},
-                                                                     {JobKind::simulation, run_simulation_job}});
+                                                                     {JobKind::simulation, run_simulation_job},
+                                                                     {JobKind::diagnosis, run_diagnosis_job}});
 
   httplib::Server& h = s.http;
   const int http_threads = s.options.http_threads;

@@ -199,7 +199,7 @@ TEST_CASE("a ridge y = f(a + b) is reported with its direction and a breaking ta
   };
   json truth = model({{"a", 0.3}, {"b", 0.4}});
   json job = {{"name", "ridge"}, {"simulant", "analytic"},
-              {"experiments", {{"repose", {{"experiment", "repose"}, {"params", {{"a", 0.5}, {"b", 0.5}}}}}}},
+              {"experiments", {{"repose", {{"experiment", "analytic_heap"}, {"params", {{"a", 0.5}, {"b", 0.5}}}}}}},
               {"parameters", {{{"name", "a"}, {"unit", "1"}, {"bounds", {0.0, 1.0}}, {"keys", {{{"experiment", "repose"}, {"key", "params.a"}}}}},
                               {{"name", "b"}, {"unit", "1"}, {"bounds", {0.0, 1.0}}, {"keys", {{{"experiment", "repose"}, {"key", "params.b"}}}}}}},
               {"targets", {{{"name", "angle"}, {"experiment", "repose"}, {"field", "angle_deg"}, {"value", truth["angle_deg"]},

@@ -67,7 +67,7 @@ TEST_CASE("the gap map flags a planted bad group and no clean group", "[diagnosi
     CHECK(g.flagged == (g.name == "packing"));
   }
   CHECK(r.gap_map.misfit);
-  CHECK(r.gap_map.entries.size() == 11);
+  CHECK(r.gap_map.entries.size() == 20);
   CHECK(r.gap_map.entries[0].sigma_total >= r.gap_map.entries[0].sigma_measurement);
   // The seed-to-seed scatter of the reduced model is 0.4 deg per angle: 5 seeds estimate it.
   CHECK(r.gap_map.entries[0].seed_sd == Approx(0.4).epsilon(0.8));

@@ -1,0 +1,116 @@
+// POST /v1/diagnoses and GET /v1/diagnoses/{id}: a model-gap diagnosis queued like a job, run by
+// the worker pool with the real engine behind the run cache.
+#include "db/database.hpp"
+#include "db/run_store.hpp"
+#include "service_test_support.hpp"
+
+using namespace regocal;
+using namespace regocal::test;
+
+namespace {
+
+// The tiny settle job as the base model, with its incumbent given (no base calibration) and one
+// engine-level effect, no refits: 5 seeds + 5 for the friction Jacobian + 5 for the effect's.
+json tiny_diagnosis(double incumbent = 0.5) {
+  json job = tiny_job(4);
+  return {{"name", "tiny settle gap"},
+          {"simulant", "test-simulant"},
+          {"job", job},
+          {"incumbent", {{"sliding_friction", incumbent}}},
+          {"seeds", 5},
+          {"effects", {"rolling_resistance"}},
+          {"max_refits", 0}};
+}
+
+void require_error(const httplib::Result& r, int status, const std::string& field) {
+  REQUIRE(r);
+  INFO(r->body);
+  CHECK(r->status == status);
+  json e = json::parse(r->body);
+  REQUIRE(e.contains("error"));
+  CHECK(e["error"]["field"] == field);
+}
+
+}  // namespace
+
+TEST_CASE("a diagnosis runs in the worker pool through the run cache and is read back", "[service][diagnosis]") {
+  TempDir dir;
+  TestServer s(dir.file("store.db"));
+  auto r = s.post("/v1/diagnoses", tiny_diagnosis());
+  REQUIRE(r);
+  INFO(r->body);
+  REQUIRE(r->status == 202);
+  json sub = json::parse(r->body);
+  const std::string url = sub["url"].get<std::string>();
+  CHECK(url == "/v1/diagnoses/" + std::to_string(sub["id"].get<long>()));
+  CHECK(r->get_header_value("Location") == url);
+
+  json d = s.wait_for(url, {"succeeded", "failed"}, 300.0);
+  INFO(d.dump());
+  REQUIRE(d["state"] == "succeeded");
+  CHECK(d["name"] == "tiny settle gap");
+  CHECK(d["spec"]["effects"][0] == "rolling_resistance");
+  const json& res = d["result"];
+  REQUIRE(res["gap_map"]["targets"].size() == 1);
+  const json& t = res["gap_map"]["targets"][0];
+  // sigma_total adds the seed scatter of 5 runs to the 0.02 measurement sigma.
+  CHECK(t["sigma_total"].get<double>() >= 0.02);
+  CHECK(t["z"].get<double>() == Approx((t["measured"].get<double>() - t["simulated"].get<double>()) / t["sigma_total"].get<double>()).epsilon(1e-9));
+  REQUIRE(res["effects"].size() == 1);
+  CHECK(res["effects"][0]["name"] == "rolling_resistance");
+  CHECK(res["effects"][0]["absorbed_fraction"].get<double>() >= 0.0);
+  CHECK(res["effects"][0]["absorbed_fraction"].get<double>() <= 1.0);
+  CHECK_FALSE(res["effects"][0]["accepted"].get<bool>());
+  CHECK(res["evaluations"] == 15);
+  CHECK(res["cached"] == 0);
+
+  // The same diagnosis again: every evaluation comes from the run cache.
+  auto r2 = s.post("/v1/diagnoses", tiny_diagnosis());
+  REQUIRE(r2);
+  REQUIRE(r2->status == 202);
+  json d2 = s.wait_for(json::parse(r2->body)["url"].get<std::string>(), {"succeeded", "failed"}, 300.0);
+  REQUIRE(d2["state"] == "succeeded");
+  CHECK(d2["result"]["evaluations"] == 15);
+  CHECK(d2["result"]["cached"] == 15);
+  CHECK(d2["result"]["gap_map"]["targets"][0]["simulated"] == res["gap_map"]["targets"][0]["simulated"]);
+
+  // A diagnosis is not a calibration job: /v1/jobs/{id} does not show it, and the other way round.
+  require_error(s.get("/v1/jobs/" + std::to_string(sub["id"].get<long>())), 404, "id");
+  auto jr = s.post("/v1/jobs", tiny_job(1));
+  REQUIRE(jr);
+  REQUIRE(jr->status == 202);
+  require_error(s.get("/v1/diagnoses/" + std::to_string(json::parse(jr->body)["id"].get<long>())), 404, "id");
+}
+
+TEST_CASE("diagnosis submissions are authorised and validated like jobs", "[service][diagnosis]") {
+  TempDir dir;
+  TestServer s(dir.file("store.db"));
+  auto unauth = s.client->Post("/v1/diagnoses", tiny_diagnosis().dump(), "application/json");
+  require_error(unauth, 401, "Authorization");
+
+  json a = tiny_diagnosis();
+  a.erase("job");
+  a["job_file"] = "job.json";
+  require_error(s.post("/v1/diagnoses", a), 400, "job_file");
+
+  json b = tiny_diagnosis();
+  b["effects"] = {"angularity"};
+  require_error(s.post("/v1/diagnoses", b), 400, "effects[0]");
+
+  json c = tiny_diagnosis();
+  c["job"]["experiments"]["settle"] = {{"config_file", "settle.json"}};
+  require_error(s.post("/v1/diagnoses", c), 400, "job.experiments.settle.config_file");
+
+  json e = tiny_diagnosis();
+  e["incumbent"]["sliding_friction"] = 2.0;  // outside the parameter's bounds [0.1, 0.9]
+  require_error(s.post("/v1/diagnoses", e), 400, "incumbent.sliding_friction");
+
+  json f = tiny_diagnosis();
+  f["seeds"] = 2;
+  require_error(s.post("/v1/diagnoses", f), 400, "seeds");
+
+  require_error(s.get("/v1/diagnoses/999"), 404, "id");
+  require_error(s.get("/v1/diagnoses/abc"), 400, "id");
+  // Nothing was queued by the refused submissions.
+  CHECK(s.get_json("/v1/health")["jobs_queued"] == 0);
+}
