@@ -22,14 +22,6 @@ json tiny_diagnosis(double incumbent = 0.5) {
           {"max_refits", 0}};
 }
 
-void require_error(const httplib::Result& r, int status, const std::string& field) {
-  REQUIRE(r);
-  INFO(r->body);
-  CHECK(r->status == status);
-  json e = json::parse(r->body);
-  REQUIRE(e.contains("error"));
-  CHECK(e["error"]["field"] == field);
-}
 
 }  // namespace
 

@@ -20,19 +20,6 @@ std::size_t stored_runs(const std::string& db_path) {
   return RunStore(db).count(RunQuery{});
 }
 
-void require_error(const httplib::Result& r, int status, const std::string& field) {
-  REQUIRE(r);
-  INFO(r->body);
-  CHECK(r->status == status);
-  json e = json::parse(r->body);
-  REQUIRE(e.contains("error"));
-  CHECK(e["error"]["status"] == status);
-  if (field.empty()) CHECK(e["error"]["field"].is_null());
-  else CHECK(e["error"]["field"] == field);
-  // No paths of this machine, no traces.
-  CHECK(e["error"]["message"].get<std::string>().find(REGOCAL_SOURCE_DIR) == std::string::npos);
-  CHECK(e["error"]["message"].get<std::string>().find("/tmp") == std::string::npos);
-}
 
 }  // namespace
 

@@ -34,6 +34,22 @@ class TempDir {
   std::filesystem::path path_;
 };
 
+// A 4xx/5xx answer with the JSON error body naming `field` (empty: no field), and no paths or
+// traces of this machine in the message.
+inline void require_error(const httplib::Result& r, int status, const std::string& field) {
+  REQUIRE(r);
+  INFO(r->body);
+  CHECK(r->status == status);
+  json e = json::parse(r->body);
+  REQUIRE(e.contains("error"));
+  CHECK(e["error"]["status"] == status);
+  if (field.empty()) CHECK(e["error"]["field"].is_null());
+  else CHECK(e["error"]["field"] == field);
+  // No paths of this machine, no traces.
+  CHECK(e["error"]["message"].get<std::string>().find(REGOCAL_SOURCE_DIR) == std::string::npos);
+  CHECK(e["error"]["message"].get<std::string>().find("/tmp") == std::string::npos);
+}
+
 inline json tiny_settle_config(double sliding_friction = 0.5) {
   return {{"experiment", "box_settle"},
           {"seed", 1},
