@@ -12,6 +12,7 @@
 #include "optimizer/calibration.hpp"
 #include "optimizer/calibration_plots.hpp"
 #include "service/cli/command.hpp"
+#include "service/common/run_output.hpp"
 
 namespace regocal::cli {
 
@@ -39,7 +40,7 @@ int calibrate_command(const Args& args) {
   if (!out_dir) throw UsageError("--out DIR is required");
 
   JobSpec spec = load_job_spec(pos[0]);
-  std::filesystem::create_directories(*out_dir);
+  ensure_directory(*out_dir);
   Database db(*db_path);
   EngineEvaluator engine;
   CachedEvaluator cached(db, engine);
@@ -58,7 +59,7 @@ int calibrate_command(const Args& args) {
   auto plots = write_calibration_plots(result, spec, *out_dir);
   j["plots"] = plots;
   const std::string result_path = (std::filesystem::path(*out_dir) / "result.json").string();
-  write_text_file(result_path, j.dump(2) + "\n");
+  write_json_file(result_path, j);
 
   std::cout << "calibration '" << spec.name << "': " << result.stop_reason << ", misfit " << result.misfit << " (threshold "
             << result.misfit_threshold << "), " << result.evaluations_simulated << " simulated, " << result.evaluations_cached

@@ -10,6 +10,7 @@
 #include "optimizer/diagnosis/diagnosis.hpp"
 #include "optimizer/diagnosis/diagnosis_plots.hpp"
 #include "service/cli/command.hpp"
+#include "service/common/run_output.hpp"
 
 namespace regocal::cli {
 
@@ -27,7 +28,7 @@ int diagnose_command(const Args& args) {
   if (!db_path) throw UsageError("--db FILE is required");
   if (!out_dir) throw UsageError("--out DIR is required");
   DiagnosisSpec spec = load_diagnosis_spec(pos[0]);
-  std::filesystem::create_directories(*out_dir);
+  ensure_directory(*out_dir);
   Database db(*db_path);
   EngineEvaluator engine;
   CachedEvaluator cached(db, engine);
@@ -40,7 +41,7 @@ int diagnose_command(const Args& args) {
   json j = to_json(report);
   j["plots"] = write_diagnosis_plots(report, *out_dir);
   const std::string path = (std::filesystem::path(*out_dir) / "diagnosis.json").string();
-  write_text_file(path, j.dump(2) + "\n");
+  write_json_file(path, j);
   std::cout << "diagnosis '" << spec.name << "': chi2 " << report.gap_map.chi2 << " on " << report.gap_map.dof << " dof (p "
             << report.gap_map.p_value << "), selected " << report.selected.size() << " effect(s), unattributed fraction "
             << report.unattributed_fraction << "\n";

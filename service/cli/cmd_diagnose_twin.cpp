@@ -9,6 +9,7 @@
 #include "optimizer/diagnosis/diagnosis_plots.hpp"
 #include "optimizer/diagnosis/twin.hpp"
 #include "service/cli/command.hpp"
+#include "service/common/run_output.hpp"
 
 namespace regocal::cli {
 
@@ -29,13 +30,13 @@ int twin_command(const Args& args) {
   };
   TwinReport r = run_twin_matrix(o);
   std::cerr << "\n";
-  std::filesystem::create_directories(out);
+  ensure_directory(out);
   json j = to_json(r);
   j["quick"] = quick;
   j["replicates"] = replicates;
   j["plot"] = write_twin_plot(r, out);
   const std::string path = (std::filesystem::path(out) / "twin.json").string();
-  write_text_file(path, j.dump(2) + "\n");
+  write_json_file(path, j);
   std::cout << "twin matrix (" << r.evaluator << "): ";
   for (const auto& [m, v] : r.recall) std::cout << "recall@" << m << "sigma " << v << ", ";
   std::cout << "false flags " << r.false_flag_rate << ", wrong attributions " << r.wrong_attribution_rate << "\nresult: " << path << "\n";
