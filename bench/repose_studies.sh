@@ -2,7 +2,7 @@
 # Angle-of-repose studies with the quick fidelity (results and commands in docs/repose.md).
 # Usage: bench/repose_studies.sh [STUDY ...]   (default: all)
 #   STUDY in: means timing seeds standard friction_rolling friction rolling surface_energy lift_speed
-#             wall_friction fill_height liggghts liggghts_walls liggghts_lift
+#             wall_friction fill_height liggghts liggghts_epsd2 liggghts_walls liggghts_lift
 # Environment: REGOCAL (binary, default build-repose2/service/regocal), OUT (default /tmp/repose_studies),
 #              JOBS (concurrent runs, default 2), THREADS (total threads, default 2, so 1 per run),
 #              SEEDS (default 1,2,3).
@@ -110,6 +110,11 @@ study_liggghts() {
     "$REGOCAL" readout "$f" --out "$OUT/readout_$b" > "$OUT/readout_$b.json" || true
   done
 }
+# The deck's rolling law is LIGGGHTS `epsd2` (k_r = k_t R*^2); our default `epsd` spring is ~57x softer.
+study_liggghts_epsd2() {
+  sweep liggghts_epsd2 "$PP.sliding_friction" 0.2,0.5,0.8 --set "$PP.surface_energy_J_m2=0" \
+    --set "$PP.rolling_model=epsd2" --set pairs.lhs1-steel_plate.rolling_model=epsd2
+}
 LIG_WALLS=(--set materials.steel_tube.youngs_modulus_Pa=1e6 --set materials.steel_tube.poisson_ratio=0.25
            --set materials.steel_plate.youngs_modulus_Pa=1e6 --set materials.steel_plate.poisson_ratio=0.25)
 study_liggghts_walls() {
@@ -122,5 +127,5 @@ study_liggghts_lift() {
 
 STUDIES=("$@")
 [ ${#STUDIES[@]} -eq 0 ] && STUDIES=(timing seeds standard friction_rolling friction rolling surface_energy lift_speed
-                                     wall_friction fill_height liggghts liggghts_walls liggghts_lift)
+                                     wall_friction fill_height liggghts liggghts_epsd2 liggghts_walls liggghts_lift)
 for s in "${STUDIES[@]}"; do "study_$s"; done

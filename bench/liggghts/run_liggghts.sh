@@ -95,7 +95,8 @@ EOF
 
 run_repose() {
   local sum="$RESULTS_DIR/repose_summary_np${NP}${REPOSE_SEEDS:+_seeds}.tsv"
-  printf 'mu\tseed\tnp\tload_1_5_15\twall_s\tangle_line\n' > "$sum"
+  # Append: earlier seeds' rows stay (a run of new seeds must not erase the record of old ones).
+  [[ -s "$sum" ]] || printf 'mu\tseed\tnp\tload_1_5_15\twall_s\tangle_line\n' > "$sum"
   local seeds=${REPOSE_SEEDS:-default}
   for mu in $REPOSE_MUS; do
     for seed in $seeds; do

@@ -250,6 +250,9 @@ std::vector<std::string> FieldReader::keys() const {
 
 void FieldReader::finish() const {
   for (auto it = object_->begin(); it != object_->end(); ++it) {
+    // Keys starting with '_' are comments (e.g. "_about": where a value comes from). They are never
+    // read, so they are not part of the resolved config or of a cache key.
+    if (!it.key().empty() && it.key()[0] == '_') continue;
     if (std::find(read_.begin(), read_.end(), it.key()) == read_.end()) {
       throw ConfigError(path_of(it.key()), "is not a known field here");
     }

@@ -4,7 +4,8 @@
 //  - checks type and allowed range, and says the range in the message,
 //  - records the value it hands out (defaults included) into a `resolved` JSON tree, so the
 //    canonical form of a config is exactly what the engine used (this is what the run cache keys on),
-//  - rejects fields nobody read (finish()), so a typo never silently falls back to a default.
+//  - rejects fields nobody read (finish()), so a typo never silently falls back to a default; keys
+//    starting with '_' are comments and are skipped (never read, never part of a cache key).
 #include <nlohmann/json.hpp>
 
 #include <limits>

@@ -99,12 +99,14 @@ inline double contact_range_m(const PairLaw& law, double radius_eff_m) {
   h.sliding = sliding ? 1 : 0;
   out.elastic_energy_J += 0.5 * tangential_stiffness * norm2(h.tangential_spring_m);
 
-  if (law.rolling == RollingModel::Epsd && law.rolling_friction > 0) {
+  if (law.rolling != RollingModel::None && law.rolling_friction > 0) {
     const Vec3 roll = g.relative_spin_rad_s - dot(g.relative_spin_rad_s, g.normal) * g.normal;
     const double secant_stiffness = (4.0 / 3.0) * law.effective_youngs_Pa * contact_radius_m;  // F_hertz / d
-    out.rolling_torque_Nm = epsd_rolling_torque_Nm(h.rolling_torque_Nm, g.normal, roll, dt_s, secant_stiffness,
-                                                   friction_normal_N, g.radius_eff_m, g.rolling_inertia_kg_m2,
-                                                   law.rolling_friction, law.rolling_damping_ratio);
+    const double k_r = epsd_rolling_stiffness_Nm_rad(law.rolling, secant_stiffness, tangential_stiffness,
+                                                     g.radius_eff_m, law.rolling_friction);
+    out.rolling_torque_Nm = epsd_rolling_torque_Nm(h.rolling_torque_Nm, g.normal, roll, dt_s, k_r, friction_normal_N,
+                                                   g.radius_eff_m, g.rolling_inertia_kg_m2, law.rolling_friction,
+                                                   law.rolling_damping_ratio);
   } else {
     out.rolling_torque_Nm = Vec3{};
   }

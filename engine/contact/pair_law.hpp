@@ -8,7 +8,13 @@
 namespace regocal {
 
 enum class AdhesionModel : std::uint8_t { None, Jkr };
-enum class RollingModel : std::uint8_t { None, Epsd };
+// EPSD rolling springs differ in their stiffness k_r (the cap mu_r R* |F_n| is the same):
+//  Epsd:  k_r = 2.25 k_n mu_r^2 R*^2, k_n = F_n / d the Hertz secant stiffness (Ai, Chen, Rotter &
+//         Ooi 2011, eq. 8; LIGGGHTS `rolling_friction epsd`);
+//  Epsd2: k_r = k_t R*^2, k_t = 8 G* a the Mindlin tangential stiffness (Wensrich & Katterfeld 2012;
+//         LIGGGHTS `rolling_friction epsd2`). At mu_r = 0.1 this spring is ~60x stiffer than Epsd's,
+//         so a contact mobilises its rolling torque after ~60x less rotation.
+enum class RollingModel : std::uint8_t { None, Epsd, Epsd2 };
 
 struct PairLaw {
   // Elastic constants of the pair (Hertz 1882; Mindlin 1949).
@@ -24,7 +30,7 @@ struct PairLaw {
   // Rolling resistance (EPSD, Ai et al. 2011): torque capped at mu_r R* |F_n|.
   RollingModel rolling = RollingModel::None;
   double rolling_friction = 0;
-  double rolling_damping_ratio = 0;  // viscous part of EPSD (0: purely elastic-plastic, "epsd2")
+  double rolling_damping_ratio = 0;  // viscous part of EPSD (0: purely elastic-plastic)
   // Adhesion (JKR, Johnson-Kendall-Roberts 1971) from the surface energy gamma of each surface;
   // the work of adhesion is w = 2 gamma (docs/contact_models.md).
   AdhesionModel adhesion = AdhesionModel::None;

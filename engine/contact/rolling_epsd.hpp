@@ -1,23 +1,33 @@
 #pragma once
-// Elastic-plastic spring-dashpot rolling resistance (EPSD; Ai, Chen, Rotter & Ooi 2011; LIGGGHTS
-// `rolling_friction epsd2` when the damping ratio is 0). The rolling spring torque grows with the
-// relative rolling rotation at stiffness k_r = 2.25 k_n mu_r^2 R*^2 (k_n = F_n / d, the Hertz secant
-// stiffness) and is capped at mu_r R* |F_n| (full mobilisation: a constant resisting torque while
-// rolling). With spheres this is how the effect of particle angularity on heaps is represented.
+// Elastic-plastic spring-dashpot rolling resistance (EPSD; Ai, Chen, Rotter & Ooi 2011). The rolling
+// spring torque grows with the relative rolling rotation at stiffness k_r (two published choices,
+// see RollingModel in pair_law.hpp) and is capped at mu_r R* |F_n| (full mobilisation: a constant
+// resisting torque while rolling). With spheres this is how the effect of particle angularity on
+// heaps is represented.
 #include <cmath>
 
+#include "engine/contact/pair_law.hpp"
 #include "engine/core/vec3.hpp"
 
 namespace regocal {
 
+// Rolling stiffness k_r [N m / rad] of the two EPSD variants (pair_law.hpp, RollingModel).
+//  secant_stiffness_N_m: k_n = F_n / d; tangential_stiffness_N_m: k_t = 8 G* a.
+inline double epsd_rolling_stiffness_Nm_rad(RollingModel model, double secant_stiffness_N_m,
+                                            double tangential_stiffness_N_m, double radius_eff_m,
+                                            double rolling_friction) {
+  const double r2 = radius_eff_m * radius_eff_m;
+  return model == RollingModel::Epsd2 ? tangential_stiffness_N_m * r2
+                                      : 2.25 * secant_stiffness_N_m * rolling_friction * rolling_friction * r2;
+}
+
 // Updates the stored rolling torque (on particle i) for one step and returns it.
-//  rolling_rate: (w_i - w_j) projected on the tangent plane [rad/s]; normal: unit contact normal.
+//  rolling_rate: (w_i - w_j) projected on the tangent plane [rad/s]; normal: unit contact normal;
+//  k_r: rolling stiffness [N m / rad].
 inline Vec3 epsd_rolling_torque_Nm(Vec3& spring_torque_Nm, const Vec3& normal, const Vec3& rolling_rate_rad_s,
-                                   double dt_s, double normal_stiffness_N_m, double normal_force_N,
-                                   double radius_eff_m, double rolling_inertia_kg_m2, double rolling_friction,
-                                   double damping_ratio) {
+                                   double dt_s, double k_r, double normal_force_N, double radius_eff_m,
+                                   double rolling_inertia_kg_m2, double rolling_friction, double damping_ratio) {
   const double mu_r = rolling_friction;
-  const double k_r = 2.25 * normal_stiffness_N_m * mu_r * mu_r * radius_eff_m * radius_eff_m;
   // Keep the stored torque in the current tangent plane (the contact normal turns).
   spring_torque_Nm -= dot(spring_torque_Nm, normal) * normal;
   spring_torque_Nm -= (k_r * dt_s) * rolling_rate_rad_s;

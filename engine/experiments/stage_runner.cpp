@@ -1,5 +1,6 @@
 #include "engine/experiments/stage_runner.hpp"
 
+#include <chrono>
 #include <cmath>
 
 #include "engine/io/particle_output.hpp"
@@ -12,7 +13,8 @@ json StageReport::to_json() const {
           {"steps", steps},
           {"criterion_value", criterion_value},
           {"criterion_threshold", criterion_threshold},
-          {"criterion_met", criterion_met}};
+          {"criterion_met", criterion_met},
+          {"wall_s", wall_s}};
 }
 
 double kinetic_energy_per_particle_J(const System& system) {
@@ -21,6 +23,7 @@ double kinetic_energy_per_particle_J(const System& system) {
 }
 
 StageReport run_stage(System& system, const StageSpec& spec, const RunContext& context, double output_interval_s) {
+  const auto wall0 = std::chrono::steady_clock::now();
   StageReport r;
   r.name = spec.name;
   r.criterion_threshold = spec.threshold;
@@ -57,6 +60,7 @@ StageReport run_stage(System& system, const StageSpec& spec, const RunContext& c
   if (spec.value) r.criterion_value = spec.value();
   r.simulated_s = system.time_s() - t0;
   r.steps = system.step_count() - s0;
+  r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   return r;
 }
 

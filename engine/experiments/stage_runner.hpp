@@ -18,6 +18,7 @@ struct StageReport {
   double criterion_value = 0;  // e.g. kinetic energy per particle [J]
   double criterion_threshold = 0;
   bool criterion_met = false;
+  double wall_s = 0;  // wall-clock time of the stage (a measurement: not part of any cache key)
   json to_json() const;
 };
 

@@ -11,7 +11,7 @@ double damping_beta_from_restitution(double e) {
 
 PairLaw make_pair_law(const Material& a, const Material& b, double restitution, double static_friction,
                       double dynamic_friction, double rolling_friction, double rolling_damping_ratio,
-                      double surface_energy_J_m2) {
+                      double surface_energy_J_m2, RollingModel rolling_model) {
   PairLaw p;
   p.effective_youngs_Pa = 1.0 / ((1 - a.poisson_ratio * a.poisson_ratio) / a.youngs_modulus_Pa +
                                  (1 - b.poisson_ratio * b.poisson_ratio) / b.youngs_modulus_Pa);
@@ -24,7 +24,7 @@ PairLaw make_pair_law(const Material& a, const Material& b, double restitution, 
   p.dynamic_friction = dynamic_friction;
   p.rolling_friction = rolling_friction;
   p.rolling_damping_ratio = rolling_damping_ratio;
-  p.rolling = rolling_friction > 0 ? RollingModel::Epsd : RollingModel::None;
+  p.rolling = rolling_friction > 0 ? rolling_model : RollingModel::None;
   p.surface_energy_J_m2 = surface_energy_J_m2;
   p.adhesion = surface_energy_J_m2 > 0 ? AdhesionModel::Jkr : AdhesionModel::None;
   return p;
@@ -60,9 +60,12 @@ MaterialTable MaterialTable::from_config(const FieldReader& materials, const Fie
     double mu_d = p.number("dynamic_friction", closed(0.0, mu_s), mu_s);
     double mu_r = p.number("rolling_friction", closed(0.0, 1.0), 0.0);
     double eta_r = p.number("rolling_damping_ratio", closed(0.0, 1.0), 0.0);
+    // Rolling spring stiffness (pair_law.hpp): "epsd" 2.25 k_n mu_r^2 R*^2, "epsd2" k_t R*^2.
+    const RollingModel model = p.text("rolling_model", {"epsd", "epsd2"}, "epsd") == "epsd2" ? RollingModel::Epsd2
+                                                                                         : RollingModel::Epsd;
     double gamma = p.number("surface_energy_J_m2", closed(0.0, 10.0), 0.0);
     p.finish();
-    PairLaw law = make_pair_law(t.materials_[a], t.materials_[b], e, mu_s, mu_d, mu_r, eta_r, gamma);
+    PairLaw law = make_pair_law(t.materials_[a], t.materials_[b], e, mu_s, mu_d, mu_r, eta_r, gamma, model);
     t.laws_[a * n + b] = law;
     t.laws_[b * n + a] = law;
     t.defined_[a * n + b] = t.defined_[b * n + a] = 1;

@@ -40,6 +40,6 @@ class MaterialTable {
 // Combines two materials' elastic constants and the pair's properties into a PairLaw.
 PairLaw make_pair_law(const Material& a, const Material& b, double restitution, double static_friction,
                       double dynamic_friction, double rolling_friction, double rolling_damping_ratio,
-                      double surface_energy_J_m2);
+                      double surface_energy_J_m2, RollingModel rolling_model = RollingModel::Epsd);
 
 }  // namespace regocal

@@ -93,11 +93,13 @@ TEST_CASE("static and dynamic friction: a sliding contact slides at mu_d", "[con
 namespace {
 // A sphere rolling without slip on a horizontal plane at speed v0; returns the distance travelled
 // until it stops (or after max_time_s) and its final speed.
-double rolling_distance(double mu_r, double v0, double max_time_s, double* final_speed) {
+double rolling_distance(double mu_r, double v0, double max_time_s, double* final_speed,
+                        const char* rolling_model = "epsd") {
   PairProps pp;
   pp.restitution = 0.3;
   pp.friction = 0.8;
   pp.rolling = mu_r;
+  pp.rolling_model = rolling_model;
   System s(one_material_table(E, nu, rho, pp), settings_for(r, E, nu, rho, 0.1, {0, 0, -g}));
   PlaneWall w;
   w.material = 1;
@@ -121,13 +123,14 @@ double rolling_distance(double mu_r, double v0, double max_time_s, double* final
 }  // namespace
 
 TEST_CASE("EPSD rolling resistance stops a rolling sphere within 10% of v0^2 / (2 (5/7) mu_r g)", "[contact][rolling]") {
+  for (const char* model : {"epsd", "epsd2"})
   for (double mu_r : {0.05, 0.2}) {
     const double v0 = 0.05;
     double v_end;
-    const double d = rolling_distance(mu_r, v0, 1.0, &v_end);
+    const double d = rolling_distance(mu_r, v0, 1.0, &v_end, model);
     // Constant resisting torque mu_r R F_n about the contact: a = -mu_r g R^2 m / (I + m R^2) = -(5/7) mu_r g.
     const double expected = v0 * v0 / (2 * (5.0 / 7.0) * mu_r * g);
-    INFO("mu_r = " << mu_r);
+    INFO("model " << model << ", mu_r = " << mu_r);
     CHECK(d == Approx(expected).epsilon(0.10));
     CHECK(v_end <= 1e-3 * v0);
   }
@@ -139,4 +142,49 @@ TEST_CASE("without rolling resistance a rolling sphere rolls on", "[contact][rol
   const double d = rolling_distance(0.0, v0, 0.2, &v_end);
   CHECK(v_end == Approx(v0).epsilon(0.01));
   CHECK(d == Approx(v0 * 0.2).epsilon(0.02));
+}
+
+TEST_CASE("EPSD rolling stiffness: epsd 2.25 k_n mu_r^2 R*^2, epsd2 k_t R*^2, both capped at mu_r R* F_n", "[contact][rolling]") {
+  // Two equal spheres pressed to overlap d and counter-rotating at a small rate w for one step: the
+  // spring torque is k_r w dt (elastic regime), and a large rotation saturates at mu_r R* F_n.
+  const double R = 1e-3, d = 2e-6, mu_r = 0.1, dt = 1e-6, w = 1e-3;
+  for (const char* model : {"epsd", "epsd2"}) {
+    PairProps pp;
+    pp.restitution = 0.5;
+    pp.rolling = mu_r;
+    pp.rolling_model = model;
+    MaterialTable t = one_material_table(E, nu, rho, pp);
+    const PairLaw& law = t.pair(0, 0);
+    ContactGeometry g;
+    g.normal = {0, 0, 1};
+    g.overlap_m = d;
+    g.radius_eff_m = R / 2;
+    g.mass_eff_kg = rho * 4.0 / 3.0 * M_PI * R * R * R / 2;
+    g.relative_spin_rad_s = {w, 0, 0};
+    ContactHistory h;
+    ContactForce f;
+    REQUIRE(contact_force(law, g, h, dt, f));
+    const double a = std::sqrt(g.radius_eff_m * d);
+    const double E_star = E / (2 * (1 - nu * nu));
+    const double G_star = 1.0 / (2 * 2 * (2 - nu) * (1 + nu) / E);
+    const double k_n = 4.0 / 3.0 * E_star * a, k_t = 8 * G_star * a;
+    const double R2 = g.radius_eff_m * g.radius_eff_m;
+    const double k_r = std::string(model) == "epsd2" ? k_t * R2 : 2.25 * k_n * mu_r * mu_r * R2;
+    INFO("model " << model);
+    CHECK(-f.rolling_torque_Nm.x == Approx(k_r * w * dt).epsilon(1e-9));
+    CHECK(f.rolling_torque_Nm.y == 0.0);
+    // Mobilised: a rotation far beyond cap / k_r gives exactly the cap.
+    h = ContactHistory{};
+    g.relative_spin_rad_s = {1e6, 0, 0};
+    REQUIRE(contact_force(law, g, h, dt, f));
+    CHECK(std::abs(f.rolling_torque_Nm.x) == Approx(mu_r * g.radius_eff_m * std::abs(f.normal_force_N)).epsilon(1e-9));
+  }
+  // epsd2's spring is k_t / (2.25 k_n mu_r^2) = 6 G* / (2.25 E* mu_r^2) ~ 57x stiffer at mu_r 0.1, nu 0.25.
+}
+
+TEST_CASE("rolling_model accepts epsd and epsd2 and names the field otherwise", "[contact][rolling][config]") {
+  PairProps pp;
+  pp.rolling = 0.1;
+  pp.rolling_model = "epsd3";
+  CHECK_THROWS_WITH(one_material_table(E, nu, rho, pp), Catch::Contains("rolling_model") && Catch::Contains("epsd2"));
 }

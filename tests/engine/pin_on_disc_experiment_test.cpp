@@ -139,3 +139,28 @@ TEST_CASE("pin_on_disc: bad configs are refused naming the field", "[pin_on_disc
   c["pin"]["slice_width_diamters"] = 3;  // a typo is not silently ignored
   REQUIRE_THROWS_WITH(canonical_form(c), Catch::Contains("pin.slice_width_diamters"));
 }
+
+TEST_CASE("pin_on_disc: shipped configs resolve and carry their simulant's measured mass changes", "[pin_on_disc][config]") {
+  // The lab values written beside the prediction (result `measured_mass_change_g`) must be the ones
+  // of the simulant sheet (configs/simulants/*.json, Tables 4.1 and 4.5): one source of truth.
+  const std::string root = std::string(REGOCAL_SOURCE_DIR) + "/configs/";
+  struct Shipped {
+    const char* config;
+    const char* sheet;
+    const char* simulant;
+  };
+  for (const Shipped& s : {Shipped{"pin_on_disc_quick.json", "lhs1.json", "LHS-1"},
+                           Shipped{"pin_on_disc_standard.json", "lhs1.json", "LHS-1"},
+                           Shipped{"pin_on_disc_lms1_quick.json", "lms1.json", "LMS-1"}}) {
+    INFO(s.config);
+    const json c = load_json_file(root + "experiments/" + s.config);
+    const json resolved = canonical_form(c);
+    const json sheet = load_json_file(root + "simulants/" + s.sheet);
+    CHECK(resolved["lab"]["simulant"] == s.simulant);
+    CHECK(sheet["name"] == s.simulant);
+    const json& measured = sheet["pin_on_disc"]["pin_mass_change_g"];
+    for (const char* run : {"R2", "R6", "R15", "R30"})
+      CHECK(resolved["lab"]["measured_mass_change_g"][run].get<double>() == measured[run].get<double>());
+    CHECK(resolved["lab"]["run_distances_m"] == sheet["pin_on_disc"]["run_distances_m"]);
+  }
+}

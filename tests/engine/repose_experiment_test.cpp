@@ -1,6 +1,6 @@
 // The cylinder-lift repose experiment, end to end. To keep the suite short these runs use the quick
-// geometry scaled down: a 14 mm x 14 mm tube of 2 mm grains (~300 particles), lifted at the lab's
-// 0.01 m/s with a frictionless wall as in the seed. The physics
+// geometry scaled down: a 14 mm x 14 mm tube of 2 mm grains (~300 particles; 18 mm x 18 mm, ~600, for
+// the friction trend), lifted at the lab's 0.01 m/s with a frictionless wall as in the seed. The physics
 // asserted (angle rises with friction and rolling resistance; no friction, no heap) does not need
 // the full 20 x 30 mm column; docs/repose.md has the full-size numbers.
 #include <catch2/catch.hpp>
@@ -40,37 +40,47 @@ double h_over_r(const json& result) { return result.at("angles_deg").at("h_over_
 
 json run(const json& config) {
   RunContext ctx;
-  ctx.threads = 2;
+  ctx.threads = 1;  // a few hundred grains: a second thread only adds barriers (results are thread-independent)
   return run_experiment(config, ctx);
 }
 
 }  // namespace
 
 TEST_CASE("repose: the angle rises with sliding friction and with rolling resistance", "[repose][slow]") {
-  const json lo = run(small_config(0.1, 0.1));
-  const json mid = run(small_config(0.3, 0.1));
-  const json hi = run(small_config(0.7, 0.1));
-  const json rolling = run(small_config(0.3, 0.3));
-  INFO("h/r: mu 0.1 -> " << h_over_r(lo) << ", 0.3 -> " << h_over_r(mid) << ", 0.7 -> " << h_over_r(hi)
-                         << " (mu_r 0.1), 0.3 with mu_r 0.3 -> " << h_over_r(rolling));
-  for (const json* r : {&lo, &mid, &hi, &rolling}) {
-    REQUIRE((*r)["stages"].size() == 3);
-    REQUIRE((*r)["stages"][1]["criterion_met"].get<bool>());  // the tube cleared the heap
-    // Everything inserted is accounted for: kept + lost + struck off.
-    REQUIRE((*r)["particles_kept"].get<long>() + (*r)["particles_lost"].get<long>() +
-                (*r)["particles_struck_off"].get<long>() ==
-            (*r)["particles_inserted"].get<long>());
-    REQUIRE((*r)["heap"]["x_m"].size() == (*r)["particles_kept"].get<size_t>());
-  }
-  // Margins of ~2 deg: well above the seed-to-seed scatter (~0.3-1 deg) of such heaps.
-  // These 14 mm heaps are only a few grains high: too low for the bottom/top band regressions
-  // (valid may be false), but h/r, read from apex line, base level and base radius, is defined.
-  for (const json* r : {&mid, &hi, &rolling}) REQUIRE((*r)["heap_height_m"].get<double>() > 0.002);
-  REQUIRE(h_over_r(mid) > h_over_r(lo) + 2.0);
-  REQUIRE(h_over_r(hi) > h_over_r(mid) + 2.0);
-  REQUIRE(h_over_r(rolling) > h_over_r(mid) + 2.0);
+  // Heaps of a few hundred grains scatter between insertion seeds: measured on the 14 mm tube at
+  // mu 0.7, h/r 2.9, 9.4, 6.3, 8.4 deg for seeds 1-4, so one heap per point cannot carry a trend
+  // (a rounding-level change of the rolling law flipped it once). The trend is therefore asserted
+  // on the mean of 3 seeds of an 18 mm x 18 mm tube (~600 grains; measured means 2.7 / 9.3 / 11.5
+  // deg at mu 0.1 / 0.3 / 0.7 and 22.3 deg at mu 0.3 with mu_r 0.3, seed sd 0.2-5 deg), with
+  // margins of about 2.5 standard errors of the measured differences.
+  auto mean_h_over_r = [](double mu, double mu_r) {
+    double sum = 0;
+    for (int seed = 1; seed <= 3; ++seed) {
+      json c = small_config(mu, mu_r);
+      c["seed"] = seed;
+      c["cylinder"]["inner_diameter_m"] = 0.018;
+      c["cylinder"]["height_m"] = 0.018;
+      c["plate"]["radius_m"] = 0.04;
+      const json r = run(c);
+      REQUIRE(r["stages"].size() == 3);
+      REQUIRE(r["stages"][1]["criterion_met"].get<bool>());  // the tube cleared the heap
+      // Everything inserted is accounted for: kept + lost + struck off.
+      REQUIRE(r["particles_kept"].get<long>() + r["particles_lost"].get<long>() + r["particles_struck_off"].get<long>() ==
+              r["particles_inserted"].get<long>());
+      REQUIRE(r["heap"]["x_m"].size() == r["particles_kept"].get<size_t>());
+      sum += h_over_r(r);
+    }
+    return sum / 3;
+  };
+  const double lo = mean_h_over_r(0.1, 0.1), mid = mean_h_over_r(0.3, 0.1), hi = mean_h_over_r(0.7, 0.1);
+  const double rolling = mean_h_over_r(0.3, 0.3);
+  INFO("mean h/r over seeds 1-3: mu 0.1 -> " << lo << ", 0.3 -> " << mid << ", 0.7 -> " << hi
+                                             << " (mu_r 0.1), 0.3 with mu_r 0.3 -> " << rolling);
+  REQUIRE(mid > lo + 3.0);
+  REQUIRE(hi > mid + 1.0);
+  REQUIRE(rolling > mid + 3.0);
   // A heap that stands: between the frictionless limit and the steepest sphere piles (~40 deg).
-  REQUIRE(h_over_r(hi) < 45.0);
+  REQUIRE(hi < 45.0);
 }
 
 TEST_CASE("repose: without any friction the column spreads flat", "[repose][slow]") {

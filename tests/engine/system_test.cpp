@@ -229,6 +229,11 @@ TEST_CASE("bad configs are rejected with the field named", "[config]") {
   CHECK_THAT(error_field("particles.count", 0), Catch::StartsWith("particles.count"));
   CHECK_THAT(error_field("particles.material", "basalt"), Catch::StartsWith("particles.material") && Catch::Contains("unknown material"));
   CHECK_THAT(error_field("experiment", "tumbler"), Catch::StartsWith("experiment"));
+  // Keys starting with '_' are comments: accepted anywhere, and not part of the canonical form.
+  json commented = good;
+  commented["_about"] = "where the values come from";
+  commented["materials"]["regolith"]["_source"] = "Table 3.10";
+  CHECK(canonical_form(commented) == canonical_form(good));
   // A pair written in the other order addresses the same entry.
   json c = good;
   apply_override(c, "pairs.steel-regolith.sliding_friction", 0.25);

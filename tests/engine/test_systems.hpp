@@ -9,6 +9,7 @@ namespace regocal::test {
 struct PairProps {
   double restitution = 0.5, friction = 0.5, dynamic_friction = -1, rolling = 0, surface_energy_J_m2 = 0;
   double rolling_damping = 0;
+  const char* rolling_model = "epsd";
 };
 
 // One material "a" (particles) and one "wall" material, with the same law for a-a and a-wall.
@@ -21,6 +22,7 @@ inline MaterialTable one_material_table(double E_Pa, double nu, double density, 
               {"dynamic_friction", pp.dynamic_friction < 0 ? pp.friction : pp.dynamic_friction},
               {"rolling_friction", pp.rolling},
               {"rolling_damping_ratio", pp.rolling_damping},
+              {"rolling_model", pp.rolling_model},
               {"surface_energy_J_m2", pp.surface_energy_J_m2}};
   json p = {{"a-a", law}, {"a-wall", law}};
   return MaterialTable::from_config(FieldReader(m, "materials", nullptr), FieldReader(p, "pairs", nullptr));
