@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config libeigen3-dev libnlopt-cxx-dev libceres-dev libsqlite3-dev
-          libssl-dev libcpp-httplib-dev nlohmann-json3-dev catch2 sqlite3 curl)
+          libssl-dev libcpp-httplib-dev nlohmann-json3-dev catch2 sqlite3 curl jq)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -1,4 +1,7 @@
+#include <cstdlib>
 #include <iostream>
+
+#include <unistd.h>
 
 #include "engine/config/config_reader.hpp"
 #include "engine/experiments/experiment.hpp"
@@ -86,6 +89,14 @@ std::vector<std::string> ArgParser::positionals() {
 }  // namespace regocal::cli
 
 int main(int argc, char** argv) {
+  // libgomp reads OMP_WAIT_POLICY once, when the library loads (before main). Its default spins at
+  // every barrier, and with more runnable threads than cores (a shared machine, a sweep with --jobs)
+  // a spinning thread holds the core its partner needs: 9-17x the CPU for a 2-thread repose run at
+  // load 10 (docs/repose.md). Unless the user chose a policy, re-execute once with PASSIVE (same
+  // PID, same arguments); execv returns only on failure, and then the default policy is kept.
+  if (std::getenv("OMP_WAIT_POLICY") == nullptr && setenv("OMP_WAIT_POLICY", "PASSIVE", 1) == 0) {
+    execv("/proc/self/exe", argv);
+  }
   using namespace regocal::cli;
   auto usage_all = [] {
     std::cerr << "usage: regocal <command> [options]\ncommands:\n";

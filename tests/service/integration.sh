@@ -25,7 +25,10 @@ ok() { echo "ok: $*"; }
 
 start_server() {
   run=$((run + 1))
-  "$REGOCAL" serve --db "$DB" --port 0 --workers 1 --threads-per-job 1 >"$tmp/out.$run" 2>"$tmp/err.$run" &
+  # The first server starts without OMP_WAIT_POLICY: the CLI must set PASSIVE itself (main.cpp).
+  local envargs=()
+  [[ $run == 1 ]] && envargs=(-u OMP_WAIT_POLICY)
+  env "${envargs[@]}" "$REGOCAL" serve --db "$DB" --port 0 --workers 1 --threads-per-job 1 >"$tmp/out.$run" 2>"$tmp/err.$run" &
   pid=$!
   for _ in $(seq 1 100); do
     [[ -s "$tmp/out.$run" ]] && break
@@ -81,6 +84,9 @@ submit() {  # prints "status body"
 start_server
 [[ $(get /v1/health | jq -r .status) == ok ]] || fail health
 ok "server up at $url"
+tr '\0' '\n' < "/proc/$pid/environ" | grep -qx 'OMP_WAIT_POLICY=PASSIVE' \
+  || fail "started without OMP_WAIT_POLICY, the server does not run with PASSIVE"
+ok "started without OMP_WAIT_POLICY, the server re-executed itself with OMP_WAIT_POLICY=PASSIVE (same PID)"
 
 # --- submit, poll, result ---
 code=$(submit "$(job 3 itest)")
