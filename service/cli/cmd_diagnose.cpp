@@ -2,12 +2,14 @@
 // Model-gap diagnosis of a diagnosis spec (optimizer/diagnosis/diagnosis.hpp): gap map, effect
 // attribution, held-out shrinkage. Every DEM run goes through the database's run cache.
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 
 #include "db/cached_evaluator.hpp"
 #include "db/database.hpp"
 #include "engine/io/svg_plot.hpp"
 #include "optimizer/diagnosis/diagnosis.hpp"
+#include "optimizer/diagnosis/diagnosis_markdown.hpp"
 #include "optimizer/diagnosis/diagnosis_plots.hpp"
 #include "service/cli/command.hpp"
 #include "service/common/run_output.hpp"
@@ -42,6 +44,12 @@ int diagnose_command(const Args& args) {
   j["plots"] = write_diagnosis_plots(report, *out_dir);
   const std::string path = (std::filesystem::path(*out_dir) / "diagnosis.json").string();
   write_json_file(path, j);
+  const std::string md_path = (std::filesystem::path(*out_dir) / "report.md").string();
+  {
+    std::ofstream md(md_path);
+    md << diagnosis_markdown(j);
+    if (!md) throw std::runtime_error("cannot write " + md_path);
+  }
   std::cout << "diagnosis '" << spec.name << "': chi2 " << report.gap_map.chi2 << " on " << report.gap_map.dof << " dof (p "
             << report.gap_map.p_value << "), selected " << report.selected.size() << " effect(s), unattributed fraction "
             << report.unattributed_fraction << "\n";
@@ -49,7 +57,7 @@ int diagnose_command(const Args& args) {
     std::cout << "  " << e.name << ": score " << e.score << ", absorbed " << e.absorbed_fraction << (e.accepted ? ", ACCEPTED" : "")
               << " - " << e.reason << "\n";
   }
-  std::cout << "result: " << path << "\n";
+  std::cout << "result: " << path << " (report: " << md_path << ")\n";
   return 0;
 }
 
