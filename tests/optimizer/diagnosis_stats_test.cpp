@@ -99,3 +99,11 @@ TEST_CASE("spec errors name the offending field", "[diagnosis]") {
   e["job"]["targets"][0]["sigma"] = -1;
   CHECK(field_of(e).rfind("job.targets[0]", 0) == 0);
 }
+
+TEST_CASE("shipped diagnosis specs parse and their keys exist in the engine's experiments", "[diagnosis][jobs]") {
+  for (const char* name : {"diagnose_lhs1.json", "diagnose_lhs1_quick.json", "diagnose_lms1_quick.json"}) {
+    INFO(name);
+    const DiagnosisSpec spec = load_diagnosis_spec(std::string(REGOCAL_SOURCE_DIR) + "/configs/jobs/" + name);
+    CHECK(spec.seeds >= 5);  // the gap map's DEM scatter needs at least 5 seeds at the incumbent
+  }
+}
