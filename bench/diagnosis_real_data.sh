@@ -5,7 +5,8 @@
 # (added at the end of the file if absent), with the command, the wall time and the machine.
 #
 # usage: bench/diagnosis_real_data.sh REGOCAL SPEC.json DB OUT_DIR TAG [--no-run]
-#   --no-run  only splice OUT_DIR/report.md (a diagnosis that already ran with this command)
+#   --no-run  only splice OUT_DIR/report.md (a diagnosis that already ran with this command; its
+#             diagnosis.json is rendered with `REGOCAL report` when report.md is missing)
 # e.g. bench/diagnosis_real_data.sh build/service/regocal configs/jobs/diagnose_lhs1_quick.json \
 #        /tmp/diag/runs.db /tmp/diag/out lhs1-quick
 set -euo pipefail
@@ -20,6 +21,8 @@ if (( RUN )); then
   "$REGOCAL" diagnose "$SPEC" --db "$DB" --out "$OUT" --threads 1
   echo "wall_s $(( $(date +%s) - start ))" > "$OUT/wall.txt"
 fi
+# A diagnosis.json of an older binary (no report.md): render it with this binary.
+if [[ ! -s "$OUT/report.md" && -s "$OUT/diagnosis.json" ]]; then "$REGOCAL" report "$OUT/diagnosis.json" --out "$OUT/report.md"; fi
 [[ -s "$OUT/report.md" ]] || { echo "diagnosis_real_data.sh: no $OUT/report.md" >&2; exit 2; }
 wall="$(cat "$OUT/wall.txt" 2>/dev/null || echo 'wall_s unknown')"
 python3 - "$ROOT/docs/diagnosis.md" "$OUT/report.md" "$TAG" "$SPEC" "$wall" "$(nproc)" "$(cut -d' ' -f1-3 /proc/loadavg)" <<'EOF'

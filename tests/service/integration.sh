@@ -165,4 +165,11 @@ if wait "$pid"; then status=0; else status=$?; fi
 pid=""
 [[ $status == 0 ]] || fail "SIGTERM exit status $status"
 ok "SIGTERM: exit 0"
+# --- regocal report: a JSON that is not a diagnosis result is refused (exit 3), naming the file ---
+echo '{"runs": []}' > "$tmp/not_a_diagnosis.json"
+if "$REGOCAL" report "$tmp/not_a_diagnosis.json" > /dev/null 2> "$tmp/report.err"; then status=0; else status=$?; fi
+[[ $status == 3 ]] && grep -q "not_a_diagnosis.json is not a diagnosis result" "$tmp/report.err" \
+  || fail "report of a non-diagnosis: exit $status, $(cat "$tmp/report.err")"
+ok "report refuses a non-diagnosis JSON with exit 3"
+
 echo "integration: all passed"
