@@ -1,19 +1,19 @@
 #!/usr/bin/env bash
 # Calibration benchmark (docs/calibration.md):
-#   twin     DEM evaluations to reach the target misfit on the engine twin (tiny repose + tiny
+#   twin     DEM evaluations to reach the target misfit on the engine twin (3 mm-grain heap + rigid
 #            pin-on-disc, tests/optimizer/calibration_engine_test.cpp): surrogate loop vs NLopt
 #            BOBYQA on the DEM vs Latin-hypercube best-of-N, seeds 1..SEEDS (default 5).
 #   quick    `regocal calibrate configs/jobs/lhs1_quick.json` end to end, then again (must report
 #            0 simulated evaluations and the same result).
 #   standard the full LHS-1 calibration at standard fidelity (configs/jobs/lhs1.json); hours.
 # Usage: bench/calibration_bench.sh [twin] [quick] [standard]
-# Env: BUILD (default /work/build-calib), OUT (default /tmp/regocal-calibration-bench), THREADS (2),
+# Env: BUILD (default /work/build-calib), OUT (default /tmp/regocal-calibration-bench), THREADS (1),
 #      SEEDS (5), MAX_EVALUATIONS (cap for the baselines, default 60).
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 BUILD="${BUILD:-/work/build-calib}"
 OUT="${OUT:-/tmp/regocal-calibration-bench}"
-THREADS="${THREADS:-2}"
+THREADS="${THREADS:-1}"
 mkdir -p "$OUT"
 cd "$ROOT"
 what=("$@")

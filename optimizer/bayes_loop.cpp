@@ -219,20 +219,51 @@ LoopResult run_bayes_loop(const LoopProblem& problem, const LoopOptions& options
   double best = refit(0);
   record_history(0);
 
-  // 2. Noise floor measured at the incumbent (replicates with other seeds).
-  if (options.noise_replicates > 0 && problem.replicate && static_cast<int>(data.x.size()) < budget) {
-    int r = std::min(options.noise_replicates, budget - static_cast<int>(data.x.size()));
+  // 2. Noise floor measured at the incumbent (replicates with other seeds). One measurement has
+  // r degrees of freedom (r replicates + the point itself), so it can be off by a factor 3 either
+  // way; the floor in use pools every site measured so far (mean of the site variances). A site is
+  // added when the incumbent moves farther than noise_remeasure_distance from every site, and
+  // before the loop declares convergence at an unmeasured incumbent (a first floor measured where
+  // the heap barely formed made the old loop stop early). A site is never measured twice.
+  const Eigen::VectorXd given_noise = result.noise_variance;
+  std::vector<Eigen::VectorXd> noise_sites;
+  std::vector<Eigen::VectorXd> noise_at_site;
+  auto nearest_site = [&](const Eigen::VectorXd& u) {
+    int best_site = -1;
+    double best_distance = std::numeric_limits<double>::infinity();
+    for (size_t k = 0; k < noise_sites.size(); ++k) {
+      double dist = (noise_sites[k] - u).norm();
+      if (dist < best_distance) best_distance = dist, best_site = static_cast<int>(k);
+    }
+    return std::make_pair(best_site, best_distance);
+  };
+  auto pooled_floor = [&]() -> Eigen::VectorXd {
+    if (noise_at_site.empty()) return given_noise;
+    Eigen::VectorXd sum = Eigen::VectorXd::Zero(m);
+    for (const auto& v : noise_at_site) sum += v;
+    return given_noise.cwiseMax(sum / static_cast<double>(noise_at_site.size()));
+  };
+  const int replicates = problem.replicate ? std::max(0, options.noise_replicates) : 0;
+  // Measures the floor at the incumbent; false when the budget has no room or it was measured there.
+  auto measure_noise = [&]() {
+    if (replicates == 0 || budget - static_cast<int>(data.x.size()) < replicates) return false;
     Eigen::VectorXd x0 = data.x[static_cast<size_t>(incumbent)];
-    std::vector<Eigen::VectorXd> reps = problem.replicate(x0, r);
+    if (nearest_site(x0).second < kMinSeparation) return false;
+    std::vector<Eigen::VectorXd> reps = problem.replicate(x0, replicates);
     std::vector<Eigen::VectorXd> all = reps;
     all.push_back(data.y[static_cast<size_t>(incumbent)]);
     Eigen::MatrixXd Y = rows(all, m);
     Eigen::VectorXd mean = Y.colwise().mean().transpose();
     Eigen::VectorXd var = ((Y.rowwise() - mean.transpose()).array().square().colwise().sum() /
                            static_cast<double>(std::max<Eigen::Index>(1, Y.rows() - 1))).transpose();
-    result.noise_variance = result.noise_variance.cwiseMax(var);
-    size_t from = data.x.size();
+    noise_sites.push_back(x0);
+    noise_at_site.push_back(var);
+    result.noise_variance = pooled_floor();
     add(std::vector<Eigen::VectorXd>(reps.size(), x0), reps, true);
+    return true;
+  };
+  if (measure_noise()) {
+    size_t from = data.x.size() - static_cast<size_t>(replicates);
     best = refit(0);
     record_history(from);
   }
@@ -249,6 +280,12 @@ LoopResult run_bayes_loop(const LoopProblem& problem, const LoopOptions& options
     double threshold = problem.misfit_threshold_for ? problem.misfit_threshold_for(result.noise_variance) : problem.misfit_threshold;
     if (!problem.misfit || !std::isfinite(threshold)) return false;
     if (data.misfit[static_cast<size_t>(incumbent)] > threshold) return false;
+    // Where one run scatters by more than the limit, a match within the threshold is luck.
+    if (problem.noise_limit.size()) {
+      for (int i = 0; i < m; ++i) {
+        if (result.noise_variance(i) > problem.noise_limit(i)) return false;
+      }
+    }
     Surrogate s{&gps};
     Eigen::VectorXd mean, sd;
     s.predict(data.x[static_cast<size_t>(incumbent)], mean, sd);
@@ -273,8 +310,21 @@ LoopResult run_bayes_loop(const LoopProblem& problem, const LoopOptions& options
   };
   if (!report()) result.stop_reason = "cancelled";
 
+  // Re-measures the floor at the incumbent (then refits); true when it did.
+  auto remeasure = [&](int it) {
+    size_t from = data.x.size();
+    if (!measure_noise()) return false;
+    best = refit(it);
+    record_history(from);
+    return true;
+  };
   while (result.stop_reason.empty()) {
     if (confident_converged()) {
+      // Convergence only at an incumbent whose own scatter is in the pooled floor.
+      if (replicates > 0 && nearest_site(data.x[static_cast<size_t>(incumbent)]).second >= kMinSeparation && remeasure(iteration)) {
+        if (!report()) result.stop_reason = "cancelled";
+        continue;
+      }
       result.stop_reason = "converged";
       break;
     }
@@ -311,6 +361,10 @@ LoopResult run_bayes_loop(const LoopProblem& problem, const LoopOptions& options
     add(batch, problem.evaluate(batch), false);
     best = refit(iteration);
     record_history(from);
+    // The incumbent moved away from every site whose floor is known: measure it there.
+    if (replicates > 0 && nearest_site(data.x[static_cast<size_t>(incumbent)]).second > options.noise_remeasure_distance) {
+      remeasure(iteration);
+    }
     double tolerance = options.stall_tolerance * std::abs(stall_reference) + noise_scatter();
     if (best < stall_reference - tolerance) {
       stall_reference = best;

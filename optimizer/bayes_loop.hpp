@@ -3,6 +3,7 @@
 //  1. a seeded maximin Latin hypercube of max(2d+1, 5) points;
 //  2. optionally, the incumbent re-evaluated with other seeds to measure the noise floor
 //     (seed-to-seed scatter) of every output, which then enters the GP noise and the stopping rule;
+//     measured again when the incumbent moves far and before converging at an unmeasured incumbent;
 //  3. per iteration: one GP per output (refitted), the misfit's expected improvement maximised by
 //     NLopt (GN_DIRECT_L globally, LN_BOBYQA polish), q points per batch by the kriging believer
 //     (each chosen point is added to the surrogates at its predicted mean before the next is chosen);
@@ -38,6 +39,9 @@ struct LoopProblem {
   // Optional: the threshold given the noise floor in use (replaces misfit_threshold when set), so a
   // misfit that is only noise counts as converged: for chi^2, m + sum(noise_i / sigma_i^2).
   std::function<double(const Eigen::VectorXd& noise_variance)> misfit_threshold_for;
+  // Optional, per output: largest noise variance at the incumbent under which "converged" may be
+  // declared (where one run scatters by several sigma, a misfit under the threshold is luck).
+  Eigen::VectorXd noise_limit;
 };
 
 struct LoopState {
@@ -55,6 +59,10 @@ struct LoopOptions {
   int stall_iterations = 8;       // stop after this many iterations without real improvement
   double stall_tolerance = 1e-3;  // relative; the misfit's noise scatter is added to it
   int noise_replicates = 0;       // re-evaluations of the incumbent with other seeds (0 = none)
+  // The floor is measured again (noise_replicates more evaluations) when the incumbent is farther
+  // than this (unit box) from every point measured so far, and before "converged" at an unmeasured
+  // incumbent; the floor in use pools all the points measured (mean of their variances).
+  double noise_remeasure_distance = 0.15;
   Eigen::VectorXd noise_variance; // known noise variance per output (empty = zero)
   int mc_samples = 256;           // Monte Carlo draws for EI of a misfit
   double confidence = 0.5;        // confident when sd_i <= confidence * sqrt(sigma_i^2 + noise_i)
@@ -72,7 +80,7 @@ struct LoopResult {
   int incumbent = -1;
   std::string stop_reason;      // "converged", "budget", "stalled", "cancelled"
   std::vector<GaussianProcess> surrogates;  // fitted on all evaluations, one per output
-  Eigen::VectorXd noise_variance;           // the floor used (measured or given)
+  Eigen::VectorXd noise_variance;           // the floor used (pooled over the measured points, or given)
   int iterations = 0;
 };
 

@@ -319,9 +319,23 @@ CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const Cal
     sigma(j) = spec.targets[static_cast<size_t>(j)].sigma;
     given_noise(j) = spec.targets[static_cast<size_t>(j)].noise_sd * spec.targets[static_cast<size_t>(j)].noise_sd;
   }
+  // Targets per linear parameter: profiling k out of its n_l targets removes one degree of freedom.
+  std::vector<int> linear_group_size(linear_params.size(), 0);
+  for (int j = 0; j < m; ++j) {
+    if (misfit.linear_of[static_cast<size_t>(j)] >= 0) ++linear_group_size[static_cast<size_t>(misfit.linear_of[static_cast<size_t>(j)])];
+  }
   auto threshold_for = [&](const Eigen::VectorXd& noise) {
-    // E[chi^2] at the true parameters: each residual has variance sigma^2 + noise^2.
-    return m + (noise.array() / sigma.array().square()).sum();
+    // E[chi^2] at the true parameters: each residual has variance sigma^2 + noise^2, in units of
+    // sigma^2 that is 1 + noise/sigma^2. A target whose linear parameter is solved from n_l targets
+    // keeps (n_l - 1)/n_l of that (one degree of freedom per profiled parameter; exact for equal
+    // weights): a target that alone determines its k has residual 0, whatever its noise.
+    double e = 0.0;
+    for (int j = 0; j < m; ++j) {
+      const int l = misfit.linear_of[static_cast<size_t>(j)];
+      const double kept = l >= 0 ? (linear_group_size[static_cast<size_t>(l)] - 1.0) / linear_group_size[static_cast<size_t>(l)] : 1.0;
+      e += kept * (1.0 + noise(j) / (sigma(j) * sigma(j)));
+    }
+    return e;
   };
 
   // Budget in DEM evaluations: every point runs E experiments; keep E for the check at the optimum.
@@ -348,6 +362,16 @@ CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const Cal
     problem.misfit = [&misfit](const Eigen::VectorXd& y) { return misfit(y); };
     problem.output_sigma = sigma;
     problem.misfit_threshold_for = threshold_for;
+    // "Converged" needs a floor that resolves every target: one DEM run scattering by more than
+    // 2 sigma matches the target by luck (e.g. a heap that barely forms: 14 deg between seeds
+    // against a sigma of 1.4 deg). A target that alone fixes its linear parameter is matched
+    // exactly whatever its noise, so it has no limit.
+    problem.noise_limit.resize(m);
+    for (int j = 0; j < m; ++j) {
+      const int l = misfit.linear_of[static_cast<size_t>(j)];
+      const bool alone = l >= 0 && linear_group_size[static_cast<size_t>(l)] == 1;
+      problem.noise_limit(j) = alone ? std::numeric_limits<double>::infinity() : 4.0 * sigma(j) * sigma(j);
+    }
     std::string stage = "design";
     problem.evaluate = [&](const std::vector<Eigen::VectorXd>& pts) {
       auto ys = runner.run(pts, std::vector<int>(pts.size(), 0), stage);
@@ -381,10 +405,17 @@ CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const Cal
 
     // Ceres on the surrogate means over [u (searched), alpha = k / k0 (linear)].
     const int nl = static_cast<int>(linear_params.size());
-    Eigen::VectorXd sigma_eff = (sigma.array().square() + noise_variance.array()).sqrt();
     Eigen::VectorXd mean0(m);
     for (int j = 0; j < m; ++j) mean0(j) = gps[static_cast<size_t>(j)].predict(u_opt).mean;
     auto alpha0 = misfit.scales(mean0);
+    // The noise floor is measured on outputs at the linear parameters' reference k0; in the residual
+    // (alpha g - t) it is scaled by alpha = k / k0 like the output itself.
+    Eigen::VectorXd sigma_eff(m);
+    for (int j = 0; j < m; ++j) {
+      const int l = misfit.linear_of[static_cast<size_t>(j)];
+      const double a = l >= 0 ? alpha0[static_cast<size_t>(l)] : 1.0;
+      sigma_eff(j) = std::sqrt(sigma(j) * sigma(j) + a * a * noise_variance(j));
+    }
     ResidualModel model;
     model.parameters = d + nl;
     model.residuals = m;
@@ -440,7 +471,9 @@ CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const Cal
       if (misfit.linear_of[static_cast<size_t>(j)] != static_cast<int>(k)) continue;
       f.push_back(have_check ? y_check(j) : gps[static_cast<size_t>(j)].predict(u_opt).mean);
       t.push_back(misfit.targets[static_cast<size_t>(j)]);
-      s.push_back(std::sqrt(sigma(j) * sigma(j) + noise_variance(j)));
+      // Noise measured at k0 (the fields f are at k0), scaled by k / k0 of the surrogate fit (1
+      // without searched parameters).
+      s.push_back(std::sqrt(sigma(j) * sigma(j) + alpha[k] * alpha[k] * noise_variance(j)));
     }
     linear_solutions.push_back(solve_linear_parameter(Eigen::Map<Eigen::VectorXd>(f.data(), static_cast<Eigen::Index>(f.size())),
                                                       Eigen::Map<Eigen::VectorXd>(t.data(), static_cast<Eigen::Index>(t.size())),
@@ -652,7 +685,8 @@ json to_json(const CalibrationResult& r) {
   j["misfit_surrogate"] = r.surrogate_misfit;
   j["misfit_threshold"] = r.misfit_threshold;
   j["misfit_note"] = "chi^2 = sum(((simulated - measured)/sigma)^2) at the check evaluation; the threshold is its expectation "
-                     "at the true parameters, number of targets + sum(noise_sd^2/sigma^2)";
+                     "at the true parameters, sum over targets of (1 + noise_sd^2/sigma^2), a target profiled by a linear parameter "
+                     "counting (n - 1)/n of that (n = targets of that parameter)";
   j["residuals"] = json::object();
   for (const auto& t : r.residuals) {
     j["residuals"][t.name] = {{"experiment", t.experiment}, {"field", t.field}, {"unit", t.unit}, {"measured", t.measured},

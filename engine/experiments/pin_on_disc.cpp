@@ -51,6 +51,9 @@ struct PinOnDiscConfig {
   WearModel wear_physical;
   double acceleration = 1;
   long apply_every_steps = 100;
+  // false: wear volume and depth are booked per triangle but the vertices stay put, so the run's
+  // trajectory does not depend on k (the mass change is then exactly linear in k, eq. 2.41).
+  bool deform_mesh = true;
   // stages
   double settle_min_s = 0, settle_max_s = 0, settle_pin_speed_m_s = 0, settle_ke_J = 0;
   double slide_distance_m = 0, sample_interval_m = 0, steady_from_fraction = 0.5;
@@ -107,6 +110,7 @@ PinOnDiscConfig read(const json& config, json* resolved) {
   c.wear_physical = read_wear_model(wear);
   c.acceleration = wear.number("acceleration_factor", closed(1.0, 1e9), 1.0);
   c.apply_every_steps = wear.integer("apply_every_steps", 1, 10000000, 100);
+  c.deform_mesh = wear.boolean("deform_mesh", true);
   wear.finish();
 
   FieldReader settle = root.object_or_empty("settle");
@@ -123,6 +127,14 @@ PinOnDiscConfig read(const json& config, json* resolved) {
   c.max_cof_drift = slide.number("max_cof_drift", positive(10.0), 0.1);
   c.max_depth_over_radius = slide.number("max_depth_over_radius", positive(1.0), 0.05);
   c.recirculate_every_steps = slide.integer("recirculate_every_steps", 1, 1000000, 50);
+  // The steady-state read-outs need >= 4 samples beyond steady_from_fraction: refuse such a config
+  // before simulating, not after (the run checks the exact count again at the end).
+  const double steady_samples = (1.0 - c.steady_from_fraction) * c.slide_distance_m / c.sample_interval_m;
+  if (steady_samples < 4.0)
+    slide.fail("sample_interval_m", "gives " + std::to_string(steady_samples) +
+                                        " samples in the steady part (need >= 4): use at most (1 - steady_from_fraction) "
+                                        "x distance_m / 4 = " +
+                                        std::to_string((1.0 - c.steady_from_fraction) * c.slide_distance_m / 4.0) + " m");
   slide.finish();
 
   FieldReader lab = root.object("lab");
@@ -347,7 +359,14 @@ json run(const json& resolved, const RunContext& ctx) {
   };
   auto wear_now = [&] {
     try {
-      apply_wear(mw.mesh, mw.wear, mw.wear_model);
+      if (c.deform_mesh) {
+        apply_wear(mw.mesh, mw.wear, mw.wear_model);
+      } else {
+        // Same volume and depth bookkeeping on a copy of the unworn pin: the copy is discarded, so
+        // the contact geometry, and with it the shear work, does not see the wear.
+        TriangleMesh rigid = mw.mesh;
+        apply_wear(rigid, mw.wear, mw.wear_model);
+      }
     } catch (const std::runtime_error& e) {
       throw SimulationError(std::string(e.what()) + " (wear.acceleration_factor = " + std::to_string(c.acceleration) +
                             ", wear.apply_every_steps = " + std::to_string(c.apply_every_steps) + ")");
@@ -472,6 +491,7 @@ json run(const json& resolved, const RunContext& ctx) {
   result["physical_wear_coefficient_m3_J"] = k_physical;
   result["acceleration_factor"] = c.acceleration;
   result["wear_applications"] = mw.wear.applications;
+  result["wear_deforms_mesh"] = c.deform_mesh;
   result["pin_min_normal_alignment"] = min_alignment;  // min over triangles of n . n_reference (1 = unworn)
   result["pin_mesh_non_inverted"] = min_alignment > 0;
   json predicted, measured, distances;

@@ -7,41 +7,13 @@
 #include <cmath>
 
 #include "engine/experiments/experiment.hpp"
+#include "tests/engine/pin_on_disc_tiny_config.hpp"
 
 using namespace regocal;
 
 namespace {
 
-json tiny_config() {
-  return json::parse(R"({
-    "experiment": "pin_on_disc",
-    "seed": 3,
-    "materials": {
-      "lhs1": {"density_kg_m3": 1300, "youngs_modulus_Pa": 3.5e8, "poisson_ratio": 0.25},
-      "ptfe": {"density_kg_m3": 2100, "youngs_modulus_Pa": 1.2e9, "poisson_ratio": 0.4},
-      "steel": {"density_kg_m3": 7950, "youngs_modulus_Pa": 2.0e11, "poisson_ratio": 0.3},
-      "side_wall": {"density_kg_m3": 7950, "youngs_modulus_Pa": 2.0e11, "poisson_ratio": 0.3}
-    },
-    "pairs": {
-      "lhs1-lhs1": {"restitution": 0.3, "sliding_friction": 0.1, "rolling_friction": 0.3},
-      "lhs1-ptfe": {"restitution": 0.3, "sliding_friction": 0.5, "rolling_friction": 0.3},
-      "lhs1-steel": {"restitution": 0.5, "sliding_friction": 0.5, "rolling_friction": 0.3},
-      "lhs1-side_wall": {"restitution": 0.3, "sliding_friction": 0.0},
-      "ptfe-steel": {"restitution": 0.3, "sliding_friction": 0.35}
-    },
-    "particles": {"material": "lhs1", "size_distribution": {"kind": "uniform", "min_radius_m": 0.00036, "max_radius_m": 0.00044}},
-    "pin": {"material": "ptfe", "pressure_Pa": 2e5, "length_m": 0.003, "slice_width_diameters": 3,
-            "front_height_diameters": 6, "dashpot_N_s_m": 100},
-    "disc": {"material": "steel", "sliding_speed_m_s": 0.1},
-    "cell": {"side_wall_material": "side_wall", "layer_thickness_diameters": 1.2, "packing_fraction": 0.5, "feed_length_diameters": 10},
-    "wear": {"law": "shear_work", "volume_per_shear_work_m3_J": 1.3e-12, "acceleration_factor": 1e4, "apply_every_steps": 50},
-    "settle": {"min_time_s": 0.005, "max_time_s": 0.08, "pin_speed_m_s": 0.002, "kinetic_energy_per_particle_J": 1e-10},
-    "slide": {"distance_m": 0.008, "sample_interval_m": 0.0002, "steady_from_fraction": 0.5},
-    "lab": {"simulant": "LHS-1", "source": "dissertation Table 4.1", "run_distances_m": [12, 36, 90, 180],
-            "measured_mass_change_g": {"R2": 0.011, "R6": 0.009, "R15": -0.002, "R30": -0.016}},
-    "output": {"interval_s": 1.0}
-  })");
-}
+json tiny_config() { return test::tiny_pin_on_disc_config(); }
 
 json run_tiny(json config, int threads = 1) {
   RunContext ctx;
@@ -138,6 +110,11 @@ TEST_CASE("pin_on_disc: bad configs are refused naming the field", "[pin_on_disc
   c = tiny_config();
   c["pin"]["slice_width_diamters"] = 3;  // a typo is not silently ignored
   REQUIRE_THROWS_WITH(canonical_form(c), Catch::Contains("pin.slice_width_diamters"));
+  // Too few samples for the steady-state read-outs: refused at resolve time, before any simulation
+  // (8 mm at 1.5 mm steps leaves 2.7 samples beyond half the distance).
+  c = tiny_config();
+  c["slide"]["sample_interval_m"] = 0.0015;
+  REQUIRE_THROWS_WITH(canonical_form(c), Catch::Contains("slide.sample_interval_m") && Catch::Contains("need >= 4"));
 }
 
 TEST_CASE("pin_on_disc: shipped configs resolve and carry their simulant's measured mass changes", "[pin_on_disc][config]") {
