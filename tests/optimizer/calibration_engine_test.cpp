@@ -261,6 +261,15 @@ std::string twin_summary(const CalibrationResult& r) {
   return out.str();
 }
 
+// Runs the calibration of a twin job and prints its summary (as a warning, so it shows in CTest logs).
+CalibrationResult calibrate_twin(const JobSpec& spec, Evaluator& ev, int threads) {
+  CalibrationOptions options;
+  options.threads = threads;
+  CalibrationResult r = calibrate(spec, ev, options);
+  WARN(twin_summary(r));
+  return r;
+}
+
 // The wear coefficient: R30 of the check run (the pin's config does not depend on the searched
 // parameters and its face is rigid, so R30 is exactly linear in k); its error carries the pin's
 // seed-to-seed scatter (~30 % in R30 between seeds, measured by the noise seeds).
@@ -287,10 +296,7 @@ TEST_CASE("engine twin: surface energy and wear coefficient are recovered (frict
   json targets = twin_targets(ev, truth, threads);
   const int budget = 24;  // DEM evaluations: 2 per point (the pin's are cached), the check included
   JobSpec spec = parse_job_spec(twin_job(targets, budget, 1, false, 0.005, 0.045, truth.mu), ".");
-  CalibrationOptions options;
-  options.threads = threads;
-  CalibrationResult r = calibrate(spec, ev, options);
-  WARN(twin_summary(r));
+  CalibrationResult r = calibrate_twin(spec, ev, threads);
   INFO(twin_summary(r));
   CHECK(r.evaluations_simulated <= budget);
   REQUIRE(r.parameters.size() == 2);
@@ -325,10 +331,7 @@ TEST_CASE("engine twin: friction, surface energy and wear coefficient are recove
   json targets = twin_targets(ev, truth, threads);
   const int budget = 40;  // DEM evaluations: 2 per point (the pin's are cached), the check included
   JobSpec spec = parse_job_spec(twin_job(targets, budget, 1), ".");
-  CalibrationOptions options;
-  options.threads = threads;
-  CalibrationResult r = calibrate(spec, ev, options);
-  WARN(twin_summary(r));
+  CalibrationResult r = calibrate_twin(spec, ev, threads);
   INFO(twin_summary(r));
   CHECK(r.evaluations_simulated <= budget);
   REQUIRE(r.residuals.size() == 4);
