@@ -359,14 +359,7 @@ json run(const json& resolved, const RunContext& ctx) {
   };
   auto wear_now = [&] {
     try {
-      if (c.deform_mesh) {
-        apply_wear(mw.mesh, mw.wear, mw.wear_model);
-      } else {
-        // Same volume and depth bookkeeping on a copy of the unworn pin: the copy is discarded, so
-        // the contact geometry, and with it the shear work, does not see the wear.
-        TriangleMesh rigid = mw.mesh;
-        apply_wear(rigid, mw.wear, mw.wear_model);
-      }
+      apply_wear(mw.mesh, mw.wear, mw.wear_model, c.deform_mesh);
     } catch (const std::runtime_error& e) {
       throw SimulationError(std::string(e.what()) + " (wear.acceleration_factor = " + std::to_string(c.acceleration) +
                             ", wear.apply_every_steps = " + std::to_string(c.apply_every_steps) + ")");

@@ -76,7 +76,7 @@ void WearState::accumulate(int triangle, double shear_work, double normal_impuls
   force_sliding_J[triangle] += force_sliding;
 }
 
-double apply_wear(TriangleMesh& mesh, WearState& state, const WearModel& model) {
+double apply_wear(TriangleMesh& mesh, WearState& state, const WearModel& model, bool move_vertices) {
   validate(model);
   const int nt = mesh.triangle_count(), nv = mesh.vertex_count();
   if (static_cast<int>(state.shear_work_J.size()) != nt ||
@@ -150,8 +150,10 @@ double apply_wear(TriangleMesh& mesh, WearState& state, const WearModel& model) 
   }
 
   // 4. Commit.
-  mesh.vertices = std::move(moved);
-  mesh.update_geometry();
+  if (move_vertices) {
+    mesh.vertices = std::move(moved);
+    mesh.update_geometry();
+  }
   for (int t = 0; t < nt; ++t) {
     state.wear_volume_m3[t] += dv[t];
     state.applied_shear_work_J[t] = state.shear_work_J[t];

@@ -61,8 +61,10 @@ struct WearState {
 // mesh.update_geometry(). Strong guarantee: on a throw (std::runtime_error naming the triangle,
 // when a vertex step exceeds max_step_fraction_of_edge of its shortest edge or a triangle would
 // invert against its reference normal) neither mesh nor state is changed.
+// move_vertices = false books the same volume and vertex depths (and runs the same checks) but
+// leaves the geometry as it is, so the contacts never see the wear (pin_on_disc wear.deform_mesh).
 // Returns the volume removed by this call (m^3).
-double apply_wear(TriangleMesh& mesh, WearState& state, const WearModel& model);
+double apply_wear(TriangleMesh& mesh, WearState& state, const WearModel& model, bool move_vertices = true);
 
 struct WearSummary {
   double total_volume_m3 = 0;

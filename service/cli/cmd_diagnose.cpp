@@ -2,7 +2,6 @@
 // Model-gap diagnosis of a diagnosis spec (optimizer/diagnosis/diagnosis.hpp): gap map, effect
 // attribution, held-out shrinkage. Every DEM run goes through the database's run cache.
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 
 #include "db/cached_evaluator.hpp"
@@ -45,11 +44,7 @@ int diagnose_command(const Args& args) {
   const std::string path = (std::filesystem::path(*out_dir) / "diagnosis.json").string();
   write_json_file(path, j);
   const std::string md_path = (std::filesystem::path(*out_dir) / "report.md").string();
-  {
-    std::ofstream md(md_path);
-    md << diagnosis_markdown(j);
-    if (!md) throw std::runtime_error("cannot write " + md_path);
-  }
+  write_text_file(md_path, diagnosis_markdown(j));
   std::cout << "diagnosis '" << spec.name << "': chi2 " << report.gap_map.chi2 << " on " << report.gap_map.dof << " dof (p "
             << report.gap_map.p_value << "), selected " << report.selected.size() << " effect(s), unattributed fraction "
             << report.unattributed_fraction << "\n";

@@ -1,8 +1,9 @@
 // regocal report DIAGNOSIS.json [--out FILE]
 // Renders a diagnosis result (diagnosis.json of `regocal diagnose`, or the `result` object of
 // GET /v1/diagnoses/{id}) as the Markdown report `diagnose` writes beside it (report.md).
-#include <fstream>
 #include <iostream>
+
+#include "engine/io/svg_plot.hpp"
 
 #include "optimizer/diagnosis/diagnosis_markdown.hpp"
 #include "service/cli/command.hpp"
@@ -23,13 +24,10 @@ int report(const Args& args) {
   } catch (const json::exception& e) {
     throw ConfigError("", pos[0] + " is not a diagnosis result (" + e.what() + ")");
   }
-  if (!out) {
+  if (out)
+    write_text_file(*out, md);
+  else
     std::cout << md;
-    return 0;
-  }
-  std::ofstream f(*out);
-  f << md;
-  if (!f) throw std::runtime_error("cannot write " + *out);
   return 0;
 }
 
