@@ -4,8 +4,10 @@ project(regocal VERSION 0.1.0 LANGUAGES CXX)
 # Every cached DEM run records this string; bump it whenever the engine's physics or a
 # default changes so that stale cache entries are never served (see db/run_store). A plain
 # variable, not a CACHE one: an existing build tree must pick up a bump on its next configure.
-# 0.2.0: grain-level read-out fits (engine/readout), `rolling_model` epsd / epsd2, stage wall times.
-set(REGOCAL_ENGINE_VERSION "regocal-engine-0.2.0")
+# 0.2.0: `rolling_model` epsd / epsd2, stage wall times.
+# 0.3.0: read-out: slope bands of tall heaps re-selected by radius with a 1.5-diameter toe, side cuts
+#        half the base radius wide (docs/readout_accuracy.md).
+set(REGOCAL_ENGINE_VERSION "regocal-engine-0.3.0")
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "build type" FORCE)

@@ -16,11 +16,12 @@ constexpr double kRadToDeg = 180.0 / kPi;
 // Upper edge of the foot band used to read the base radius (fraction of the height span): low
 // enough to stay on the lower slope, wide enough to hold 2-3 bins per sector on small heaps.
 constexpr double kFootBandHigh = 0.35;
-// Default half-width of the side cut in mean diameters. A one-diameter cut holds one or two grains
-// per bin, and on synthetic cones 40 grain radii wide its side angles scatter by ~1 deg (sd) from
-// heap to heap; four diameters bring that to ~0.3-0.5 deg. Grains are placed by radial distance,
-// so the wider cut does not bend the profile.
-constexpr double kSideHalfWidthDiameters = 4.0;
+// Default half-width of the side cut as a fraction of the base radius: the slab of flank whose
+// outline a side photograph shows. Grains are placed by radial distance, so the width does not
+// bend the profile; it only sets how many grains each side's fit rests on. Measured on synthetic
+// cones 40 grain radii wide (40 heaps each at 25/35/45 deg), sd of a side angle: 0.53/0.36/0.23 deg
+// with a cut four diameters wide, 0.33/0.23/0.13 deg at half the base radius, and no bias either way.
+constexpr double kSideHalfWidthBaseRadii = 0.5;
 
 struct Point {
   double radius_m, height_m, weight;
@@ -68,6 +69,28 @@ std::vector<Point> band(const std::vector<Point>& pts, double base, double span,
     if (f >= lo && f <= hi && p.height_m - base >= floor_m) out.push_back(p);
   }
   return out;
+}
+
+// The slope of a height band. Selecting envelope points by their own height truncates the
+// roughness at the band's edges: a point whose noise lifts it across the lower edge enters, its
+// twin pushed below leaves, so the fitted line tilts. So the height band only locates the slope: a
+// first line through the points selected by height gives the radii where the band's edges cross
+// it, and the final line goes through every point between those radii, whatever its height. It
+// needs a toe that really excludes the stepped foot (see toe_m): with a one-diameter toe it takes
+// the whole sagging foot in and the bottom angle of synthetic 35 deg cones 40 grain radii wide read
+// +0.44 deg (mean of 40) against +0.12 with height selection and -0.03 with both changes.
+FittedLine fit_band(const std::vector<Point>& pts, double base, double span, double lo, double hi, bool flat,
+                    double floor_m = 0.0) {
+  FittedLine first = fit_line(band(pts, base, span, lo, hi, flat, floor_m));
+  if (flat || first.points < 2 || !(first.slope < 0)) return first;
+  const double z_lo = base + std::max(lo * span, floor_m), z_hi = base + hi * span;
+  if (!(z_hi > z_lo)) return first;
+  const double r_outer = (z_lo - first.intercept_m) / first.slope, r_inner = (z_hi - first.intercept_m) / first.slope;
+  std::vector<Point> by_radius;
+  for (const auto& p : pts)
+    if (p.radius_m >= r_inner && p.radius_m <= r_outer) by_radius.push_back(p);
+  FittedLine second = fit_line(by_radius);
+  return second.points >= 2 ? second : first;
 }
 
 double median(std::vector<double> v) {
@@ -178,7 +201,7 @@ void check_options(const ReposeReadoutOptions& o) {
   if (o.sectors < 1 || o.sectors > 360) throw ConfigError("sectors", "must be in [1, 360]");
   if (!std::isfinite(o.bin_width_m) || o.bin_width_m < 0) throw ConfigError("bin_width_m", "must be in [0, inf) m (0 = one mean diameter)");
   if (!std::isfinite(o.side_half_width_m) || o.side_half_width_m < 0)
-    throw ConfigError("side_half_width_m", "must be in [0, inf) m (0 = one mean diameter)");
+    throw ConfigError("side_half_width_m", "must be in [0, inf) m (0 = half the base radius)");
   auto fraction_pair = [](double lo, double hi, const char* lo_name, const char* hi_name) {
     if (!(lo >= 0 && lo <= 1)) throw ConfigError(lo_name, "must be in [0, 1]");
     if (!(hi >= 0 && hi <= 1)) throw ConfigError(hi_name, "must be in [0, 1]");
@@ -313,16 +336,35 @@ ReposeReadout read_repose_angles(const HeapParticles& particles, const ReposeRea
   const bool flat = span < 2.0 * mean_radius;
   out.base_level_m = base;
 
-  // The lowest grain diameter above the foot is the toe: there a column holds one grain resting
-  // on the plate whatever the slope above it, so the envelope steps instead of sloping.
-  const double toe_m = 2.0 * mean_radius;
-  out.bottom_line = fit_line(band(profile, base, span, options.bottom_band_low, options.bottom_band_high, flat, toe_m));
-  out.top_line = fit_line(band(profile, base, span, options.top_band_low, options.top_band_high, flat));
+  // The toe: the lowest 1.5 grain diameters above the foot level b. A grain cannot stand under a
+  // surface lower than itself and two cannot stack under one lower than two diameters, so there the
+  // surface is stepped, not sloped: the envelope of synthetic cones 40 grain radii wide sags by 1-1.5
+  // grain radii where the surface is 1.5-2.5 diameters above the plate (measured, mean of 40 heaps),
+  // and with a floor of one diameter the bottom slope read 0.13-0.44 deg steep. Short heaps (a span
+  // under 7.5 diameters, where 1.5 diameters would be more than a fifth of it; quick-fidelity DEM
+  // heaps of 2 mm grains are 4-6 grains tall) keep a one-diameter toe and bands selected by height:
+  // there both a taller toe and the radius re-selection of fit_band leave the bottom band a bin or
+  // two wide and read worse (synthetic 35 deg cones 20 grain radii wide: mean bottom error +1.55 deg
+  // against +0.75 deg; 7 of 15 DEM heaps invalid).
+  const double grain_m = 2.0 * mean_radius;
+  const bool tall = span >= 7.5 * grain_m;
+  const double toe_m = tall ? 1.5 * grain_m : grain_m;
+  auto slope_band = [&](const std::vector<Point>& pts, double lo, double hi, double floor_m) {
+    return tall ? fit_band(pts, base, span, lo, hi, flat, floor_m) : fit_line(band(pts, base, span, lo, hi, flat, floor_m));
+  };
+  out.bottom_line = slope_band(profile, options.bottom_band_low, options.bottom_band_high, toe_m);
+  out.top_line = slope_band(profile, options.top_band_low, options.top_band_high, 0.0);
   out.bottom_deg = out.bottom_line.angle_deg;
   out.top_deg = out.top_line.angle_deg;
   const double tan_bottom = -out.bottom_line.slope;
 
   // Base radius per sector: foot-band points carried down to b along the bottom slope.
+  // Their floor is one grain diameter above b, lower than the slope bands' toe: on DEM heaps of
+  // quick fidelity (2 mm grains, 4-6 grains tall) a 1.5-diameter floor leaves most sectors without
+  // a foot point, and r would fall back to the outermost rolled grain (h/r 1-3 deg lower). Carrying
+  // a sagging toe point down the slope moves r by less than a grain: on synthetic cones h/r is
+  // unbiased either way (mean of 40 heaps within 0.05 deg at 25-45 deg).
+  const double foot_floor_m = grain_m;
   std::vector<double> sector_r;
   for (const auto& pts : sector_points) {
     if (pts.empty()) continue;
@@ -331,7 +373,7 @@ ReposeReadout read_repose_angles(const HeapParticles& particles, const ReposeRea
     if (!flat && tan_bottom > 1e-3) {
       for (const auto& p : pts) {
         double f = (p.height_m - base) / span;
-        if (f > options.bottom_band_low && f <= kFootBandHigh && p.height_m - base >= toe_m) {
+        if (f > options.bottom_band_low && f <= kFootBandHigh && p.height_m - base >= foot_floor_m) {
           sum += p.radius_m + (p.height_m - base) / tan_bottom;
           ++used;
         }
@@ -360,13 +402,13 @@ ReposeReadout read_repose_angles(const HeapParticles& particles, const ReposeRea
   for (const auto& pts : sector_points) {
     if (pts.empty()) continue;
     out.sector_bottom_deg.push_back(
-        fit_line(band(pts, base, span, options.bottom_band_low, options.bottom_band_high, flat, toe_m)).angle_deg);
-    out.sector_top_deg.push_back(fit_line(band(pts, base, span, options.top_band_low, options.top_band_high, flat)).angle_deg);
+        slope_band(pts, options.bottom_band_low, options.bottom_band_high, toe_m).angle_deg);
+    out.sector_top_deg.push_back(slope_band(pts, options.top_band_low, options.top_band_high, 0.0).angle_deg);
   }
 
   // Side view: a vertical cut through the axis, read on each side like the photographs (Table 3.9).
   {
-    const double half = options.side_half_width_m > 0 ? options.side_half_width_m : kSideHalfWidthDiameters * 2.0 * mean_radius;
+    const double half = options.side_half_width_m > 0 ? options.side_half_width_m : kSideHalfWidthBaseRadii * r_mean;
     const double az = options.side_azimuth_deg * kPi / 180.0, ca = std::cos(az), sa = std::sin(az);
     Envelope left(bins, highest), right(bins, highest);
     for (size_t i = 0; i < n; ++i) {
@@ -387,8 +429,8 @@ ReposeReadout read_repose_angles(const HeapParticles& particles, const ReposeRea
       out.side_right_radius_m.push_back(p.radius_m);
       out.side_right_height_m.push_back(p.height_m);
     }
-    out.side_left_line = fit_line(band(lp, base, span, options.bottom_band_low, options.bottom_band_high, flat, toe_m));
-    out.side_right_line = fit_line(band(rp, base, span, options.bottom_band_low, options.bottom_band_high, flat, toe_m));
+    out.side_left_line = slope_band(lp, options.bottom_band_low, options.bottom_band_high, toe_m);
+    out.side_right_line = slope_band(rp, options.bottom_band_low, options.bottom_band_high, toe_m);
     out.side_left_deg = out.side_left_line.angle_deg;
     out.side_right_deg = out.side_right_line.angle_deg;
   }

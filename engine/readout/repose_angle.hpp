@@ -13,8 +13,11 @@
 //    seed's highest particle (see ReposeEnvelope for why the default differs). The sector-averaged
 //    envelope is, per bin, the mean over the sectors holding a particle of those (radius, top) pairs;
 //    the min/max over sectors is kept as the shaded band of Fig. 4.27.
-//  * The lowest grain diameter above b is the toe (one grain on the plate whatever the slope) and is
-//    left out of every slope band.
+//  * The toe (one or two grains standing on the plate whatever the slope above) is left out of
+//    every slope band: the lowest 1.5 grain diameters above b on heaps at least 7.5 diameters tall,
+//    the lowest diameter on shorter ones. On the tall heaps a band's height range only locates it:
+//    the line is fitted through every envelope point between the radii where a first fit crosses
+//    the band's edges, so the roughness at the edges is not truncated (see repose_angle.cpp).
 //  * Base level b: the median over sectors of the envelope in each sector's outermost occupied bin,
 //    i.e. the top of the grains lying on the plate at the foot (one grain diameter without a base
 //    layer; a base layer's top where there is one). The height span is (apex of the averaged
@@ -67,7 +70,8 @@ struct ReposeReadoutOptions {
   double apex_radius_fraction = 0.25;
   // Side view (photo method, Table 3.9): particles within this distance of the vertical plane
   // through the axis at azimuth side_azimuth_deg, each side binned by the grains' radial distance;
-  // 0 = four mean particle diameters (one diameter leaves ~2 grains per bin: see repose_angle.cpp).
+  // 0 = half the base radius r (a cut a few diameters wide rests each side on a few grains per
+  // bin and scatters 2-3x more: see repose_angle.cpp).
   double side_half_width_m = 0.0;
   double side_azimuth_deg = 0.0;
   int min_particles = 50;  // fewer -> valid = false

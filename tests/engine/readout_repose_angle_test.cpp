@@ -1,7 +1,10 @@
 // Angle-of-repose read-out on synthetic heaps with a known surface (engine/readout/).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <vector>
 
@@ -48,17 +51,26 @@ void check_cones(double angle_deg, double base_radius_m, double particle_radius_
 
 }  // namespace
 
-// R = 20 mm, a = 0.5 mm: a cone 40 grain radii wide (~2000-4700 grains), surface roughness of one
-// radius. Every operator is unbiased to 0.5 deg (mean of 8 heaps); single heaps scatter (measured
-// max over 8 seeds: 0.6 deg for h/r, bottom, top; 1.6 deg for a side cut).
-TEST_CASE("readout: 25 deg cone, 0.5 mm grains, every operator recovers the angle", "[readout]") {
-  check_cones(25.0, 20e-3, 0.5e-3, 8, 0.5, 0.75, 2.0);
+// The read-out error on a synthetic cone is statistical: every operator is a regression through
+// rough grain tops, so it falls with the number of grains behind each fit (and with the roughness
+// relative to the heap), not with a tuning of the operator. Measured over 40 heaps per angle
+// (docs/readout_accuracy.md, bench: same calls, seeds 1-40):
+//  - R = 20 mm, a = 0.35 mm (57 grain radii across the base radius, 6,000-14,000 grains): every
+//    operator within 0.43 deg on every heap (worst: top at 25 deg), means within 0.03 deg;
+//  - R = 20 mm, a = 0.5 mm (40 radii, 1,900-4,700 grains, standard fidelity's resolution): means
+//    within 0.09 deg, sd 0.08-0.35 deg, single heaps up to 0.87 deg (side cut at 25 deg).
+// Roughness: one grain radius (every column top lowered by U[0, a]).
+TEST_CASE("readout: 25 deg cone, 0.35 mm grains, every operator within 0.5 deg on every heap", "[readout]") {
+  check_cones(25.0, 20e-3, 0.35e-3, 8, 0.15, 0.5, 0.5);
 }
-TEST_CASE("readout: 35 deg cone, 0.5 mm grains, every operator recovers the angle", "[readout]") {
-  check_cones(35.0, 20e-3, 0.5e-3, 8, 0.5, 0.75, 2.0);
+TEST_CASE("readout: 35 deg cone, 0.35 mm grains, every operator within 0.5 deg on every heap", "[readout]") {
+  check_cones(35.0, 20e-3, 0.35e-3, 8, 0.15, 0.5, 0.5);
 }
-TEST_CASE("readout: 45 deg cone, 0.5 mm grains, every operator recovers the angle", "[readout]") {
-  check_cones(45.0, 20e-3, 0.5e-3, 8, 0.5, 0.75, 2.0);
+TEST_CASE("readout: 45 deg cone, 0.35 mm grains, every operator within 0.5 deg on every heap", "[readout]") {
+  check_cones(45.0, 20e-3, 0.35e-3, 8, 0.15, 0.5, 0.5);
+}
+TEST_CASE("readout: 25, 35 and 45 deg cones, 0.5 mm grains, operators unbiased to 0.15 deg", "[readout]") {
+  for (double angle : {25.0, 35.0, 45.0}) check_cones(angle, 20e-3, 0.5e-3, 8, 0.15, 1.0, 1.0);
 }
 
 // R = 20 mm, a = 1 mm: only 10 grain diameters across the base radius (180-550 grains), 7-10
@@ -207,4 +219,41 @@ TEST_CASE("readout: too few particles give valid = false with a reason, finite a
   auto none = read_repose_angles(HeapParticles{}, {});
   CHECK_FALSE(none.valid);
   CHECK(none.reason == "no particles");
+}
+
+// Benchmark (not run by CTest): per operator, the largest |error| over seeds 1-8 and 1-N, the mean
+// error and its sd, on cones of 25/35/45 deg of grains of radius REGOCAL_BENCH_RADIUS_M (default
+// 0.5 mm), R = 20 mm, N = REGOCAL_BENCH_SEEDS (default 40). bench/readout_accuracy.sh prints the
+// tables of docs/readout_accuracy.md.
+TEST_CASE("benchmark: read-out error on synthetic cones", "[.bench][readout_accuracy]") {
+  const char* s = std::getenv("REGOCAL_BENCH_SEEDS");
+  const char* a = std::getenv("REGOCAL_BENCH_RADIUS_M");
+  const int seeds = s ? std::max(1, std::atoi(s)) : 40;
+  const double radius_m = a ? std::atof(a) : 0.5e-3;
+  for (double angle : {25.0, 35.0, 45.0}) {
+    double max8[5] = {0, 0, 0, 0, 0}, max_all[5] = {0, 0, 0, 0, 0}, sum[5] = {0, 0, 0, 0, 0}, sum2[5] = {0, 0, 0, 0, 0};
+    int invalid = 0;
+    size_t grains = 0;
+    for (int seed = 1; seed <= seeds; ++seed) {
+      auto heap = make_synthetic_cone(angle, 20e-3, radius_m, static_cast<unsigned>(seed));
+      grains += heap.size();
+      auto r = read_repose_angles(heap, {});
+      invalid += r.valid ? 0 : 1;
+      Angles v = angles_of(r);
+      for (int k = 0; k < 5; ++k) {
+        const double e = v.v[k] - angle;
+        if (seed <= 8) max8[k] = std::max(max8[k], std::abs(e));
+        max_all[k] = std::max(max_all[k], std::abs(e));
+        sum[k] += e;
+        sum2[k] += e * e;
+      }
+    }
+    std::printf("| cone %.0f deg, a %.2f mm, %zu grains (mean), %d of %d invalid | max8 | max%d | mean | sd |\n", angle,
+                radius_m * 1e3, grains / static_cast<size_t>(seeds), invalid, seeds, seeds);
+    for (int k = 0; k < 5; ++k) {
+      const double m = sum[k] / seeds, sd = std::sqrt(std::max(0.0, sum2[k] / seeds - m * m));
+      std::printf("| %s | %.2f | %.2f | %+.3f | %.2f |\n", kNames[k], max8[k], max_all[k], m, sd);
+      CHECK(std::isfinite(m));  // the benchmark measures; the read-out promises no NaN
+    }
+  }
 }
