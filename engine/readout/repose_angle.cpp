@@ -349,6 +349,8 @@ ReposeReadout read_repose_angles(const HeapParticles& particles, const ReposeRea
   const double grain_m = 2.0 * mean_radius;
   const bool tall = span >= 7.5 * grain_m;
   const double toe_m = tall ? 1.5 * grain_m : grain_m;
+  out.bands_by_radius = tall;
+  out.toe_m = toe_m;
   auto slope_band = [&](const std::vector<Point>& pts, double lo, double hi, double floor_m) {
     return tall ? fit_band(pts, base, span, lo, hi, flat, floor_m) : fit_line(band(pts, base, span, lo, hi, flat, floor_m));
   };
@@ -481,6 +483,8 @@ json to_json(const ReposeReadout& r) {
   j["heap_height_m"] = r.heap_height_m;
   j["base_radius_m"] = r.base_radius_m;
   j["base_level_m"] = r.base_level_m;
+  j["bands_by_radius"] = r.bands_by_radius;
+  j["toe_m"] = r.toe_m;
   j["axis_m"] = {r.axis_x_m, r.axis_y_m};
   j["plate_z_m"] = r.plate_z_m;
   j["bin_width_m"] = r.bin_width_m;

@@ -110,6 +110,11 @@ struct ReposeReadout {
   double bottom_deg = 0.0, top_deg = 0.0;           // regression on the averaged envelope bands
   double side_left_deg = 0.0, side_right_deg = 0.0;  // bottom band of a vertical cut, each side
   double heap_height_m = 0.0, base_radius_m = 0.0, base_level_m = 0.0;
+  // Which slope-band rule read this heap (see the header comment): tall heaps (span >= 7.5 mean
+  // diameters) re-select their bands by radius above a 1.5-diameter toe; shorter ones select by
+  // height above a one-diameter toe. A heap near the threshold can be read either way.
+  bool bands_by_radius = false;
+  double toe_m = 0.0;  // height above base_level_m left out of every slope band
 
   // Sector-averaged envelope (one entry per occupied bin).
   std::vector<double> profile_radius_m, profile_height_m, profile_min_m, profile_max_m;

@@ -183,6 +183,13 @@ TEST_CASE("readout: to_json carries every operator with units in the names", "[r
   CHECK(j["sector_base_radius_m"].size() == 20);
   CHECK(j["profile"]["radius_m"].size() == r.profile_radius_m.size());
   CHECK(j["fits"]["bottom"]["points"].get<int>() >= 2);
+  // A 30 deg cone of 0.5 mm grains is 11.5 diameters tall: bands by radius above a 1.5 d toe.
+  CHECK(j["bands_by_radius"].get<bool>());
+  CHECK(j["toe_m"].get<double>() == Approx(1.5e-3).epsilon(0.02));
+  // A 35 deg cone of 1 mm grains is 7 diameters tall: bands by height above a one-diameter toe.
+  json short_heap = to_json(read_repose_angles(make_synthetic_cone(35.0, 20e-3, 1e-3, 1), {}));
+  CHECK_FALSE(short_heap["bands_by_radius"].get<bool>());
+  CHECK(short_heap["toe_m"].get<double>() == Approx(2e-3).epsilon(0.02));
 }
 
 TEST_CASE("readout: bad particles and options are refused naming the field", "[readout]") {
