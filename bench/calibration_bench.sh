@@ -1,14 +1,18 @@
 #!/usr/bin/env bash
 # Calibration benchmark (docs/calibration.md):
-#   twin     DEM evaluations to reach the target misfit on the engine twin (3 mm-grain heap + rigid
-#            pin-on-disc, tests/optimizer/calibration_engine_test.cpp): surrogate loop vs NLopt
-#            BOBYQA on the DEM vs Latin-hypercube best-of-N, seeds 1..SEEDS (default 5).
+#   twin     DEM evaluations to reach the target misfit on the engine twin (a dry and a cohesive
+#            repose heap of 4 mm grains + the rigid pin-on-disc; friction and surface energy searched,
+#            k linear; tests/optimizer/calibration_engine_test.cpp): surrogate loop vs NLopt BOBYQA on
+#            the DEM vs Latin-hypercube best-of-N, seeds 1..SEEDS (default 5). An evaluation is one
+#            experiment config run (a new point costs 2, the pin 1 per DEM seed, noise replicates
+#            count); the baselines stop at MAX_EVALUATIONS, "> cap" when never within the threshold.
 #   quick    `regocal calibrate configs/jobs/lhs1_quick.json` end to end, then again (must report
 #            0 simulated evaluations and the same result).
 #   standard the full LHS-1 calibration at standard fidelity (configs/jobs/lhs1.json); hours.
 # Usage: bench/calibration_bench.sh [twin] [quick] [standard]
 # Env: BUILD (default /work/build-calib), OUT (default /tmp/regocal-calibration-bench), THREADS (1),
-#      SEEDS (5), MAX_EVALUATIONS (cap for the baselines, default 60).
+#      SEEDS (5), MAX_EVALUATIONS (cap for the baselines, default 80: 39 points; 5 seeds ~40 min of
+#      one core at load 3-4).
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 BUILD="${BUILD:-/work/build-calib}"
@@ -23,7 +27,7 @@ for w in "${what[@]}"; do
   echo "== $w: $(date -u +%FT%TZ), load: $(uptime | sed 's/.*load average: //')"
   case "$w" in
     twin)
-      REGOCAL_TEST_THREADS="$THREADS" REGOCAL_BENCH_SEEDS="${SEEDS:-5}" REGOCAL_BENCH_MAX_EVALUATIONS="${MAX_EVALUATIONS:-60}" \
+      REGOCAL_TEST_THREADS="$THREADS" REGOCAL_BENCH_SEEDS="${SEEDS:-5}" REGOCAL_BENCH_MAX_EVALUATIONS="${MAX_EVALUATIONS:-80}" \
         REGOCAL_BENCH_OUT="$OUT/twin_bench.json" /usr/bin/time -v "$BUILD/tests/test_optimizer" "[calibration_bench]" \
         2> "$OUT/twin_bench.time" | tee "$OUT/twin_bench.log"
       grep -E "Elapsed|Maximum resident" "$OUT/twin_bench.time" || true
@@ -40,9 +44,16 @@ for r in d["runs"]:
     rows["lhs"].append(n(r["lhs"]["evaluations_to_threshold"]))
     print(f"seed {r['seed']}: surrogate {r['surrogate']['evaluations_to_threshold']} (stopped after {r['surrogate']['evaluations_total']}, {r['surrogate']['stop_reason']}),"
           f" bobyqa {r['bobyqa']['evaluations_to_threshold']} (best {r['bobyqa']['best_misfit']:.3g}), lhs {r['lhs']['evaluations_to_threshold']} (best {r['lhs']['best_misfit']:.3g})")
+med = {}
 for k, v in rows.items():
-    m = statistics.median(v)
+    m = med[k] = statistics.median(v)
     print(f"median evaluations to threshold, {k}: {m if m != float('inf') else '> %d' % cap} over {len(v)} seeds")
+best = min(med["bobyqa"], med["lhs"])
+print("ratio surrogate / best alternative (medians):", med["surrogate"] / best if best != float("inf") else "< %g / %d" % (med["surrogate"], cap))
+for r in d["runs"]:
+    s = r["surrogate"]
+    print(f"seed {r['seed']} surrogate estimate: friction {s['values'][0]:.3f} +- {s['stderr'][0]:.3g}, surface energy {s['values'][1]:.4f} +- {s['stderr'][1]:.3g} J/m^2,"
+          f" k {s['values'][2]:.4g} +- {s['stderr'][2]:.2g}, threshold {s['threshold']:.3g}, check misfit {s['check_misfit']:.3g}")
 print("engine runs simulated (memo shared by all methods and seeds):", d.get("engine_runs_simulated"))
 EOF
       ;;

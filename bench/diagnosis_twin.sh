@@ -1,6 +1,7 @@
 #!/bin/sh
 # Full twin matrix of the model-gap diagnosis (5 noise realisations per cell) on the reduced lab
-# model (about 17 CPU minutes); results go to docs/diagnosis.md by hand from twin.json. Usage: bench/diagnosis_twin.sh BUILD_DIR [OUT]
+# model (15 CPU minutes, 25 min wall on the shared 2-core machine, with the refit polish); results go
+# to docs/diagnosis.md by hand from twin.json. Usage: bench/diagnosis_twin.sh BUILD_DIR [OUT]
 set -eu
 BUILD=${1:?build dir}
 OUT=${2:-diagnosis-twin-full}

@@ -388,6 +388,12 @@ CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const Cal
     lo.batch_size = spec.batch_size;
     lo.seed = spec.seed;
     lo.gp.seed = spec.seed + 1;
+    // Length scales of at least a tenth of the box: a DEM result does not vary on a finer scale over
+    // a calibration box, and with the loop's ~10-20 points (noise replicates stacked on a few sites)
+    // the likelihood otherwise collapses a noisy target's scale to the floor (measured on the engine
+    // twin: cohesive h/r at 0.02 in ln gamma), its mean is flat between the sites and the Ceres
+    // standard error of that parameter came out 40-170 x its value.
+    lo.gp.min_length_scale = 0.1;
     lo.noise_replicates = spec.noise_seeds;
     lo.noise_variance = given_noise;
     lo.progress = [&](const LoopState&) { return !(options.cancel && options.cancel->load()); };

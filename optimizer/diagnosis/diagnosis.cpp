@@ -6,6 +6,8 @@
 #include <mutex>
 #include <set>
 
+#include <nlopt.hpp>
+
 #include "optimizer/calibration.hpp"
 #include "optimizer/diagnosis/gap_statistics.hpp"
 
@@ -261,6 +263,7 @@ DiagnosisSpec parse_diagnosis_spec(const json& root_json, const std::string& bas
   spec.max_effects = static_cast<int>(root.integer("max_effects", 0, 3, 3));
   spec.max_refits = static_cast<int>(root.integer("max_refits", 0, 7, 4));
   spec.refit_budget = static_cast<int>(root.integer("refit_budget", 0, 100000, 0));
+  spec.polish_steps = static_cast<int>(root.integer("polish_steps", 0, 20, 4));
   spec.alpha = root.number("alpha", closed(1e-6, 0.5), 0.05);
   root.finish();
   return spec;
@@ -505,6 +508,36 @@ class Diagnosis {
   }
 
   GapMap gap_map(const Prediction& p, int dof_params) const;
+
+  // A point of a fit: base parameters, effect values, its prediction and chi-square over the fit rows.
+  struct Point {
+    std::vector<double> theta;
+    EffectValues values;
+    Prediction pred;
+    double chi2 = 0;
+  };
+  Eigen::VectorXd residual(const Prediction& p, const EffectValues& values, const std::vector<size_t>& rows) const {
+    Eigen::VectorXd z = whiten(observe_all(p, values));
+    Eigen::VectorXd r(static_cast<Eigen::Index>(rows.size()));
+    for (size_t i = 0; i < rows.size(); ++i) r(static_cast<Eigen::Index>(i)) = z(static_cast<Eigen::Index>(rows[i]));
+    return r;
+  }
+  struct ObsSlot {
+    std::string effect;
+    size_t k;
+    const EffectParameter* p;
+  };
+  std::vector<ObsSlot> obs_slots(const std::vector<std::string>& effects) const {
+    std::vector<ObsSlot> slots;
+    for (const auto& name : effects) {
+      const Effect* e = layer_.effect(name);
+      if (e->level != "observation") continue;
+      for (size_t k = 0; k < e->parameters.size(); ++k) slots.push_back({name, k, &e->parameters[k]});
+    }
+    return slots;
+  }
+  void profile_observation(Point& q, const std::vector<std::string>& effects, const std::vector<size_t>& rows) const;
+  void polish(Point& q, const std::vector<std::string>& effects, const std::vector<size_t>& rows);
   FitOutcome refit(const std::vector<std::string>& effects, const std::vector<size_t>& fit_targets, const std::string& stage);
   std::vector<size_t> indices(const std::vector<std::string>& names) const {
     std::vector<size_t> out;
@@ -526,7 +559,159 @@ class Diagnosis {
   int searched_ = 0;
   Eigen::VectorXd measured_, sigma_meas_, seed_sd_, sigma_sur_, sig_;
   std::vector<long> seeds_;
+  // The current model of the greedy selection (the warm start of every refit: the new effect at its null).
+  std::vector<double> cur_theta_;
+  EffectValues cur_values_;
+  Prediction cur_pred_;
 };
+
+// Observation-effect parameters act on stored results only: their optimum at a given prediction is
+// found exactly (bounded BOBYQA over their unit coordinates, shape parameters started at 3 points of
+// their range), with no DEM run.
+void Diagnosis::profile_observation(Point& q, const std::vector<std::string>& effects, const std::vector<size_t>& rows) const {
+  q.chi2 = residual(q.pred, q.values, rows).squaredNorm();
+  const std::vector<ObsSlot> slots = obs_slots(effects);
+  if (slots.empty()) return;
+  const unsigned d = static_cast<unsigned>(slots.size());
+  auto values_at = [&](const std::vector<double>& u) {
+    EffectValues v = q.values;
+    for (size_t s = 0; s < slots.size(); ++s) v[slots[s].effect][slots[s].k] = effect_from_unit(*slots[s].p, std::clamp(u[s], 0.0, 1.0));
+    return v;
+  };
+  std::function<double(const std::vector<double>&)> f = [&](const std::vector<double>& u) {
+    return residual(q.pred, values_at(u), rows).squaredNorm();
+  };
+  std::vector<double> u0(d);
+  for (size_t s = 0; s < slots.size(); ++s) u0[s] = std::clamp(effect_to_unit(*slots[s].p, q.values.at(slots[s].effect)[slots[s].k]), 0.0, 1.0);
+  std::vector<std::vector<double>> starts = {u0};
+  for (double g : {0.15, 0.5, 0.85}) {
+    std::vector<double> u = u0;
+    bool any = false;
+    for (size_t s = 0; s < slots.size(); ++s) {
+      if (slots[s].p->shape) u[s] = g, any = true;
+      else u[s] = std::max(u[s], 0.05);  // off the null, where a shape parameter has no gradient
+    }
+    if (any) starts.push_back(u);
+  }
+  double best = q.chi2;
+  std::vector<double> ub;
+  for (auto u : starts) {
+    nlopt::opt o(nlopt::LN_BOBYQA, d);
+    o.set_lower_bounds(0.0);
+    o.set_upper_bounds(1.0);
+    o.set_min_objective([](const std::vector<double>& x, std::vector<double>&, void* data) {
+      return (*static_cast<std::function<double(const std::vector<double>&)>*>(data))(x);
+    }, &f);
+    o.set_xtol_abs(1e-7);
+    o.set_maxeval(static_cast<int>(300 * d));
+    double v = 0;
+    try {
+      o.optimize(u, v);
+    } catch (const std::exception&) {
+      v = f(u);  // roundoff-limited: the point reached is still a valid point
+    }
+    if (v < best) best = v, ub = u;
+  }
+  if (!ub.empty()) q.values = values_at(ub), q.chi2 = best;
+}
+
+// Local polish on the real predictions: Gauss-Newton (chord) steps from a finite-difference
+// Jacobian at the start, over the DEM-level coordinates (base parameters, engine effects) jointly
+// with the observation parameters, each step bounded to the unit box and accepted only when the
+// predicted chi-square falls (else halved twice); observation parameters re-profiled at every point.
+void Diagnosis::polish(Point& q, const std::vector<std::string>& effects, const std::vector<size_t>& rows) {
+  profile_observation(q, effects, rows);
+  if (spec_.polish_steps <= 0) return;
+  struct Coord {
+    int base;
+    std::string effect;
+    size_t k;
+  };
+  std::vector<Coord> coords;
+  for (int j = 0; j < searched_; ++j) coords.push_back({j, "", 0});
+  for (const auto& name : effects) {
+    const Effect* e = layer_.effect(name);
+    if (e->level == "engine") for (size_t k = 0; k < e->parameters.size(); ++k) coords.push_back({-1, name, k});
+  }
+  const std::vector<ObsSlot> slots = obs_slots(effects);
+  const size_t nd = coords.size(), d = nd + slots.size();
+  auto get_u = [&](const Point& p, size_t c) {
+    if (c >= nd) {
+      const auto& s = slots[c - nd];
+      return effect_to_unit(*s.p, p.values.at(s.effect)[s.k]);
+    }
+    const Coord& x = coords[c];
+    if (x.base >= 0) return to_unit(spec_.job.parameters[static_cast<size_t>(x.base)], p.theta[static_cast<size_t>(x.base)]);
+    return effect_to_unit(layer_.effect(x.effect)->parameters[x.k], p.values.at(x.effect)[x.k]);
+  };
+  auto set_u = [&](Point& p, size_t c, double u) {
+    u = std::clamp(u, 0.0, 1.0);
+    if (c >= nd) {
+      const auto& s = slots[c - nd];
+      p.values[s.effect][s.k] = effect_from_unit(*s.p, u);
+      return;
+    }
+    const Coord& x = coords[c];
+    if (x.base >= 0) p.theta[static_cast<size_t>(x.base)] = from_unit(spec_.job.parameters[static_cast<size_t>(x.base)], u);
+    else p.values[x.effect][x.k] = effect_from_unit(layer_.effect(x.effect)->parameters[x.k], u);
+  };
+  progress("polish", effects.empty() ? std::string("base model") : effects.back());
+  Eigen::VectorXd r0 = residual(q.pred, q.values, rows);
+  const auto R = static_cast<Eigen::Index>(rows.size());
+  Eigen::MatrixXd A(R, static_cast<Eigen::Index>(d));  // d residual / d unit coordinate
+  for (size_t c = 0; c < d; ++c) {
+    const double u = get_u(q, c);
+    const double h = c < nd ? (u + 0.05 <= 1.0 ? 0.05 : -0.05) : (u + 0.02 <= 1.0 ? 0.02 : -0.02);
+    Point p = q;
+    set_u(p, c, u + h);
+    if (c < nd) p.pred = predict(p.theta, p.values);
+    A.col(static_cast<Eigen::Index>(c)) = (residual(c < nd ? p.pred : q.pred, p.values, rows) - r0) / h;
+  }
+  for (int step = 0; step < spec_.polish_steps; ++step) {
+    Eigen::VectorXd u0(static_cast<Eigen::Index>(d));
+    for (size_t c = 0; c < d; ++c) u0(static_cast<Eigen::Index>(c)) = get_u(q, c);
+    // The bounded linear least-squares step: min |r0 + A dx|^2 + 1e-6 |dx|^2 over u0 + dx in the
+    // unit box (the small damping picks the shortest step along directions A does not see).
+    std::vector<double> x(d, 0.0), lo(d), hi(d);
+    for (size_t c = 0; c < d; ++c) lo[c] = -u0(static_cast<Eigen::Index>(c)), hi[c] = 1.0 - u0(static_cast<Eigen::Index>(c));
+    std::function<double(const std::vector<double>&, std::vector<double>&)> q2 = [&](const std::vector<double>& xv, std::vector<double>& g) {
+      Eigen::Map<const Eigen::VectorXd> dxv(xv.data(), static_cast<Eigen::Index>(d));
+      Eigen::VectorXd rr = r0 + A * dxv;
+      if (!g.empty()) Eigen::Map<Eigen::VectorXd>(g.data(), static_cast<Eigen::Index>(d)) = 2.0 * (A.transpose() * rr + 1e-6 * dxv);
+      return rr.squaredNorm() + 1e-6 * dxv.squaredNorm();
+    };
+    nlopt::opt lin(nlopt::LD_LBFGS, static_cast<unsigned>(d));
+    lin.set_lower_bounds(lo);
+    lin.set_upper_bounds(hi);
+    lin.set_min_objective([](const std::vector<double>& xv, std::vector<double>& g, void* data) {
+      return (*static_cast<std::function<double(const std::vector<double>&, std::vector<double>&)>*>(data))(xv, g);
+    }, &q2);
+    lin.set_ftol_abs(1e-10);
+    lin.set_maxeval(2000);
+    double fv = 0;
+    try {
+      lin.optimize(x, fv);
+    } catch (const std::exception&) {
+      // roundoff-limited: x holds the best point reached
+    }
+    Eigen::VectorXd dx = Eigen::Map<const Eigen::VectorXd>(x.data(), static_cast<Eigen::Index>(d));
+    if (dx.norm() < 1e-6) break;
+    bool moved = false;
+    for (double t : {1.0, 0.5, 0.25}) {
+      Point p = q;
+      for (size_t c = 0; c < d; ++c) set_u(p, c, u0(static_cast<Eigen::Index>(c)) + t * dx(static_cast<Eigen::Index>(c)));
+      p.pred = predict(p.theta, p.values);
+      profile_observation(p, effects, rows);
+      if (p.chi2 < q.chi2 - 1e-6) {
+        q = std::move(p);
+        moved = true;
+        break;
+      }
+    }
+    if (!moved) break;
+    r0 = residual(q.pred, q.values, rows);
+  }
+}
 
 GapMap Diagnosis::gap_map(const Prediction& p, int dof_params) const {
   GapMap g;
@@ -653,7 +838,36 @@ FitOutcome Diagnosis::refit(const std::vector<std::string>& effects, const std::
     out.effects[name] = p;
   }
   out.prediction = predict(out.theta, out.effects);
-  out.z = whiten(out.prediction.mean);
+  // The surrogate's optimum is one start; the current model with the new effect at its null is the
+  // other (a nested model fitted from there cannot end worse than the current one). The better of
+  // the two is polished on the real predictions.
+  Point a{out.theta, out.effects, out.prediction, 0.0};
+  profile_observation(a, effects, fit_targets);
+  Point b{cur_theta_, null_values, cur_pred_, 0.0};
+  for (const auto& [name, p] : cur_values_) if (b.values.count(name)) b.values[name] = p;
+  profile_observation(b, effects, fit_targets);
+  Point& best = a.chi2 <= b.chi2 ? a : b;
+  polish(best, effects, fit_targets);
+  out.theta = best.theta;
+  out.effects = best.values;
+  out.prediction = best.pred;
+  for (size_t j = 0; j < out.base_fits.size(); ++j) {
+    const auto& p = spec_.job.parameters[j];
+    const double u = to_unit(p, out.theta[j]);
+    out.base_fits[j].value = out.theta[j];
+    out.base_fits[j].at_bound = u <= 1e-6 || u >= 1.0 - 1e-6;
+  }
+  size_t f = 0;
+  for (const auto& name : effects) {
+    const Effect* e = layer_.effect(name);
+    for (size_t q = 0; q < e->parameters.size(); ++q, ++f) {
+      const auto& ep = e->parameters[q];
+      const double v = out.effects[name][q], u = effect_to_unit(ep, v);
+      out.effect_fits[f].value = v;
+      out.effect_fits[f].at_bound = !ep.shape && (u <= 1e-6 || u >= 1.0 - 1e-6);
+    }
+  }
+  out.z = whiten(observe_all(out.prediction, out.effects));
   out.chi2 = out.z.squaredNorm();
   return out;
 }
@@ -689,10 +903,6 @@ DiagnosisReport Diagnosis::run() {
     for (size_t i = 0; i < n_; ++i) sigma_sur_(static_cast<Eigen::Index>(i)) = r.residuals[i].surrogate_sd;
     rep.incumbent_calibrated = true;
   }
-  for (size_t k = 0; k < theta.size(); ++k) {
-    const auto& p = spec_.job.parameters[k];
-    rep.incumbent.push_back({p.name, p.unit, theta[k], 0.0, std::abs(to_unit(p, theta[k])) < 1e-6 || std::abs(to_unit(p, theta[k]) - 1) < 1e-6});
-  }
 
   // 2. Seeds at the incumbent: mean, seed-to-seed scatter, sigma_total, gap map.
   progress("seeds", std::to_string(seeds_.size()) + " seeds at the incumbent");
@@ -700,6 +910,25 @@ DiagnosisReport Diagnosis::run() {
   seed_sd_ = base.sd;
   Eigen::VectorXd sig_all = sigma_total(m);
   sig_ = sig_all.head(static_cast<Eigen::Index>(n_));
+  if (rep.incumbent_calibrated && spec_.polish_steps > 0) {
+    // The base model is polished like every refit, so that delta BIC compares two optima (a base
+    // fit left short of its optimum credits any effect with the base parameters' own gain).
+    std::vector<size_t> rows(n_);
+    for (size_t i = 0; i < n_; ++i) rows[i] = i;
+    Point q{theta, {}, base, 0.0};
+    polish(q, {}, rows);
+    if (q.theta != theta) {
+      theta = q.theta;
+      base = q.pred;
+      seed_sd_ = base.sd;
+      sig_all = sigma_total(m);
+      sig_ = sig_all.head(static_cast<Eigen::Index>(n_));
+    }
+  }
+  for (size_t k = 0; k < theta.size(); ++k) {
+    const auto& p = spec_.job.parameters[k];
+    rep.incumbent.push_back({p.name, p.unit, theta[k], 0.0, std::abs(to_unit(p, theta[k])) < 1e-6 || std::abs(to_unit(p, theta[k]) - 1) < 1e-6});
+  }
   rep.gap_map = gap_map(base, searched_);
   Eigen::VectorXd z = whiten(base.mean);
 
@@ -875,6 +1104,9 @@ DiagnosisReport Diagnosis::run() {
   int k_cur = searched_;
   Eigen::VectorXd z_cur = z;
   Prediction pred_cur = base;
+  cur_theta_ = theta;
+  cur_values_.clear();
+  cur_pred_ = base;
   std::vector<FittedValue> final_params = rep.incumbent;
   // Held-out fits of the current model (recomputed after each acceptance).
   auto holdout_chi2 = [&](const std::vector<std::string>& effects, const HoldoutSpec& h, Eigen::VectorXd* mean) {
@@ -948,6 +1180,9 @@ DiagnosisReport Diagnosis::run() {
     k_cur += static_cast<int>(layer_.effect(v.name)->parameters.size());
     z_cur = best_fit.z;
     pred_cur = best_fit.prediction;
+    cur_theta_ = best_fit.theta;
+    cur_values_ = best_fit.effects;
+    cur_pred_ = best_fit.prediction;
     final_params = best_fit.base_fits;
     for (const auto& fv : best_fit.effect_fits) final_params.push_back(fv);
     holdout_cur.clear();

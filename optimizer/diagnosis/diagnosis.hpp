@@ -17,8 +17,15 @@
 //   "effects": ["rolling_resistance", {"name": "cohesion", "experiments": ["repose"]}],  // default: all
 //   "probes": [{"name": "apex angle", "experiment": "repose", "field": "angles_deg.top", "sigma": 1, "unit": "deg"}],
 //   "holdouts": [{"name": "early wear from late", "fit": ["R15", "R30"], "predict": ["R2", "R6"]}],
-//   "max_effects": 3, "max_refits": 4, "refit_budget": 60, "alpha": 0.05
+//   "max_effects": 3, "max_refits": 4, "refit_budget": 60, "polish_steps": 4, "alpha": 0.05
 // }
+// Every fit (the base model and each refit) ends with a local polish on the real predictions
+// (`polish_steps` Gauss-Newton steps from a finite-difference Jacobian, observation-effect
+// parameters profiled exactly on the stored results): the surrogate's optimum alone can miss the
+// likelihood optimum by several chi-square units, and a refit of a nested model must not end worse
+// than its start (the current model with the new effect at its null). Cost per polished fit: one
+// prediction (seeds x experiments runs) per DEM-level coordinate for the Jacobian plus one per
+// step; 0 turns the polish off.
 #include <atomic>
 #include <functional>
 #include <limits>
@@ -62,6 +69,7 @@ struct DiagnosisSpec {
   int seeds = 5;
   long first_seed = 1;
   int max_effects = 3, max_refits = 4, refit_budget = 0;
+  int polish_steps = 4;  // local Gauss-Newton steps on the real predictions after each fit
   double alpha = 0.05;
 };
 
@@ -70,7 +78,7 @@ DiagnosisSpec parse_diagnosis_spec(const json& spec, const std::string& base_dir
 DiagnosisSpec load_diagnosis_spec(const std::string& path, const JobSpecOptions& options = {});
 
 struct DiagnosisProgress {
-  std::string stage;  // "base", "seeds", "jacobian", "refit", "holdout"
+  std::string stage;  // "base", "seeds", "jacobian", "refit", "polish", "holdout"
   std::string message;
   int evaluations = 0, cached = 0;
 };

@@ -112,7 +112,9 @@ std::vector<double> truth_values(const std::string& hidden, double a) {
 
 }  // namespace
 
-json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double* achieved, double* peak) {
+namespace {
+
+json make_twin_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double noise_scale, double* achieved, double* peak) {
   const auto& tt = twin_targets();
   std::vector<double> y0 = truth_values("none", 0.0);
   std::vector<double> y = y0;
@@ -159,7 +161,7 @@ json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned l
   json targets = json::array(), info = json::object();
   for (size_t i = 0; i < tt.size(); ++i) {
     const auto& t = tt[i];
-    targets.push_back({{"name", t.name}, {"experiment", t.experiment}, {"field", t.field}, {"value", y[i] + t.sigma * rng.normal()},
+    targets.push_back({{"name", t.name}, {"experiment", t.experiment}, {"field", t.field}, {"value", y[i] + noise_scale * t.sigma * rng.normal()},
                        {"sigma", t.sigma}, {"unit", t.unit}});
     json in = {{"group", t.group}, {"replicates", t.replicates}};
     if (t.distance_m >= 0) in["covariates"] = {{"sliding_distance_m", t.distance_m}};
@@ -178,6 +180,14 @@ json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned l
   return {{"name", "twin " + hidden + " at " + std::to_string(magnitude) + " sigma"}, {"simulant", "reduced model"},
           {"job", job}, {"targets", info}, {"seeds", 5}, {"max_refits", 7}, {"max_effects", 3}};
 }
+
+}  // namespace
+
+json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double* achieved, double* peak) {
+  return make_twin_spec(hidden, magnitude, noise_seed, 1.0, achieved, peak);
+}
+
+json twin_noise_free_spec(const std::string& hidden, double magnitude) { return make_twin_spec(hidden, magnitude, 1, 0.0, nullptr, nullptr); }
 
 TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned long noise_seed, int threads) {
   TwinCase c;

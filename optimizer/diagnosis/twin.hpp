@@ -46,6 +46,10 @@ struct TwinReport {
 // The diagnosis spec (JSON) of one twin: measured values = truth + noise; also used by the tests.
 json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double* achieved = nullptr,
                          double* peak = nullptr);
+// The same spec with the noise-free truth as measured values: its base-model chi-square at the
+// optimum is the noncentrality lambda of the twin (the part of the hidden effect's signal the base
+// parameters cannot absorb), which bounds the power of any test at that magnitude.
+json twin_noise_free_spec(const std::string& hidden, double magnitude);
 TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned long noise_seed, int threads = 1);
 TwinReport run_twin_matrix(const TwinOptions& options);
 json to_json(const TwinReport& report);
