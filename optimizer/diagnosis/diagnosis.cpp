@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <mutex>
 #include <set>
 
+#include <Eigen/Dense>
 #include <nlopt.hpp>
 
 #include "optimizer/calibration.hpp"
@@ -944,6 +946,33 @@ DiagnosisReport Diagnosis::run() {
     th[static_cast<size_t>(j)] = from_unit(p, u + h);
     Prediction q = predict(th, {});
     Jt.col(j) = ((q.mean - base.mean).array() / h / sig_all.array()).matrix();
+  }
+  // Standard errors of the incumbent: the Gauss-Newton covariance (J'J)^-1 of the whitened target
+  // residuals in unit coordinates (sigma_total known, so no residual scaling), mapped to physical
+  // units by the local slope of from_unit. A parameter with a share of a direction the targets do
+  // not constrain (eigenvalue of J'J below 1e-10 of the largest) gets an infinite error: reported
+  // as null, "not determined" in report.md.
+  {
+    const Eigen::MatrixXd Jn = Jt.topRows(static_cast<Eigen::Index>(n_));
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Jn.transpose() * Jn);
+    const Eigen::VectorXd lam = eig.eigenvalues();
+    const Eigen::MatrixXd V = eig.eigenvectors();
+    const double floor = 1e-10 * std::max(lam.maxCoeff(), 1e-300);
+    for (int j = 0; j < searched_; ++j) {
+      double var = 0;
+      for (Eigen::Index k = 0; k < lam.size(); ++k) {
+        const double v2 = V(j, k) * V(j, k);
+        if (lam(k) <= floor) {
+          if (v2 > 1e-6) var = std::numeric_limits<double>::infinity();
+        } else {
+          var += v2 / lam(k);
+        }
+      }
+      const auto& p = spec_.job.parameters[static_cast<size_t>(j)];
+      const double u0 = to_unit(p, theta[static_cast<size_t>(j)]), du = u0 + 1e-4 <= 1.0 ? 1e-4 : -1e-4;
+      const double slope = std::abs(from_unit(p, u0 + du) - from_unit(p, u0)) / std::abs(du);
+      rep.incumbent[static_cast<size_t>(j)].stderr_ = std::sqrt(var) * slope;
+    }
   }
   // Cross-experiment consistency: a parameter shared by several experiments fitted separately on
   // each experiment's targets (one Gauss-Newton step from the incumbent, other parameters fixed).

@@ -23,7 +23,7 @@ std::string yes_no(const json& v) { return v.is_boolean() && v.get<bool>() ? "ye
 void parameters_table(std::ostringstream& o, const json& params) {
   o << "| parameter | value | standard error | unit | at a bound |\n|---|---|---|---|---|\n";
   for (const auto& p : params)
-    o << "| " << p.at("name").get<std::string>() << " | " << g3(p.at("value")) << " | " << g3(p.at("stderr")) << " | "
+    o << "| " << p.at("name").get<std::string>() << " | " << g3(p.at("value")) << " | " << (p.at("stderr").is_null() ? std::string("not determined") : g3(p.at("stderr"))) << " | "
       << p.at("unit").get<std::string>() << " | " << yes_no(p.at("at_bound")) << " |\n";
 }
 

@@ -158,6 +158,44 @@ TEST_CASE("twin noncentrality: what the base parameters leave of each hidden eff
   CHECK(lambda("run_in_adhesion") == Approx(15.6).margin(0.5));
 }
 
+TEST_CASE("the incumbent's standard errors are the Gauss-Newton errors of the whitened targets", "[diagnosis][twin]") {
+  // Independent reference: the noise-free reduced model's Jacobian at the diagnosis's incumbent
+  // (central differences in unit coordinates, whitened by sigma_total without the surrogate term),
+  // covariance (J'J)^-1. The diagnosis differentiates seed means (5 seeds of the reduced model's
+  // scatter) with one-sided steps of 0.05, so agreement within 35 % is what it can promise.
+  json j = twin_diagnosis_spec("none", 0.0, 303);
+  DiagnosisSpec spec = parse_diagnosis_spec(j, ".", JobSpecOptions{false});
+  ReducedLabEvaluator ev;
+  DiagnosisReport r = diagnose(spec, ev, {});
+  ExactFit f(j);
+  f.model_sigma();
+  const auto& ps = f.spec.job.parameters;
+  REQUIRE(r.incumbent.size() == ps.size());
+  std::vector<double> theta;
+  for (const auto& v : r.incumbent) theta.push_back(v.value);
+  const Eigen::Index n = static_cast<Eigen::Index>(f.sigma.size()), d = static_cast<Eigen::Index>(ps.size());
+  Eigen::MatrixXd J(n, d);
+  for (Eigen::Index k = 0; k < d; ++k) {
+    const auto& p = ps[static_cast<size_t>(k)];
+    const double u = to_unit(p, theta[static_cast<size_t>(k)]), h = 0.02;
+    std::vector<double> lo = theta, hi = theta;
+    lo[static_cast<size_t>(k)] = from_unit(p, u - h);
+    hi[static_cast<size_t>(k)] = from_unit(p, u + h);
+    std::vector<double> ylo = f.model(lo, nullptr, {}), yhi = f.model(hi, nullptr, {});
+    for (Eigen::Index i = 0; i < n; ++i) J(i, k) = (yhi[static_cast<size_t>(i)] - ylo[static_cast<size_t>(i)]) / (2 * h) / f.sigma[static_cast<size_t>(i)];
+  }
+  const Eigen::MatrixXd cov = (J.transpose() * J).inverse();
+  for (Eigen::Index k = 0; k < d; ++k) {
+    const auto& p = ps[static_cast<size_t>(k)];
+    const double u = to_unit(p, theta[static_cast<size_t>(k)]);
+    const double slope = std::abs(from_unit(p, u + 1e-4) - from_unit(p, u)) / 1e-4;
+    const double reference = std::sqrt(cov(k, k)) * slope;
+    INFO(p.name << ": diagnosis " << r.incumbent[static_cast<size_t>(k)].stderr_ << ", reference " << reference);
+    CHECK(std::isfinite(r.incumbent[static_cast<size_t>(k)].stderr_));
+    CHECK(r.incumbent[static_cast<size_t>(k)].stderr_ == Approx(reference).epsilon(0.35));
+  }
+}
+
 TEST_CASE("polish_steps is read and checked", "[diagnosis][twin]") {
   json j = twin_diagnosis_spec("none", 0.0, 1);
   CHECK(parse_diagnosis_spec(j, ".", JobSpecOptions{false}).polish_steps == 4);
