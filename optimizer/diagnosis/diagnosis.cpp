@@ -1154,7 +1154,20 @@ DiagnosisReport Diagnosis::run() {
       if (std::find(current.begin(), current.end(), v.name) != current.end()) continue;
       std::vector<std::string> with = current;
       with.push_back(v.name);
-      FitOutcome f = refit(with, all, "refit");
+      // A DEM run of the refit that blows up stops that run with its message (never a silent
+      // result); the diagnosis then records the effect as not refittable and goes on with the
+      // other candidates instead of losing every evaluation so far. A cancellation still stops all.
+      FitOutcome f;
+      try {
+        f = refit(with, all, "refit");
+      } catch (const SimulationError& e) {
+        if (options_.cancel && options_.cancel->load()) throw;
+        tried.insert(c);
+        v.refitted = true;
+        v.accepted = false;
+        v.reason = std::string("refit stopped: ") + e.what();
+        continue;
+      }
       tried.insert(c);
       v.refitted = true;
       v.fitted.clear();

@@ -196,6 +196,43 @@ TEST_CASE("the incumbent's standard errors are the Gauss-Newton errors of the wh
   }
 }
 
+namespace {
+// The reduced lab model, except that any repose run with rolling friction above 0.3 "blows up" the
+// way an engine run does (SimulationError): the rolling-resistance refit explores its whole prior
+// range (0-0.5), its score-test Jacobian only steps 0.025 off the null.
+class BlowsUpAboveRolling03 final : public Evaluator {
+ public:
+  Evaluation evaluate(const json& config, const RunContext& context) override {
+    const json* mu_r = find_result_field(config, "pairs.regolith-regolith.rolling_friction");
+    if (mu_r && mu_r->is_number() && mu_r->get<double>() > 0.3) {
+      ++blow_ups;
+      throw SimulationError("particle escaping at huge speed (test)");
+    }
+    return inner.evaluate(config, context);
+  }
+  ReducedLabEvaluator inner;
+  int blow_ups = 0;
+};
+}  // namespace
+
+TEST_CASE("a refit whose DEM run blows up is reported and the diagnosis goes on", "[diagnosis][twin]") {
+  json j = twin_diagnosis_spec("polydispersity", 4.0, 11 + 7919 * 8);
+  DiagnosisSpec spec = parse_diagnosis_spec(j, ".", JobSpecOptions{false});
+  BlowsUpAboveRolling03 ev;
+  DiagnosisReport r = diagnose(spec, ev, {});
+  REQUIRE(ev.blow_ups > 0);
+  REQUIRE_FALSE(r.selected.empty());
+  CHECK(r.selected.front() == "polydispersity");
+  bool reported = false;
+  for (const auto& v : r.effects) {
+    if (v.name != "rolling_resistance") continue;
+    INFO("rolling_resistance: " << v.reason);
+    CHECK_FALSE(v.accepted);
+    reported = v.reason.rfind("refit stopped: ", 0) == 0 && v.reason.find("huge speed") != std::string::npos;
+  }
+  CHECK(reported);
+}
+
 TEST_CASE("polish_steps is read and checked", "[diagnosis][twin]") {
   json j = twin_diagnosis_spec("none", 0.0, 1);
   CHECK(parse_diagnosis_spec(j, ".", JobSpecOptions{false}).polish_steps == 4);
