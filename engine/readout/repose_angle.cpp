@@ -79,10 +79,10 @@ std::vector<Point> band(const std::vector<Point>& pts, double base, double span,
 // needs a toe that really excludes the stepped foot (see toe_m): with a one-diameter toe it takes
 // the whole sagging foot in and the bottom angle of synthetic 35 deg cones 40 grain radii wide read
 // +0.44 deg (mean of 40) against +0.12 with height selection and -0.03 with both changes.
-FittedLine fit_band(const std::vector<Point>& pts, double base, double span, double lo, double hi, bool flat,
-                    double floor_m = 0.0) {
-  FittedLine first = fit_line(band(pts, base, span, lo, hi, flat, floor_m));
-  if (flat || first.points < 2 || !(first.slope < 0)) return first;
+// Only called for tall heaps (span >= 7.5 diameters), which are never flat.
+FittedLine fit_band(const std::vector<Point>& pts, double base, double span, double lo, double hi, double floor_m) {
+  FittedLine first = fit_line(band(pts, base, span, lo, hi, false, floor_m));
+  if (first.points < 2 || !(first.slope < 0)) return first;
   const double z_lo = base + std::max(lo * span, floor_m), z_hi = base + hi * span;
   if (!(z_hi > z_lo)) return first;
   const double r_outer = (z_lo - first.intercept_m) / first.slope, r_inner = (z_hi - first.intercept_m) / first.slope;
@@ -352,7 +352,7 @@ ReposeReadout read_repose_angles(const HeapParticles& particles, const ReposeRea
   out.bands_by_radius = tall;
   out.toe_m = toe_m;
   auto slope_band = [&](const std::vector<Point>& pts, double lo, double hi, double floor_m) {
-    return tall ? fit_band(pts, base, span, lo, hi, flat, floor_m) : fit_line(band(pts, base, span, lo, hi, flat, floor_m));
+    return tall ? fit_band(pts, base, span, lo, hi, floor_m) : fit_line(band(pts, base, span, lo, hi, flat, floor_m));
   };
   out.bottom_line = slope_band(profile, options.bottom_band_low, options.bottom_band_high, toe_m);
   out.top_line = slope_band(profile, options.top_band_low, options.top_band_high, 0.0);

@@ -103,6 +103,11 @@ struct ExactFit {
   }
 };
 
+// Diagnoses a twin's spec (JSON of twin_diagnosis_spec) with `ev`, default options.
+DiagnosisReport diagnose_spec(const json& twin_spec, Evaluator& ev) {
+  return diagnose(parse_diagnosis_spec(twin_spec, ".", JobSpecOptions{false}), ev, {});
+}
+
 }  // namespace
 
 TEST_CASE("the refits reach the likelihood optimum and a nested refit never ends worse than its base", "[diagnosis][twin]") {
@@ -111,9 +116,8 @@ TEST_CASE("the refits reach the likelihood optimum and a nested refit never ends
   // where the optimum gains 13.1 (delta BIC 5.2 instead of 7.1: a missed verdict), and several
   // nested refits ended below their base (negative chi-square gains, down to -1.5).
   json j = twin_diagnosis_spec("embedding", 2.0, 11 + 7919 * 16);
-  DiagnosisSpec spec = parse_diagnosis_spec(j, ".", JobSpecOptions{false});
   ReducedLabEvaluator ev;
-  DiagnosisReport r = diagnose(spec, ev, {});
+  DiagnosisReport r = diagnose_spec(j, ev);
   ExactFit exact(j);
   for (const auto& e : r.gap_map.entries) exact.sigma.push_back(e.sigma_total);
   const double ln_n = std::log(static_cast<double>(exact.measured.size()));
@@ -164,9 +168,8 @@ TEST_CASE("the incumbent's standard errors are the Gauss-Newton errors of the wh
   // covariance (J'J)^-1. The diagnosis differentiates seed means (5 seeds of the reduced model's
   // scatter) with one-sided steps of 0.05, so agreement within 35 % is what it can promise.
   json j = twin_diagnosis_spec("none", 0.0, 303);
-  DiagnosisSpec spec = parse_diagnosis_spec(j, ".", JobSpecOptions{false});
   ReducedLabEvaluator ev;
-  DiagnosisReport r = diagnose(spec, ev, {});
+  DiagnosisReport r = diagnose_spec(j, ev);
   ExactFit f(j);
   f.model_sigma();
   const auto& ps = f.spec.job.parameters;
@@ -217,9 +220,8 @@ class BlowsUpAboveRolling03 final : public Evaluator {
 
 TEST_CASE("a refit whose DEM run blows up is reported and the diagnosis goes on", "[diagnosis][twin]") {
   json j = twin_diagnosis_spec("polydispersity", 4.0, 11 + 7919 * 8);
-  DiagnosisSpec spec = parse_diagnosis_spec(j, ".", JobSpecOptions{false});
   BlowsUpAboveRolling03 ev;
-  DiagnosisReport r = diagnose(spec, ev, {});
+  DiagnosisReport r = diagnose_spec(j, ev);
   REQUIRE(ev.blow_ups > 0);
   REQUIRE_FALSE(r.selected.empty());
   CHECK(r.selected.front() == "polydispersity");
