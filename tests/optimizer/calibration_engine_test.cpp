@@ -255,6 +255,11 @@ TEST_CASE("shipped calibration jobs parse against the engine's experiments", "[c
     json pin = experiment_config(spec, "pin", {0.61, spec.parameters[1].lower, spec.parameters[2].reference});
     CHECK(rep["pairs"]["lhs1-lhs1"]["sliding_friction"].get<double>() == Approx(0.61));
     CHECK(pin["pairs"]["lhs1-lhs1"]["sliding_friction"].get<double>() == Approx(0.61));
+    // The grain densities are the simulant's: LMS-1 jobs override LHS-1's 2166.67 / 1300 kg/m^3
+    // (configs/simulants/lms1.json: 2600 assumed grain density, 1560 bulk).
+    const bool lms1 = hr == Approx(28.92);
+    CHECK(rep["materials"]["lhs1"]["density_kg_m3"].get<double>() == Approx(lms1 ? 2600.0 : 2166.67));
+    CHECK(pin["materials"]["lhs1"]["density_kg_m3"].get<double>() == Approx(lms1 ? 1560.0 : 1300.0));
   }
 }
 

@@ -160,6 +160,16 @@ TEST_CASE("twin noncentrality: what the base parameters leave of each hidden eff
   CHECK(lambda("third_body_lift") == Approx(9.9).margin(0.5));
   CHECK(lambda("polydispersity") == Approx(14.9).margin(0.5));
   CHECK(lambda("run_in_adhesion") == Approx(15.6).margin(0.5));
+  // Rolling resistance grows out of reach of sliding friction only when sliding friction would
+  // have to climb the flat top of the repose law (eq 4.1): not monotonic in between.
+  auto rolling = [](double m) {
+    ExactFit f(twin_noise_free_spec("rolling_resistance", m));
+    f.model_sigma();
+    return f.best_chi2(nullptr);
+  };
+  CHECK(rolling(4.0) == Approx(5.54).margin(0.3));
+  CHECK(rolling(6.0) == Approx(7.26).margin(0.3));
+  CHECK(rolling(7.5) == Approx(24.8).margin(1.0));
 }
 
 TEST_CASE("the incumbent's standard errors are the Gauss-Newton errors of the whitened targets", "[diagnosis][twin]") {
@@ -250,19 +260,29 @@ TEST_CASE("polish_steps is read and checked", "[diagnosis][twin]") {
 }
 
 TEST_CASE("a polydispersity twin (engine level, 4 sigma) is attributed to polydispersity", "[diagnosis][twin]") {
-  // The engine-level case (the effect changes an engine setting, the size distribution, and needs
-  // new DEM runs; here the reduced model's). The issue names rolling resistance for this test; it
-  // is not asserted: sliding friction imitates 86 % of its signature (noncentrality test above),
-  // at 4 sigma lambda ~5.5 < 9 leaves its acceptance a coin toss, and at 8 sigma the hidden mu_r
-  // reaches the prior's upper bound 0.5, so its refit is rejected as "at a bound" and cohesion is
-  // accepted instead at one of three noise seeds (measured, session 3; docs/diagnosis.md). Measured
-  // for polydispersity at 4 sigma: attributed correctly at the noise seeds 63363, 5, 77 and 1234.
+  // An engine-level effect (the size distribution: new DEM runs; here the reduced model's) at the
+  // magnitude of the quick matrix. Measured at 4 sigma: right at the noise seeds 63363, 5, 77, 1234.
   TwinCase c = run_twin_case("polydispersity", 4.0, 11 + 7919 * 8);
   INFO("verdict " << c.verdict << ", achieved " << c.achieved << " sigma (peak " << c.peak << "), truth score p " << c.top_score_p);
   CHECK(c.achieved == Approx(4.0).epsilon(0.02));
   CHECK(c.gap_flagged);
   REQUIRE(c.selected.size() == 1);
   CHECK(c.verdict == "polydispersity");
+}
+
+TEST_CASE("a rolling-resistance twin (engine level, 7.5 sigma) is attributed to rolling resistance", "[diagnosis][twin]") {
+  // The issue's engine-level case. At 2 and 4 sigma sliding friction imitates 86 % of rolling
+  // resistance's signature (lambda 2.2 and 5.5 against a gain threshold of 9, noncentrality test
+  // above): no test can attribute it there. At 7.5 sigma lambda is 24.8: sliding friction would
+  // have to climb the flat top of eq 4.1. Measured (session 4, 8 noise seeds each): right at 8 of 8
+  // seeds at 7.5 sigma, 7 of 8 at 7 sigma, 3 of 8 at 6.5 sigma (the others unattributed, one cohesion).
+  for (unsigned long seed : {5UL, 1234UL, 808UL}) {
+    TwinCase c = run_twin_case("rolling_resistance", 7.5, seed);
+    INFO("seed " << seed << ": verdict " << c.verdict << ", achieved " << c.achieved << " sigma (peak " << c.peak << ")");
+    CHECK(c.achieved == Approx(7.5).epsilon(0.02));
+    REQUIRE(c.selected.size() == 1);
+    CHECK(c.verdict == "rolling_resistance");
+  }
 }
 
 TEST_CASE("an embedding twin (observation level, 4 sigma) is attributed to embedding", "[diagnosis][twin]") {
@@ -297,3 +317,4 @@ TEST_CASE("the quick twin matrix meets the false-flag and wrong-attribution targ
   CHECK(r.false_flag_rate <= 0.05);
   CHECK(r.wrong_attribution_rate <= 0.10);
 }
+
