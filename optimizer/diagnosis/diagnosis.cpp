@@ -18,6 +18,7 @@ namespace regocal {
 namespace {
 
 constexpr const char* kBlock = "_diagnosis";  // pseudo-config block carrying effect values; stripped before the DEM
+constexpr const char* kLinearScale = "_linear_scale";  // result block: linear parameter -> value / reference
 constexpr double kGroupAlpha = 0.0027;        // two-sided 3-sigma level, Bonferroni-divided by the group count
 constexpr double kConfounded = 0.9;
 
@@ -43,6 +44,22 @@ const json* lookup(const json& j, const std::string& dotted) { return find_resul
 
 }  // namespace
 
+namespace {
+
+// A non-empty array of names, each of which must be a key of `known` (job targets or parameters).
+std::vector<std::string> names_of(FieldReader& r, const char* field, const std::map<std::string, size_t>& known, const char* what) {
+  const json& names = r.raw(field);
+  if (!names.is_array() || names.empty()) r.fail(field, std::string("must be a non-empty array of ") + what + " names");
+  std::vector<std::string> out;
+  for (const auto& n : names) {
+    if (!n.is_string() || !known.count(n.get<std::string>())) r.fail(field, std::string("names no ") + what + " of the job: " + n.dump());
+    out.push_back(n.get<std::string>());
+  }
+  return out;
+}
+
+}  // namespace
+
 DiagnosisSpec parse_diagnosis_spec(const json& root_json, const std::string& base_dir, const JobSpecOptions& options) {
   if (!root_json.is_object()) throw ConfigError("", "a diagnosis spec must be a JSON object");
   FieldReader root(root_json, "", nullptr);
@@ -64,15 +81,21 @@ DiagnosisSpec parse_diagnosis_spec(const json& root_json, const std::string& bas
     if (!e.field().empty() && msg.rfind("field '" + e.field() + "': ", 0) == 0) msg = msg.substr(e.field().size() + 10);
     throw ConfigError("job" + (e.field().empty() ? std::string() : "." + e.field()), msg);
   }
-  // Observation terms are added to simulated fields; a linear parameter would rescale them with the
-  // wear coefficient, so the diagnosis searches every parameter (logarithmically when positive).
+  // Observation terms are added to simulated fields; the calibration's closed-form solve of a
+  // linear parameter would rescale them with the wear coefficient, so the diagnosis searches every
+  // parameter (logarithmically when positive). A linear parameter keeps its DEM runs at the
+  // reference (the effect layer scales its dependent fields): the DEM never runs at a large k,
+  // where the accelerated wear distorts the pin mesh (a pin slice blew up at 52 m/s in the LHS-1
+  // embedding refit, session 3), and moving k costs no DEM run.
+  std::vector<std::string> linear_of_target;
+  for (auto& t : spec.job.targets) linear_of_target.push_back(t.depends_linearly_on), t.depends_linearly_on.clear();
   for (auto& p : spec.job.parameters) {
     if (p.linear) {
+      spec.linear.push_back({p.name, p.reference, p.keys});
       p.linear = false;
       p.log_scale = p.lower > 0.0;
     }
   }
-  for (auto& t : spec.job.targets) t.depends_linearly_on.clear();
 
   std::map<std::string, size_t> target_index;
   for (size_t i = 0; i < spec.job.targets.size(); ++i) target_index[spec.job.targets[i].name] = i;
@@ -110,6 +133,7 @@ DiagnosisSpec parse_diagnosis_spec(const json& root_json, const std::string& bas
   }
   for (size_t i = 0; i < spec.targets.size(); ++i) {
     if (spec.targets[i].group.empty()) spec.targets[i].group = spec.job.targets[i].experiment;
+    spec.targets[i].linear_parameter = linear_of_target[i];
   }
 
   // Effects: the library, optionally restricted and adjusted.
@@ -247,19 +271,26 @@ DiagnosisSpec parse_diagnosis_spec(const json& root_json, const std::string& bas
       FieldReader r(arr[i], "holdouts[" + std::to_string(i) + "]", nullptr);
       HoldoutSpec h;
       h.name = r.text("name");
-      for (const char* which : {"fit", "predict"}) {
-        const json& names = r.raw(which);
-        if (!names.is_array() || names.empty()) r.fail(which, "must be a non-empty array of target names");
-        for (const auto& n : names) {
-          if (!n.is_string() || !target_index.count(n.get<std::string>())) r.fail(which, "names no target of the job: " + n.dump());
-          (std::string(which) == "fit" ? h.fit : h.predict).push_back(n.get<std::string>());
-        }
-      }
+      h.fit = names_of(r, "fit", target_index, "target");
+      h.predict = names_of(r, "predict", target_index, "target");
       for (const auto& n : h.predict) {
         if (std::find(h.fit.begin(), h.fit.end(), n) != h.fit.end()) r.fail("predict", "target '" + n + "' is also in 'fit'");
       }
       r.finish();
       spec.holdouts.push_back(h);
+    }
+  }
+  if (root.has("transfers")) {
+    const json& arr = root.raw("transfers");
+    if (!arr.is_array()) root.fail("transfers", "must be an array of {name, parameters, predict}");
+    for (size_t i = 0; i < arr.size(); ++i) {
+      FieldReader r(arr[i], "transfers[" + std::to_string(i) + "]", nullptr);
+      TransferSpec t;
+      t.name = r.text("name");
+      t.parameters = names_of(r, "parameters", param_index, "parameter");
+      t.predict = names_of(r, "predict", target_index, "target");
+      r.finish();
+      spec.transfers.push_back(t);
     }
   }
   spec.max_effects = static_cast<int>(root.integer("max_effects", 0, 3, 3));
@@ -306,7 +337,13 @@ class EffectLayer final : public Evaluator {
     if (!f || !f->is_number()) {
       throw ConfigError("targets", "field '" + t.field + "' is missing from the result of experiment '" + t.experiment + "'");
     }
-    ObservationContext ctx{&result, t.field, f->get<double>(), t.info.covariates, t.info.lab_operator};
+    double field = f->get<double>();
+    if (!t.info.linear_parameter.empty()) {
+      // Simulated at the parameter's reference; the result records value / reference (transform).
+      const json* scale = lookup(result, std::string(kLinearScale) + "." + t.info.linear_parameter);
+      if (scale && scale->is_number()) field *= scale->get<double>();
+    }
+    ObservationContext ctx{&result, t.field, field, t.info.covariates, t.info.lab_operator};
     double v = ctx.value;
     for (const auto& [name, p] : values) {
       const Effect* e = effect(name);
@@ -315,15 +352,26 @@ class EffectLayer final : public Evaluator {
     return v;
   }
 
-  json transform(const json& config, std::string& experiment, EffectValues& values) const {
+  json transform(const json& config, std::string& experiment, EffectValues& values, json& scales) const {
     json c = config;
     experiment.clear();
     values.clear();
+    scales = json::object();
     auto it = c.find(kBlock);
     if (it == c.end()) return c;
     json block = *it;
     c.erase(kBlock);
     experiment = block.value("_experiment", std::string());
+    // Linear parameters: the DEM runs at the reference; the dependent fields are scaled in observe().
+    for (const auto& lp : spec_.linear) {
+      for (const auto& k : lp.keys) {
+        if (k.experiment != experiment) continue;
+        const json* v = lookup(c, k.key);
+        if (!v || !v->is_number()) throw ConfigError(k.key, "needs a numeric value for linear parameter '" + lp.name + "'");
+        scales[lp.name] = v->get<double>() / lp.reference;
+        apply_override(c, k.key, json(lp.reference));
+      }
+    }
     for (auto& [name, params] : block.items()) {
       if (name == "_experiment") continue;
       const Effect* e = effect(name);
@@ -347,7 +395,8 @@ class EffectLayer final : public Evaluator {
     return c;
   }
 
-  void finish(Evaluation& ev, const std::string& experiment, const EffectValues& values) {
+  void finish(Evaluation& ev, const std::string& experiment, const EffectValues& values, const json& scales) {
+    if (!scales.empty()) ev.result[kLinearScale] = scales;
     json obs = json::object();
     for (size_t i = 0; i < targets_.size(); ++i) {
       if (targets_[i].experiment == experiment) obs[obs_key(i)] = observe(i, ev.result, values);
@@ -361,19 +410,20 @@ class EffectLayer final : public Evaluator {
   Evaluation evaluate(const json& config, const RunContext& context) override {
     std::string id;
     EffectValues values;
-    json c = transform(config, id, values);
+    json scales;
+    json c = transform(config, id, values, scales);
     Evaluation ev = inner_.evaluate(c, context);
-    finish(ev, id, values);
+    finish(ev, id, values, scales);
     return ev;
   }
 
   std::vector<Evaluation> evaluate_batch(const std::vector<json>& configs, const RunContext& context) override {
     std::vector<std::string> ids(configs.size());
     std::vector<EffectValues> values(configs.size());
-    std::vector<json> cs;
-    for (size_t i = 0; i < configs.size(); ++i) cs.push_back(transform(configs[i], ids[i], values[i]));
+    std::vector<json> cs, scales(configs.size());
+    for (size_t i = 0; i < configs.size(); ++i) cs.push_back(transform(configs[i], ids[i], values[i], scales[i]));
     auto evs = inner_.evaluate_batch(cs, context);
-    for (size_t i = 0; i < evs.size(); ++i) finish(evs[i], ids[i], values[i]);
+    for (size_t i = 0; i < evs.size(); ++i) finish(evs[i], ids[i], values[i], scales[i]);
     return evs;
   }
 
@@ -420,6 +470,9 @@ class Diagnosis {
   DiagnosisReport run();
 
  private:
+  HoldoutResult transfer(const TransferSpec& t, const std::vector<double>& theta);
+  // Absolute errors per predicted target and their RMSE (physical units), base against effect model.
+  void summarise_errors(HoldoutResult& hr, const std::vector<size_t>& rows, const Eigen::VectorXd& mb, const Eigen::VectorXd& me) const;
   static std::vector<ObsTarget> obs_targets(const DiagnosisSpec& spec) {
     std::vector<ObsTarget> t;
     for (size_t i = 0; i < spec.job.targets.size(); ++i) t.push_back({spec.job.targets[i].experiment, spec.job.targets[i].field, spec.targets[i]});
@@ -874,6 +927,95 @@ FitOutcome Diagnosis::refit(const std::vector<std::string>& effects, const std::
   return out;
 }
 
+HoldoutResult Diagnosis::transfer(const TransferSpec& t, const std::vector<double>& theta) {
+  HoldoutResult hr;
+  hr.name = t.name;
+  hr.kind = "transfer";
+  hr.predict = t.predict;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  auto not_run = [&](const std::string& why) {
+    hr.stopped = why;
+    hr.chi2_base = hr.chi2_effect = hr.shrinkage = hr.rmse_before_all = hr.rmse_after_all = nan;
+    return hr;
+  };
+  const json* src = options_.transfer_source;
+  if (!src) return not_run("no source report given (regocal diagnose --transfer-from REPORT.json)");
+  auto values_of = [&](const char* list) {
+    std::map<std::string, FittedValue> v;
+    if (src->contains(list) && src->at(list).is_array()) {
+      for (const auto& f : src->at(list)) {
+        if (f.contains("value") && f.at("value").is_number()) {
+          v[f.at("name").get<std::string>()] = {f.at("name").get<std::string>(), f.value("unit", std::string()), f.at("value").get<double>(),
+                                                 f.contains("stderr") && f.at("stderr").is_number() ? f.at("stderr").get<double>() : nan,
+                                                 f.value("at_bound", false)};
+        }
+      }
+    }
+    return v;
+  };
+  const auto base_src = values_of("incumbent"), final_src = values_of("final_parameters");
+  std::vector<double> theta_b = theta, theta_e = theta;
+  for (const auto& name : t.parameters) {
+    size_t k = 0;
+    while (spec_.job.parameters[k].name != name) ++k;
+    auto b = base_src.find(name), e = final_src.find(name);
+    if (b == base_src.end() || e == final_src.end()) return not_run("the source report has no fitted value of '" + name + "'");
+    theta_b[k] = b->second.value;
+    theta_e[k] = e->second.value;
+    hr.transferred.push_back(b->second);
+  }
+  EffectValues values;
+  if (src->contains("selected")) {
+    for (const auto& n : src->at("selected")) {
+      const Effect* eff = layer_.effect(n.get<std::string>());
+      if (!eff) return not_run("the source selected '" + n.get<std::string>() + "', which this diagnosis's library lacks");
+      std::vector<double> p;
+      for (const auto& ep : eff->parameters) {
+        auto v = final_src.find(eff->name + "." + ep.name);
+        if (v == final_src.end()) return not_run("the source report has no fitted value of '" + eff->name + "." + ep.name + "'");
+        p.push_back(v->second.value);
+        hr.transferred.push_back(v->second);
+      }
+      values[eff->name] = p;
+    }
+  }
+  for (const auto& name : t.parameters) {
+    auto e = final_src.find(name);
+    hr.transferred.push_back({name + " (final)", e->second.unit, e->second.value, e->second.stderr_, e->second.at_bound});
+  }
+  progress("transfer", t.name);
+  Eigen::VectorXd mb, me;
+  try {
+    mb = predict(theta_b, {}).mean;
+    me = values.empty() && theta_e == theta_b ? mb : predict(theta_e, values).mean;
+  } catch (const SimulationError& e) {
+    if (options_.cancel && options_.cancel->load()) throw;
+    return not_run(std::string("transfer prediction stopped: ") + e.what());
+  }
+  const auto rows = indices(t.predict);
+  hr.chi2_base = chi2_of(whiten(mb), rows);
+  hr.chi2_effect = chi2_of(whiten(me), rows);
+  hr.shrinkage = heldout_shrinkage(hr.chi2_effect, hr.chi2_base, static_cast<double>(rows.size()));
+  summarise_errors(hr, rows, mb, me);
+  return hr;
+}
+
+void Diagnosis::summarise_errors(HoldoutResult& hr, const std::vector<size_t>& rows, const Eigen::VectorXd& mb, const Eigen::VectorXd& me) const {
+  std::set<std::string> units;
+  double sb = 0, se = 0;
+  for (size_t i : rows) {
+    auto k = static_cast<Eigen::Index>(i);
+    double db = mb(k) - measured_(k), de = me(k) - measured_(k);
+    hr.rmse_before.push_back(std::abs(db));
+    hr.rmse_after.push_back(std::abs(de));
+    sb += db * db, se += de * de;
+    units.insert(spec_.job.targets[i].unit);
+  }
+  hr.rmse_before_all = std::sqrt(sb / static_cast<double>(rows.size()));
+  hr.rmse_after_all = std::sqrt(se / static_cast<double>(rows.size()));
+  hr.unit = units.size() == 1 ? *units.begin() : "mixed";
+}
+
 DiagnosisReport Diagnosis::run() {
   DiagnosisReport rep;
   rep.name = spec_.name;
@@ -1138,12 +1280,22 @@ DiagnosisReport Diagnosis::run() {
   cur_pred_ = base;
   std::vector<FittedValue> final_params = rep.incumbent;
   // Held-out fits of the current model (recomputed after each acceptance).
-  auto holdout_chi2 = [&](const std::vector<std::string>& effects, const HoldoutSpec& h, Eigen::VectorXd* mean) {
-    FitOutcome f = refit(effects, indices(h.fit), "holdout");
-    if (mean) *mean = f.prediction.mean;
-    return chi2_of(f.z, indices(h.predict));
+  // A held-out refit whose DEM run blows up gives NaN and its message (`stopped`), like an effect's
+  // refit: the hold-out cannot be judged, the rest of the diagnosis goes on.
+  auto holdout_chi2 = [&](const std::vector<std::string>& effects, const HoldoutSpec& h, Eigen::VectorXd* mean,
+                          std::string* stopped = nullptr) {
+    try {
+      FitOutcome f = refit(effects, indices(h.fit), "holdout");
+      if (mean) *mean = f.prediction.mean;
+      return chi2_of(f.z, indices(h.predict));
+    } catch (const SimulationError& e) {
+      if (options_.cancel && options_.cancel->load()) throw;
+      if (stopped) *stopped = std::string("held-out refit stopped: ") + e.what();
+      return std::numeric_limits<double>::quiet_NaN();
+    }
   };
   std::map<std::string, double> holdout_cur;
+  std::map<std::string, std::string> holdout_stop;  // the current model's held-out refit blew up: why
   std::set<size_t> tried;
   for (int step = 1; step <= spec_.max_effects; ++step) {
     int best = -1;
@@ -1187,7 +1339,7 @@ DiagnosisReport Diagnosis::run() {
         b.first += z_cur(k) * z_cur(k), ++b.second;
         a.first += f.z(k) * f.z(k), ++a.second;
       }
-      std::string worse;
+      std::string worse, heldout_stopped;
       for (const auto& [g, b] : before) {
         double rb = std::sqrt(b.first / b.second), ra = std::sqrt(after[g].first / after[g].second);
         if (ra - rb > 1.0) v.groups_ok = false, worse = g;
@@ -1196,21 +1348,25 @@ DiagnosisReport Diagnosis::run() {
       if (v.bic_ok && v.bounds_ok && v.groups_ok && !spec_.holdouts.empty()) {
         double gsum = 0;
         for (const auto& h : spec_.holdouts) {
-          if (!holdout_cur.count(h.name)) holdout_cur[h.name] = holdout_chi2(current, h, nullptr);
-          double ce = holdout_chi2(with, h, nullptr);
-          double gh = heldout_shrinkage(ce, holdout_cur[h.name], static_cast<double>(h.predict.size()));
+          if (!holdout_cur.count(h.name)) holdout_cur[h.name] = holdout_chi2(current, h, nullptr, &holdout_stop[h.name]);
+          std::string stopped = holdout_stop[h.name];
+          double ce = stopped.empty() ? holdout_chi2(with, h, nullptr, &stopped) : 0.0;
+          if (!stopped.empty()) heldout_stopped = stopped;
+          double gh = stopped.empty() && std::isfinite(holdout_cur[h.name]) ? heldout_shrinkage(ce, holdout_cur[h.name], static_cast<double>(h.predict.size()))
+                                                                            : std::numeric_limits<double>::quiet_NaN();
           gsum += gh;
-          v.heldout_ok = v.heldout_ok && gh >= 0.0;
+          v.heldout_ok = v.heldout_ok && gh >= 0.0;  // NaN: not judged, not accepted
         }
         v.heldout_shrinkage = gsum / static_cast<double>(spec_.holdouts.size());
         v.heldout_ok = v.heldout_ok && v.heldout_shrinkage > 0.0;
       }
       bool pass = v.bic_ok && v.bounds_ok && v.groups_ok && v.heldout_ok;
+      if (!heldout_stopped.empty() && !v.heldout_ok) worse = heldout_stopped;
       v.reason = pass ? "passes: delta BIC " + std::to_string(v.delta_bic)
                       : std::string(!v.bic_ok ? "delta BIC " + std::to_string(v.delta_bic) + " < 6" :
                                     !v.bounds_ok ? "an effect parameter sits at a bound of its prior range" :
                                     !v.groups_ok ? "group '" + worse + "' gets worse by more than 1 sigma" :
-                                                   "held-out gap does not shrink");
+                                    !heldout_stopped.empty() ? heldout_stopped : "held-out gap does not shrink");
       if (pass && v.delta_bic > best_dbic) best = static_cast<int>(c), best_dbic = v.delta_bic, best_fit = f;
     }
     if (best < 0) break;
@@ -1228,6 +1384,7 @@ DiagnosisReport Diagnosis::run() {
     final_params = best_fit.base_fits;
     for (const auto& fv : best_fit.effect_fits) final_params.push_back(fv);
     holdout_cur.clear();
+    holdout_stop.clear();
   }
   rep.selected = current;
   rep.final_parameters = final_params;
@@ -1242,25 +1399,21 @@ DiagnosisReport Diagnosis::run() {
     hr.name = h.name;
     hr.predict = h.predict;
     Eigen::VectorXd mb, me;
-    hr.chi2_base = holdout_chi2({}, h, &mb);
-    hr.chi2_effect = current.empty() ? hr.chi2_base : holdout_chi2(current, h, &me);
+    hr.chi2_base = holdout_chi2({}, h, &mb, &hr.stopped);
+    hr.chi2_effect = current.empty() || !hr.stopped.empty() ? hr.chi2_base : holdout_chi2(current, h, &me, &hr.stopped);
+    if (!hr.stopped.empty()) {
+      hr.chi2_base = hr.chi2_effect = hr.shrinkage = hr.rmse_before_all = hr.rmse_after_all = std::numeric_limits<double>::quiet_NaN();
+      hr.unit = "";
+      rep.holdouts.push_back(hr);
+      continue;
+    }
     if (current.empty()) me = mb;
     hr.shrinkage = heldout_shrinkage(hr.chi2_effect, hr.chi2_base, static_cast<double>(h.predict.size()));
-    std::set<std::string> units;
-    double sb = 0, se = 0;
-    for (size_t i : indices(h.predict)) {
-      auto k = static_cast<Eigen::Index>(i);
-      double db = mb(k) - measured_(k), de = me(k) - measured_(k);
-      hr.rmse_before.push_back(std::abs(db));
-      hr.rmse_after.push_back(std::abs(de));
-      sb += db * db, se += de * de;
-      units.insert(spec_.job.targets[i].unit);
-    }
-    hr.rmse_before_all = std::sqrt(sb / static_cast<double>(h.predict.size()));
-    hr.rmse_after_all = std::sqrt(se / static_cast<double>(h.predict.size()));
-    hr.unit = units.size() == 1 ? *units.begin() : "mixed";
+    summarise_errors(hr, indices(h.predict), mb, me);
     rep.holdouts.push_back(hr);
   }
+  // 8. Transfers: this data set's targets predicted with the source's base and final models.
+  for (const auto& t : spec_.transfers) rep.holdouts.push_back(transfer(t, theta));
   // Ranking for the report: accepted first (by step), then by score p-value.
   std::stable_sort(rep.effects.begin(), rep.effects.end(), [](const EffectVerdict& a, const EffectVerdict& b) {
     if (a.accepted != b.accepted) return a.accepted;
@@ -1329,7 +1482,9 @@ json to_json(const DiagnosisReport& r) {
   for (const auto& h : r.holdouts) {
     holdouts.push_back({{"name", h.name}, {"predict", h.predict}, {"chi2_base", num(h.chi2_base)}, {"chi2_effect", num(h.chi2_effect)},
                         {"shrinkage", num(h.shrinkage)}, {"abs_error_before", h.rmse_before}, {"abs_error_after", h.rmse_after},
-                        {"rmse_before", num(h.rmse_before_all)}, {"rmse_after", num(h.rmse_after_all)}, {"unit", h.unit}});
+                        {"rmse_before", num(h.rmse_before_all)}, {"rmse_after", num(h.rmse_after_all)}, {"unit", h.unit},
+                        {"stopped", h.stopped.empty() ? json(nullptr) : json(h.stopped)}, {"kind", h.kind}});
+    if (!h.transferred.empty()) holdouts.back()["transferred"] = fitted_json(h.transferred);
   }
   return {{"name", r.name}, {"simulant", r.simulant}, {"incumbent", fitted_json(r.incumbent)},
           {"incumbent_calibrated", r.incumbent_calibrated}, {"gap_map", gap_json(r.gap_map)},

@@ -19,6 +19,8 @@
 //   "holdouts": [{"name": "early wear from late", "fit": ["R15", "R30"], "predict": ["R2", "R6"]}],
 //   "max_effects": 3, "max_refits": 4, "refit_budget": 60, "polish_steps": 4, "alpha": 0.05
 // }
+// A job parameter with "solve": "linear" (Archard k) is searched like the others, but its DEM runs
+// stay at the reference value and the fields of targets that "depends_linearly_on" it are scaled.
 // Every fit (the base model and each refit) ends with a local polish on the real predictions
 // (`polish_steps` Gauss-Newton steps from a finite-difference Jacobian, observation-effect
 // parameters profiled exactly on the stored results): the surrogate's optimum alone can miss the
@@ -44,11 +46,34 @@ struct DiagnosisTarget {
   int replicates = 0;         // lab replicates behind the target's sigma; < 2 = attribution-weak
   std::map<std::string, double> covariates;
   std::string lab_operator;   // repose targets: the lab's read-out ("bottom", "top", ...)
+  // The job target's "depends_linearly_on": its field is simulated at that parameter's reference
+  // and scaled by value / reference before any observation term is added.
+  std::string linear_parameter;
+};
+
+// A job parameter with "solve": "linear" (the Archard coefficient: wear mass = k W / H). The DEM
+// runs at its reference value only, as in the calibration; the diagnosis still searches it (the
+// observation terms must not be rescaled with it), and every value of it is served by the same runs.
+struct LinearParameter {
+  std::string name;
+  double reference = 0.0;
+  std::vector<ParameterKey> keys;
 };
 
 struct HoldoutSpec {
   std::string name;
   std::vector<std::string> fit, predict;  // target names
+};
+
+// Transfer hold-out: this data set's `predict` targets predicted with another data set's fitted
+// model (e.g. LMS-1 from the LHS-1 diagnosis): the `parameters` listed take the source's values,
+// the others keep this diagnosis's incumbent; once with the source's base model, once with its
+// final model (base refit + its selected effects with their fitted values). The source is a
+// diagnosis report (DiagnosisOptions::transfer_source, `regocal diagnose --transfer-from`).
+struct TransferSpec {
+  std::string name;
+  std::vector<std::string> parameters;  // job parameter names taken from the source
+  std::vector<std::string> predict;     // target names
 };
 
 struct ProbeSpec {
@@ -66,6 +91,8 @@ struct DiagnosisSpec {
   std::vector<std::string> not_applicable;    // library effects with nothing to act on in this job
   std::vector<ProbeSpec> probes;
   std::vector<HoldoutSpec> holdouts;
+  std::vector<TransferSpec> transfers;
+  std::vector<LinearParameter> linear;
   int seeds = 5;
   long first_seed = 1;
   int max_effects = 3, max_refits = 4, refit_budget = 0;
@@ -87,6 +114,9 @@ struct DiagnosisOptions {
   int threads = 0;
   std::function<void(const DiagnosisProgress&)> progress;
   const std::atomic<bool>* cancel = nullptr;
+  // The source report of the spec's transfers (to_json of another diagnosis); null: transfers are
+  // reported as not run.
+  const json* transfer_source = nullptr;
 };
 
 struct GapEntry {
@@ -154,11 +184,14 @@ struct EffectVerdict {
 
 struct HoldoutResult {
   std::string name;
+  std::string kind = "leave-out";  // or "transfer" (from another data set's fitted model)
   std::vector<std::string> predict;
   double chi2_base = 0, chi2_effect = 0, shrinkage = 0;
   std::vector<double> rmse_before, rmse_after;  // per predicted target group unit: physical RMSE
   double rmse_before_all = 0, rmse_after_all = 0;  // over predicted targets, in each target's unit
   std::string unit;                                // common unit, or "mixed"
+  std::string stopped;  // non-empty: not judged (a held-out refit's DEM run blew up, no transfer source); no numbers
+  std::vector<FittedValue> transferred;  // transfer: the source values used (base model, then final model)
 };
 
 struct DiagnosisReport {

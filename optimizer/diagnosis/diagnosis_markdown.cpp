@@ -101,9 +101,19 @@ std::string diagnosis_markdown(const json& r) {
   o << "\n#### How far: held-out targets\n\n";
   if (r.at("holdouts").empty()) o << "No hold-out defined.\n";
   for (const auto& h : r.at("holdouts")) {
-    o << "- " << h.at("name").get<std::string>() << ": chi2 " << g3(h.at("chi2_base")) << " (base) -> " << g3(h.at("chi2_effect"))
-      << " (with the selected effects), shrinkage G = " << g3(h.at("shrinkage")) << "; RMSE " << g3(h.at("rmse_before")) << " -> "
-      << g3(h.at("rmse_after")) << " " << h.at("unit").get<std::string>() << "\n";
+    if (h.contains("stopped") && h.at("stopped").is_string()) {
+      o << "- " << h.at("name").get<std::string>() << ": not judged, " << h.at("stopped").get<std::string>() << "\n";
+      continue;
+    }
+    const bool transfer = h.value("kind", std::string()) == "transfer";
+    o << "- " << h.at("name").get<std::string>() << ": chi2 " << g3(h.at("chi2_base")) << (transfer ? " (the source's base model) -> " : " (base) -> ")
+      << g3(h.at("chi2_effect")) << (transfer ? " (the source's final model)" : " (with the selected effects)") << ", shrinkage G = " << g3(h.at("shrinkage"))
+      << "; RMSE " << g3(h.at("rmse_before")) << " -> " << g3(h.at("rmse_after")) << " " << h.at("unit").get<std::string>() << "\n";
+    if (transfer && h.contains("transferred")) {
+      o << "  transferred from the source:";
+      for (const auto& f : h.at("transferred")) o << " " << f.at("name").get<std::string>() << " = " << g3(f.at("value")) << " " << f.value("unit", std::string()) << ";";
+      o << "\n";
+    }
   }
   if (r.contains("gap_map_after") && !r.at("gap_map_after").at("targets").empty() && !sel.empty()) {
     o << "\n#### The gap map after adding the selected effects\n\n";

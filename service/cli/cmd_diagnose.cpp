@@ -1,6 +1,7 @@
-// regocal diagnose JOB.json --db FILE --out DIR [--threads N]
+// regocal diagnose JOB.json --db FILE --out DIR [--threads N] [--transfer-from REPORT.json]
 // Model-gap diagnosis of a diagnosis spec (optimizer/diagnosis/diagnosis.hpp): gap map, effect
 // attribution, held-out shrinkage. Every DEM run goes through the database's run cache.
+// --transfer-from: another diagnosis's diagnosis.json, the source of the spec's `transfers`.
 #include <filesystem>
 #include <iostream>
 
@@ -17,24 +18,34 @@ namespace regocal::cli {
 
 namespace {
 
-constexpr const char* kUsage = "diagnose JOB.json --db FILE --out DIR [--threads N]";
+constexpr const char* kUsage = "diagnose JOB.json --db FILE --out DIR [--threads N] [--transfer-from REPORT.json]";
 
 int diagnose_command(const Args& args) {
   ArgParser p(args);
   auto db_path = p.option("db");
   auto out_dir = p.option("out");
   int threads = p.integer_option("threads", 0, 0, 256);
+  auto transfer_from = p.option("transfer-from");
   auto pos = p.positionals();
   if (pos.size() != 1) throw UsageError("expected exactly one diagnosis JOB.json");
   if (!db_path) throw UsageError("--db FILE is required");
   if (!out_dir) throw UsageError("--out DIR is required");
   DiagnosisSpec spec = load_diagnosis_spec(pos[0]);
+  json source;
+  if (transfer_from) {
+    if (spec.transfers.empty()) throw UsageError("--transfer-from given, but the spec has no 'transfers'");
+    source = load_json_file(*transfer_from);
+    if (!source.is_object() || !source.contains("final_parameters") || !source.contains("incumbent")) {
+      throw UsageError("--transfer-from " + *transfer_from + ": not a diagnosis report (no 'incumbent' / 'final_parameters')");
+    }
+  }
   ensure_directory(*out_dir);
   Database db(*db_path);
   EngineEvaluator engine;
   CachedEvaluator cached(db, engine);
   DiagnosisOptions options;
   options.threads = threads;
+  if (transfer_from) options.transfer_source = &source;
   options.progress = [](const DiagnosisProgress& pr) {
     std::cerr << "[" << pr.stage << "] " << pr.message << " (" << pr.evaluations << " evaluations, " << pr.cached << " cached)\n";
   };

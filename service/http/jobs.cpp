@@ -11,7 +11,9 @@ namespace regocal::http {
 JobKind job_kind(const json& spec) {
   if (spec.is_object() && spec.size() == 1 && spec.contains("simulation")) return JobKind::simulation;
   // The copied "simulant" lets GET /v1/jobs?simulant= style filters and the jobs table see it.
-  if (spec.is_object() && spec.contains("diagnosis") && (spec.size() == 1 || (spec.size() == 2 && spec.contains("simulant")))) {
+  // A transfer keeps a copy of its source diagnosis's report ("transfer_source", from "transfer_from").
+  if (spec.is_object() && spec.contains("diagnosis") &&
+      spec.size() == 1 + spec.count("simulant") + spec.count("transfer_from") + spec.count("transfer_source")) {
     return JobKind::diagnosis;
   }
   return JobKind::calibration;
@@ -140,6 +142,7 @@ json run_diagnosis_job(const Job& job, JobContext& context) {
   DiagnosisSpec spec = parse_diagnosis_spec(job.spec.at("diagnosis"), "");
   DiagnosisOptions options;
   options.threads = context.threads;
+  if (job.spec.contains("transfer_source")) options.transfer_source = &job.spec.at("transfer_source");
   // As for calibrations: no cancel flag, the job's evaluator stops at the next evaluation boundary.
   options.progress = [&](const DiagnosisProgress& p) {
     context.report({{"stage", p.stage},

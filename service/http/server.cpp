@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <iostream>
+#include <limits>
 #include <mutex>
 #include <sstream>
 #include <thread>
@@ -208,12 +209,26 @@ struct Server::Impl {
   }
 
   // POST /v1/diagnoses: the spec of `regocal diagnose` with the job inline; queued like a job.
+  // ?transfer_from=ID: the source of the spec's `transfers`, a succeeded diagnosis (its report is
+  // copied into the new job, so the transfer stays reproducible if the source is deleted).
   void submit_diagnosis(const Request& r, httplib::Response& res) {
-    Query(r.http, {});
+    Query q(r.http, {"transfer_from"});
+    auto source_id = q.integer("transfer_from", 1, std::numeric_limits<long>::max());
     json body = json_body(r.http);
     validate_diagnosis_spec(body, options.limits);
     auto lease = connections->acquire();
-    std::int64_t id = JobStore(*lease).create(diagnosis_job_spec(body));
+    json spec = diagnosis_job_spec(body);
+    if (source_id) {
+      if (!body.contains("transfers")) throw HttpError(400, "transfer_from", "given, but the spec has no 'transfers'");
+      auto src = JobStore(*lease).get(*source_id);
+      if (!src || job_kind(src->spec) != JobKind::diagnosis) throw HttpError(404, "transfer_from", "no diagnosis with id " + std::to_string(*source_id));
+      if (src->state != JobState::succeeded) {
+        throw HttpError(409, "transfer_from", "diagnosis " + std::to_string(*source_id) + " is " + to_string(src->state) + ", not succeeded");
+      }
+      spec["transfer_from"] = *source_id;
+      spec["transfer_source"] = src->result;
+    }
+    std::int64_t id = JobStore(*lease).create(spec);
     pool->notify();
     const std::string url = "/v1/diagnoses/" + std::to_string(id);
     res.set_header("Location", url);
@@ -227,6 +242,7 @@ struct Server::Impl {
     json v = job_view(job, false, "diagnoses");
     v["name"] = job.spec["diagnosis"].contains("name") ? job.spec["diagnosis"]["name"] : json(nullptr);
     v["spec"] = job.spec["diagnosis"];
+    v["transfer_from"] = job.spec.contains("transfer_from") ? job.spec["transfer_from"] : json(nullptr);
     v["result"] = job.result.is_object() ? job.result : json(nullptr);
     send_json(res, 200, v);
   }

@@ -2,6 +2,7 @@
 #include <nlopt.hpp>
 
 #include <cmath>
+#include <set>
 
 #include "optimizer/calibration.hpp"
 #include "optimizer/diagnosis/diagnosis.hpp"
@@ -226,6 +227,28 @@ class BlowsUpAboveRolling03 final : public Evaluator {
   ReducedLabEvaluator inner;
   int blow_ups = 0;
 };
+
+// Blows up on every run once `armed` (set from the progress callback when a stage begins).
+class BlowsUpWhenArmed final : public Evaluator {
+ public:
+  Evaluation evaluate(const json& config, const RunContext& context) override {
+    if (armed) throw SimulationError("particle escaping at huge speed (test)");
+    return inner.evaluate(config, context);
+  }
+  ReducedLabEvaluator inner;
+  bool armed = false;
+};
+
+// Records every wear coefficient the "DEM" is asked to run with.
+class RecordsWearCoefficient final : public Evaluator {
+ public:
+  Evaluation evaluate(const json& config, const RunContext& context) override {
+    if (const json* k = find_result_field(config, "wear.volume_per_shear_work_m3_J")) seen.insert(k->get<double>());
+    return inner.evaluate(config, context);
+  }
+  ReducedLabEvaluator inner;
+  std::set<double> seen;
+};
 }  // namespace
 
 TEST_CASE("a refit whose DEM run blows up is reported and the diagnosis goes on", "[diagnosis][twin]") {
@@ -243,6 +266,111 @@ TEST_CASE("a refit whose DEM run blows up is reported and the diagnosis goes on"
     reported = v.reason.rfind("refit stopped: ", 0) == 0 && v.reason.find("huge speed") != std::string::npos;
   }
   CHECK(reported);
+}
+
+TEST_CASE("a held-out refit whose DEM run blows up is reported and the diagnosis finishes", "[diagnosis][twin]") {
+  json j = twin_diagnosis_spec("embedding", 4.0, 11 + 7919 * 17);
+  json fit = json::array();
+  for (const auto& t : j["job"]["targets"]) {
+    if (t["name"] != "mass R2" && t["name"] != "mass R6") fit.push_back(t["name"]);
+  }
+  j["holdouts"] = json::array({{{"name", "early wear from late"}, {"fit", fit}, {"predict", {"mass R2", "mass R6"}}}});
+  BlowsUpWhenArmed ev;
+  DiagnosisOptions o;
+  o.progress = [&](const DiagnosisProgress& p) { ev.armed = ev.armed || p.stage == "holdout"; };
+  DiagnosisReport r = diagnose(parse_diagnosis_spec(j, ".", JobSpecOptions{false}), ev, o);
+  REQUIRE(ev.armed);
+  // Acceptance needs the held-out gap to shrink: not judged, so nothing is accepted, and why is said.
+  CHECK(r.selected.empty());
+  bool said = false;
+  for (const auto& v : r.effects) said = said || v.reason.rfind("held-out refit stopped: ", 0) == 0;
+  CHECK(said);
+  REQUIRE(r.holdouts.size() == 1);
+  CHECK(r.holdouts[0].stopped.find("huge speed") != std::string::npos);
+  CHECK(std::isnan(r.holdouts[0].shrinkage));
+  const json out = to_json(r);
+  CHECK(out["holdouts"][0]["stopped"].get<std::string>().rfind("held-out refit stopped: ", 0) == 0);
+}
+
+TEST_CASE("a transfer predicts one data set from another's fitted model", "[diagnosis][twin]") {
+  // Source: a data set with embedding (4 sigma); target: another noise realisation of the same
+  // truth. The pin friction and wear coefficient transfer; the source's final model (embedding
+  // accepted, with its fitted mass and length) must predict the target's pin mass far better than
+  // its base model (the base has no early mass gain).
+  ReducedLabEvaluator ev;
+  const json source = to_json(diagnose_spec(twin_diagnosis_spec("embedding", 4.0, 11 + 7919 * 17), ev));
+  REQUIRE(source["selected"] == json::array({"embedding"}));
+  json j = twin_diagnosis_spec("embedding", 4.0, 4242);
+  const std::vector<std::string> mass = {"mass R2", "mass R6", "mass R15", "mass R30"};
+  j["transfers"] = json::array({{{"name", "pin wear from the source"}, {"parameters", {"mu_pin", "k_wear"}}, {"predict", mass}}});
+  const DiagnosisSpec spec = parse_diagnosis_spec(j, ".", JobSpecOptions{false});
+  DiagnosisOptions o;
+  o.transfer_source = &source;
+  DiagnosisReport r = diagnose(spec, ev, o);
+  REQUIRE(r.holdouts.size() == 1);
+  const HoldoutResult& t = r.holdouts[0];
+  INFO("transfer: chi2 " << t.chi2_base << " -> " << t.chi2_effect << ", G " << t.shrinkage << ", RMSE " << t.rmse_before_all << " -> "
+                         << t.rmse_after_all << " g; " << t.stopped);
+  CHECK(t.kind == "transfer");
+  CHECK(t.stopped.empty());
+  CHECK(t.chi2_effect < 0.5 * t.chi2_base);
+  CHECK(t.shrinkage > 0.5);
+  CHECK(t.rmse_after_all < 0.5 * t.rmse_before_all);
+  CHECK(t.unit == "g");
+  // The values used are the source's: its base mu_pin first, then the embedding fit.
+  REQUIRE(t.transferred.size() >= 4);
+  CHECK(t.transferred[0].name == "mu_pin");
+  CHECK(t.transferred[0].value == Approx(source["incumbent"][1]["value"].get<double>()));
+  CHECK(t.transferred[2].name == "embedding.saturation_mass_g");
+  // Without a source the transfer is reported as not run, and the rest of the diagnosis stands.
+  DiagnosisReport none = diagnose(spec, ev, {});
+  REQUIRE(none.holdouts.size() == 1);
+  CHECK(none.holdouts[0].stopped.find("--transfer-from") != std::string::npos);
+  CHECK(none.selected == r.selected);
+  // Bad names are refused with the field named.
+  j["transfers"][0]["parameters"] = {"mu_nope"};
+  try {
+    parse_diagnosis_spec(j, ".", JobSpecOptions{false});
+    FAIL("unknown transfer parameter accepted");
+  } catch (const ConfigError& e) {
+    CHECK(e.field() == "transfers[0].parameters");
+  }
+}
+
+TEST_CASE("a linear wear coefficient runs the DEM at its reference only and fits like a searched one", "[diagnosis][twin]") {
+  // "solve": "linear" in the job (as the calibration jobs do): the pin runs at k0 and the mass and
+  // displacement fields are scaled by k / k0; the reduced model's wear is exactly linear in k, so
+  // the diagnosis must reach the verdict and the k of the searched parameter.
+  json j = twin_diagnosis_spec("embedding", 4.0, 11 + 7919 * 17);
+  RecordsWearCoefficient searched_ev;
+  DiagnosisReport searched = diagnose_spec(j, searched_ev);
+  CHECK(searched_ev.seen.size() > 10);  // searched: the DEM runs at every k the fits try
+  json& k = j["job"]["parameters"][2];
+  REQUIRE(k["name"] == "k_wear");
+  k["solve"] = "linear";
+  for (auto& t : j["job"]["targets"]) {
+    const std::string f = t["field"];
+    if (f.rfind("predicted_mass_change_g", 0) == 0 || f.rfind("predicted_pin_displacement_m", 0) == 0) t["depends_linearly_on"] = "k_wear";
+  }
+  const DiagnosisSpec spec = parse_diagnosis_spec(j, ".", JobSpecOptions{false});
+  REQUIRE(spec.linear.size() == 1);
+  CHECK(spec.linear[0].reference == Approx(1e-11));  // the pin config's value
+  RecordsWearCoefficient linear_ev;
+  DiagnosisReport linear = diagnose(spec, linear_ev, {});
+  REQUIRE(linear_ev.seen.size() == 1);
+  CHECK(*linear_ev.seen.begin() == Approx(1e-11));
+  REQUIRE(linear.selected.size() == 1);
+  CHECK(linear.selected == searched.selected);
+  auto k_of = [](const DiagnosisReport& r) {
+    for (const auto& p : r.final_parameters) if (p.name == "k_wear") return p;
+    return FittedValue{};
+  };
+  const FittedValue kl = k_of(linear), ks = k_of(searched);
+  INFO("k linear " << kl.value << " +- " << kl.stderr_ << ", searched " << ks.value << " +- " << ks.stderr_);
+  // The two fits differ by the seed scatter drawn (2 % of the wear); the truth is 8e-12.
+  CHECK(kl.value == Approx(ks.value).epsilon(0.05));
+  CHECK(std::abs(kl.value - 8e-12) < 3.0 * kl.stderr_);
+  CHECK(linear.evaluations > 0);
 }
 
 TEST_CASE("polish_steps is read and checked", "[diagnosis][twin]") {

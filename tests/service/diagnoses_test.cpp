@@ -106,3 +106,42 @@ TEST_CASE("diagnosis submissions are authorised and validated like jobs", "[serv
   // Nothing was queued by the refused submissions.
   CHECK(s.get_json("/v1/health")["jobs_queued"] == 0);
 }
+
+TEST_CASE("a transfer diagnosis takes its source from a succeeded diagnosis", "[service][diagnosis]") {
+  TempDir dir;
+  TestServer s(dir.file("store.db"));
+  auto r = s.post("/v1/diagnoses", tiny_diagnosis(0.5));
+  REQUIRE(r);
+  REQUIRE(r->status == 202);
+  const long source = json::parse(r->body)["id"].get<long>();
+  json src = s.wait_for("/v1/diagnoses/" + std::to_string(source), {"succeeded", "failed"}, 300.0);
+  REQUIRE(src["state"] == "succeeded");
+
+  json spec = tiny_diagnosis(0.6);
+  spec["transfers"] = json::array({{{"name", "packing from the 0.5 fit"}, {"parameters", {"sliding_friction"}}, {"predict", {"packing"}}}});
+  // Refused: no such source, a source that is not a diagnosis, a spec without transfers.
+  require_error(s.post("/v1/diagnoses?transfer_from=999", spec), 404, "transfer_from");
+  require_error(s.post("/v1/diagnoses?transfer_from=abc", spec), 400, "transfer_from");
+  require_error(s.post("/v1/diagnoses?transfer_from=" + std::to_string(source), tiny_diagnosis(0.6)), 400, "transfer_from");
+  CHECK(s.get_json("/v1/health")["jobs_queued"] == 0);
+
+  auto t = s.post("/v1/diagnoses?transfer_from=" + std::to_string(source), spec);
+  REQUIRE(t);
+  INFO(t->body);
+  REQUIRE(t->status == 202);
+  json d = s.wait_for(json::parse(t->body)["url"].get<std::string>(), {"succeeded", "failed"}, 300.0);
+  INFO(d.dump());
+  REQUIRE(d["state"] == "succeeded");
+  CHECK(d["transfer_from"] == source);
+  REQUIRE(d["result"]["holdouts"].size() == 1);
+  const json& h = d["result"]["holdouts"][0];
+  CHECK(h["kind"] == "transfer");
+  CHECK(h["stopped"].is_null());
+  CHECK(h["transferred"][0]["name"] == "sliding_friction");
+  CHECK(h["transferred"][0]["value"].get<double>() == Approx(0.5));
+  // The source accepted no effect: its base and final models are the same prediction.
+  CHECK(h["chi2_base"].get<double>() >= 0.0);
+  CHECK(h["chi2_effect"] == h["chi2_base"]);
+  // The prediction at the source's 0.5 reuses the source's own 5 seed runs from the cache.
+  CHECK(d["result"]["cached"].get<int>() >= 5);
+}
