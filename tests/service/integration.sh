@@ -171,5 +171,14 @@ if "$REGOCAL" report "$tmp/not_a_diagnosis.json" > /dev/null 2> "$tmp/report.err
 [[ $status == 3 ]] && grep -q "not_a_diagnosis.json is not a diagnosis result" "$tmp/report.err" \
   || fail "report of a non-diagnosis: exit $status, $(cat "$tmp/report.err")"
 ok "report refuses a non-diagnosis JSON with exit 3"
+# --- regocal diagnose --transfer-from: refused before any DEM run when it cannot be used (exit 2) ---
+ROOT_DIR="$(cd "$(dirname "$0")/../.." && pwd)"
+if "$REGOCAL" diagnose "$ROOT_DIR/configs/jobs/diagnose_lhs1_quick.json" --db "$tmp/t.db" --out "$tmp/t" --transfer-from "$tmp/not_a_diagnosis.json" \
+  > /dev/null 2> "$tmp/transfer.err"; then status=0; else status=$?; fi
+[[ $status == 2 ]] && grep -q "the spec has no 'transfers'" "$tmp/transfer.err" || fail "transfer without transfers: exit $status, $(cat "$tmp/transfer.err")"
+if "$REGOCAL" diagnose "$ROOT_DIR/configs/jobs/diagnose_lms1_quick.json" --db "$tmp/t.db" --out "$tmp/t" --transfer-from "$tmp/not_a_diagnosis.json" \
+  > /dev/null 2> "$tmp/transfer.err"; then status=0; else status=$?; fi
+[[ $status == 2 ]] && grep -q "not a diagnosis report" "$tmp/transfer.err" || fail "transfer from a non-report: exit $status, $(cat "$tmp/transfer.err")"
+ok "diagnose --transfer-from refuses a spec without transfers and a non-report (exit 2)"
 
 echo "integration: all passed"
