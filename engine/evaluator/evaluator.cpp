@@ -1,5 +1,7 @@
 #include "engine/evaluator/evaluator.hpp"
 
+#include "engine/system/simulation_setup.hpp"
+
 namespace regocal {
 
 std::vector<Evaluation> Evaluator::evaluate_batch(const std::vector<json>& configs, const RunContext& context) {
@@ -9,9 +11,35 @@ std::vector<Evaluation> Evaluator::evaluate_batch(const std::vector<json>& confi
   return out;
 }
 
+json run_with_blow_up_retries(const json& config, const RunContext& context, const ExperimentRunner& run, int retries) {
+  json c = config;
+  json record = json::array();
+  std::string messages;
+  for (int attempt = 0;; ++attempt) {
+    const bool given = c.contains("time") && c["time"].is_object() && c["time"].contains("step_fraction") && c["time"]["step_fraction"].is_number();
+    const double fraction = given ? c["time"]["step_fraction"].get<double>() : kDefaultStepFraction;
+    try {
+      json result = run(c, context);
+      if (!record.empty()) {
+        result["blow_up_retries"] = record;
+        result["time_step_fraction_used"] = fraction;
+      }
+      return result;
+    } catch (const BlowUpError& e) {
+      if (context.cancel && context.cancel->load()) throw;
+      messages += (messages.empty() ? "" : "; ") + std::string("at time.step_fraction ") + std::to_string(fraction) + ": " + e.what();
+      if (attempt >= retries) {
+        throw BlowUpError("blew up " + std::to_string(attempt + 1) + " times, the time step halved after each: " + messages);
+      }
+      record.push_back({{"step_fraction", fraction}, {"message", e.what()}});
+      apply_override(c, "time.step_fraction", json(0.5 * fraction));
+    }
+  }
+}
+
 Evaluation EngineEvaluator::evaluate(const json& config, const RunContext& context) {
   Evaluation e;
-  e.result = run_experiment(config, context);
+  e.result = run_with_blow_up_retries(config, context, [](const json& c, const RunContext& ctx) { return run_experiment(c, ctx); });
   return e;
 }
 

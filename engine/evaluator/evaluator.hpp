@@ -2,6 +2,7 @@
 // The one seam through which every DEM run in the product passes. The CLI, the HTTP service, the
 // calibration loop and the diagnosis hold an Evaluator and never run the engine directly; the run
 // cache (db/CachedEvaluator), a test double or a remote backend plug in here and nowhere else.
+#include <functional>
 #include <vector>
 
 #include "engine/experiments/experiment.hpp"
@@ -23,7 +24,17 @@ class Evaluator {
   virtual std::vector<Evaluation> evaluate_batch(const std::vector<json>& configs, const RunContext& context);
 };
 
-// Runs the experiment in-process with the embedded engine.
+// Runs `run` on `config`; after a numerical blow-up (BlowUpError) it runs again with half the
+// time step fraction (time.step_fraction, default 0.2), at most `retries` times: a pin slice of the
+// LHS-1/LMS-1 diagnoses blew up about once in 100 runs (a grain shot off the pin's trailing edge
+// at 50 m/s) and one such run used to end a diagnosis of an hour. The result records every retry
+// (`blow_up_retries`: [{step_fraction, message}]) and `time_step_fraction_used`; the cache keeps
+// it under the requested config. A run that still blows up throws with every message; other
+// errors (a cancelled run, a bad config) pass through untouched.
+using ExperimentRunner = std::function<json(const json& config, const RunContext& context)>;
+json run_with_blow_up_retries(const json& config, const RunContext& context, const ExperimentRunner& run, int retries = 2);
+
+// Runs the experiment in-process with the embedded engine (run_with_blow_up_retries).
 class EngineEvaluator final : public Evaluator {
  public:
   Evaluation evaluate(const json& config, const RunContext& context) override;

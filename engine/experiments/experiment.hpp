@@ -23,6 +23,14 @@ class SimulationError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// The numerical blow-ups a smaller time step can avoid: a non-finite state, a particle faster than
+// safety.max_speed_m_s, a wall overlap too deep, a grain through the pin's face. (A cancelled run,
+// a timed-out stage or a squeezed-out layer are plain SimulationErrors.)
+class BlowUpError : public SimulationError {
+ public:
+  using SimulationError::SimulationError;
+};
+
 struct RunContext {
   int threads = 0;             // 0 = all cores
   std::string output_dir;      // empty = write no files, only return the result

@@ -342,7 +342,7 @@ json run(const json& resolved, const RunContext& ctx) {
     for (std::size_t i = 0; i < p.size(); ++i) {
       const Vec3& x = p.position_m[i];
       if (x.x > 0 && x.x < L && x.z > zb + 0.5 * p.radius_m[i] && x.z < zb + 0.5 * front_h)
-        throw SimulationError("step " + std::to_string(sys.step_count()) + ": particle id " + std::to_string(p.id[i]) +
+        throw BlowUpError("step " + std::to_string(sys.step_count()) + ": particle id " + std::to_string(p.id[i]) +
                               " at (" + std::to_string(x.x) + ", " + std::to_string(x.y) + ", " + std::to_string(x.z) + ") m, pin bottom at " + std::to_string(zb) + " m, got through the pin's face (too fast for the time step or too large an overlap)");
     }
   };

@@ -27,7 +27,7 @@ SimulationSetup read_simulation_setup(const FieldReader& root, long default_coun
                                            m.poisson_ratio);
   FieldReader time = root.object_or_empty("time");
   // Above the critical (Rayleigh) step a run is unstable: refuse it rather than produce garbage.
-  s.step_fraction = time.number("step_fraction", Range{0.0, 1.0, true, false}, 0.2);
+  s.step_fraction = time.number("step_fraction", Range{0.0, 1.0, true, false}, kDefaultStepFraction);
   time.finish();
   s.settings.time_step_s = s.step_fraction * s.rayleigh_step_s;
 

@@ -13,6 +13,9 @@
 
 namespace regocal {
 
+// time.step_fraction when a config gives none: the time step as a fraction of the Rayleigh time.
+constexpr double kDefaultStepFraction = 0.2;
+
 struct ParticleSpec {
   int material = 0;
   double density_kg_m3 = 0;
@@ -34,7 +37,7 @@ struct SimulationSetup {
   OutputSettings output;
   std::uint64_t seed = 1;
   double rayleigh_step_s = 0;
-  double step_fraction = 0.2;
+  double step_fraction = kDefaultStepFraction;
 };
 
 // Reads the shared sections from the root of a config. `default_count` is used when

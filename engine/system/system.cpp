@@ -340,7 +340,7 @@ void System::compute_forces() {
     std::ostringstream s;
     s << "a wall overlap reached " << max_ratio << " of the particle radius (limit max_overlap_fraction = "
       << settings_.max_overlap_fraction << ")";
-    throw SimulationError("step " + std::to_string(steps_) + ": " + s.str());
+    throw BlowUpError("step " + std::to_string(steps_) + ": " + s.str());
   }
 }
 
@@ -350,7 +350,7 @@ void System::blow_up(std::size_t i, const std::string& what) const {
   std::ostringstream s;
   s << "step " << steps_ << " (t = " << time_s_ << " s): particle id " << particles_.id[i] << " at (" << x.x << ", " << x.y
     << ", " << x.z << ") m with velocity (" << v.x << ", " << v.y << ", " << v.z << ") m/s: " << what;
-  throw SimulationError(s.str());
+  throw BlowUpError(s.str());
 }
 
 void System::check_state() const {

@@ -5,6 +5,7 @@
 #include <random>
 #include <set>
 
+#include "engine/evaluator/evaluator.hpp"
 #include "engine/experiments/experiment.hpp"
 #include "engine/particles/insertion.hpp"
 #include "engine/walls/mesh_builders.hpp"
@@ -152,7 +153,7 @@ TEST_CASE("numerical blow-up stops the run with a message naming the step and th
   try {
     s.step();
     FAIL("no error");
-  } catch (const SimulationError& e) {
+  } catch (const BlowUpError& e) {  // a blow-up a smaller time step may avoid (the evaluator retries it)
     std::string m = e.what();
     CHECK(m.find("step 1 ") != std::string::npos);  // the step in which it happened
     CHECK(m.find("particle id 1") != std::string::npos);
@@ -162,7 +163,7 @@ TEST_CASE("numerical blow-up stops the run with a message naming the step and th
   System t(one_material_table(E, nu, rho, pp), settings_for(r, E, nu, rho, 0.2));
   t.particles().add({0, 0, 0}, r, 0, rho);
   t.particles().velocity_m_s[0] = {NAN, 0, 0};
-  CHECK_THROWS_WITH(t.step(), Catch::Contains("not finite"));
+  CHECK_THROWS_AS(t.step(), BlowUpError);
   // Deep overlap: two spheres placed on top of each other
   System u(one_material_table(E, nu, rho, pp), settings_for(r, E, nu, rho, 0.2));
   u.particles().add({0, 0, 0}, r, 0, rho);
@@ -257,4 +258,55 @@ TEST_CASE("canonical form fills defaults and is the same for equivalent configs"
   swapped["pairs"].erase("regolith-steel");
   swapped["time"] = {{"step_fraction", 0.2}};
   CHECK(canonical_form(swapped) == a);
+}
+
+TEST_CASE("a blown-up run is retried with half the time step, at most twice, and says so", "[system][safety]") {
+  // A stand-in for the engine that blows up above a step fraction: the policy, not the physics
+  // (the engine's blow-ups themselves are tested above).
+  std::vector<double> seen;
+  auto blows_up_above = [&](double limit) {
+    return [&seen, limit](const json& c, const RunContext&) -> json {
+      const double f = c.contains("time") ? c["time"]["step_fraction"].get<double>() : 0.2;
+      seen.push_back(f);
+      if (f > limit) throw BlowUpError("speed 52 m/s exceeds max_speed_m_s = 50 (test)");
+      return {{"value", 1.0}};
+    };
+  };
+  RunContext ctx;
+  json config = {{"experiment", "x"}, {"time", {{"step_fraction", 0.2}}}};
+  json r = run_with_blow_up_retries(config, ctx, blows_up_above(0.06));
+  CHECK(seen == std::vector<double>{0.2, 0.1, 0.05});
+  CHECK(r["value"] == 1.0);
+  CHECK(r["time_step_fraction_used"].get<double>() == Approx(0.05));
+  REQUIRE(r["blow_up_retries"].size() == 2);
+  CHECK(r["blow_up_retries"][0]["step_fraction"].get<double>() == Approx(0.2));
+  CHECK(r["blow_up_retries"][1]["message"].get<std::string>().find("52 m/s") != std::string::npos);
+  // A run that does not blow up is untouched: one call, no record.
+  seen.clear();
+  json clean = run_with_blow_up_retries(config, ctx, blows_up_above(1.0));
+  CHECK(seen.size() == 1);
+  CHECK_FALSE(clean.contains("blow_up_retries"));
+  // No time block: the engine's default fraction is the one halved.
+  seen.clear();
+  run_with_blow_up_retries(json{{"experiment", "x"}}, ctx, blows_up_above(0.15));
+  CHECK(seen == std::vector<double>{0.2, 0.1});
+  // Still blowing up after two retries: one error with every attempt's message.
+  seen.clear();
+  try {
+    run_with_blow_up_retries(config, ctx, blows_up_above(0.0));
+    FAIL("no error");
+  } catch (const BlowUpError& e) {
+    const std::string m = e.what();
+    CHECK(seen.size() == 3);
+    CHECK(m.find("blew up 3 times") != std::string::npos);
+    CHECK(m.find("at time.step_fraction 0.050000") != std::string::npos);
+  }
+  // Other stops (a cancelled run, a timed-out stage) are not retried.
+  int calls = 0;
+  auto cancelled = [&](const json&, const RunContext&) -> json {
+    ++calls;
+    throw SimulationError("cancelled at step 10");
+  };
+  CHECK_THROWS_WITH(run_with_blow_up_retries(config, ctx, cancelled), "cancelled at step 10");
+  CHECK(calls == 1);
 }
