@@ -139,11 +139,8 @@ JobSpec parse_job_spec(const json& spec_json, const std::string& base_dir, const
 
   // Parameters.
   {
-    const json& arr = root.raw("parameters");
-    if (!arr.is_array() || arr.empty()) root.fail("parameters", "must be a non-empty array of parameter objects");
     std::set<std::string> names;
-    for (size_t i = 0; i < arr.size(); ++i) {
-      FieldReader p(arr[i], "parameters[" + std::to_string(i) + "]", nullptr);
+    for (const FieldReader& p : root.objects("parameters", "parameter objects", 1)) {
       ParameterSpec ps;
       ps.name = p.text("name");
       if (!names.insert(ps.name).second) p.fail("name", "parameter '" + ps.name + "' is defined twice");
@@ -157,10 +154,7 @@ JobSpec parse_job_spec(const json& spec_json, const std::string& base_dir, const
       ps.log_scale = p.boolean("log_scale", false);
       if (ps.log_scale && !(ps.lower > 0.0)) p.fail("bounds", "log_scale needs positive bounds");
       ps.linear = p.text("solve", {"search", "linear"}, "search") == "linear";
-      const json& keys = p.raw("keys");
-      if (!keys.is_array() || keys.empty()) p.fail("keys", "must be a non-empty array of {experiment, key}");
-      for (size_t k = 0; k < keys.size(); ++k) {
-        FieldReader kr(keys[k], p.path_of("keys[" + std::to_string(k) + "]"), nullptr);
+      for (const FieldReader& kr : p.objects("keys", "{experiment, key}", 1)) {
         ParameterKey pk;
         pk.experiment = kr.text("experiment");
         pk.key = kr.text("key");
@@ -192,11 +186,8 @@ JobSpec parse_job_spec(const json& spec_json, const std::string& base_dir, const
 
   // Targets.
   {
-    const json& arr = root.raw("targets");
-    if (!arr.is_array() || arr.empty()) root.fail("targets", "must be a non-empty array of target objects");
     std::set<std::string> names;
-    for (size_t i = 0; i < arr.size(); ++i) {
-      FieldReader t(arr[i], "targets[" + std::to_string(i) + "]", nullptr);
+    for (const FieldReader& t : root.objects("targets", "target objects", 1)) {
       TargetSpec ts;
       ts.name = t.text("name");
       if (!names.insert(ts.name).second) t.fail("name", "target '" + ts.name + "' is defined twice");

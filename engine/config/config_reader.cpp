@@ -199,6 +199,17 @@ Vec3 FieldReader::vec3(const std::string& key, const Range& range, const Vec3& f
   return vec3(key, range);
 }
 
+std::vector<FieldReader> FieldReader::objects(const std::string& key, const std::string& what, size_t min_count) const {
+  const json& arr = raw(key);
+  const std::string expected = std::string(min_count > 0 ? "a non-empty array" : "an array") + " of " + what;
+  if (!arr.is_array()) fail(key, "must be " + expected + ", got " + type_name(arr));
+  if (arr.size() < min_count) fail(key, "must be " + expected);
+  std::vector<FieldReader> out;
+  out.reserve(arr.size());
+  for (size_t i = 0; i < arr.size(); ++i) out.emplace_back(arr[i], path_of(key) + "[" + std::to_string(i) + "]", nullptr);
+  return out;
+}
+
 FieldReader FieldReader::object(const std::string& key) const {
   const json* v = find(key);
   if (!v) fail(key, "is required (an object)");

@@ -69,6 +69,10 @@ class FieldReader {
   FieldReader object_as(const std::string& key, const std::string& resolved_key) const;
   // Raw JSON of a field (marked as read, copied verbatim into the resolved tree).
   const json& raw(const std::string& key) const;
+  // A required array of at least `min_count` objects, one reader per element (path `key[i]`);
+  // `what` says what the entries are, for the error ("{name, fit, predict}"). Copied verbatim
+  // into the resolved tree, like raw().
+  std::vector<FieldReader> objects(const std::string& key, const std::string& what, size_t min_count = 0) const;
   std::vector<std::string> keys() const;
 
   // Throws ConfigError naming the first field that was present but never read.

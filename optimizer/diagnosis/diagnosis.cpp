@@ -47,7 +47,7 @@ const json* lookup(const json& j, const std::string& dotted) { return find_resul
 namespace {
 
 // A non-empty array of names, each of which must be a key of `known` (job targets or parameters).
-std::vector<std::string> names_of(FieldReader& r, const char* field, const std::map<std::string, size_t>& known, const char* what) {
+std::vector<std::string> names_of(const FieldReader& r, const char* field, const std::map<std::string, size_t>& known, const char* what) {
   const json& names = r.raw(field);
   if (!names.is_array() || names.empty()) r.fail(field, std::string("must be a non-empty array of ") + what + " names");
   std::vector<std::string> out;
@@ -247,10 +247,7 @@ DiagnosisSpec parse_diagnosis_spec(const json& root_json, const std::string& bas
   }
 
   if (root.has("probes")) {
-    const json& arr = root.raw("probes");
-    if (!arr.is_array()) root.fail("probes", "must be an array");
-    for (size_t i = 0; i < arr.size(); ++i) {
-      FieldReader r(arr[i], "probes[" + std::to_string(i) + "]", nullptr);
+    for (const FieldReader& r : root.objects("probes", "{name, experiment, field, sigma, unit}")) {
       ProbeSpec p;
       p.target.name = r.text("name");
       p.target.experiment = r.text("experiment");
@@ -265,10 +262,7 @@ DiagnosisSpec parse_diagnosis_spec(const json& root_json, const std::string& bas
     }
   }
   if (root.has("holdouts")) {
-    const json& arr = root.raw("holdouts");
-    if (!arr.is_array()) root.fail("holdouts", "must be an array of {name, fit, predict}");
-    for (size_t i = 0; i < arr.size(); ++i) {
-      FieldReader r(arr[i], "holdouts[" + std::to_string(i) + "]", nullptr);
+    for (const FieldReader& r : root.objects("holdouts", "{name, fit, predict}")) {
       HoldoutSpec h;
       h.name = r.text("name");
       h.fit = names_of(r, "fit", target_index, "target");
@@ -281,10 +275,7 @@ DiagnosisSpec parse_diagnosis_spec(const json& root_json, const std::string& bas
     }
   }
   if (root.has("transfers")) {
-    const json& arr = root.raw("transfers");
-    if (!arr.is_array()) root.fail("transfers", "must be an array of {name, parameters, predict}");
-    for (size_t i = 0; i < arr.size(); ++i) {
-      FieldReader r(arr[i], "transfers[" + std::to_string(i) + "]", nullptr);
+    for (const FieldReader& r : root.objects("transfers", "{name, parameters, predict}")) {
       TransferSpec t;
       t.name = r.text("name");
       t.parameters = names_of(r, "parameters", param_index, "parameter");

@@ -381,10 +381,7 @@ struct Server::Impl {
     const std::string source = root.has("source") ? root.text("source") : "";
     std::vector<Measurement> ms;
     if (root.has("measurements")) {
-      const json& arr = root.raw("measurements");
-      if (!arr.is_array()) root.fail("measurements", "must be an array of measurement objects");
-      for (size_t i = 0; i < arr.size(); ++i) {
-        FieldReader m(arr[i], "measurements[" + std::to_string(i) + "]", nullptr);
+      for (const FieldReader& m : root.objects("measurements", "measurement objects")) {
         Measurement x;
         x.dataset = m.text("dataset");
         x.simulant = name;

@@ -310,3 +310,24 @@ TEST_CASE("a blown-up run is retried with half the time step, at most twice, and
   CHECK_THROWS_WITH(run_with_blow_up_retries(config, ctx, cancelled), "cancelled at step 10");
   CHECK(calls == 1);
 }
+
+TEST_CASE("an array of objects is read entry by entry, and a bad one is named by its index", "[config]") {
+  const json doc = json::parse(R"({"job": {"targets": [{"name": "a"}, {"name": "b"}], "none": [], "one": 3, "bad": [{"name": "x"}, 7]}})");
+  FieldReader job = FieldReader(doc, "", nullptr).object("job");
+  std::vector<std::string> names;
+  for (const FieldReader& t : job.objects("targets", "target objects", 1)) names.push_back(t.path() + "=" + t.text("name"));
+  CHECK(names == std::vector<std::string>{"job.targets[0]=a", "job.targets[1]=b"});
+  CHECK(job.objects("none", "target objects").empty());
+  auto error = [&](const std::string& key, size_t min_count) -> std::string {
+    try {
+      job.objects(key, "target objects", min_count);
+    } catch (const ConfigError& e) {
+      return e.field() + " | " + e.what();
+    }
+    return "accepted";
+  };
+  CHECK_THAT(error("none", 1), Catch::StartsWith("job.none |") && Catch::Contains("non-empty array of target objects"));
+  CHECK_THAT(error("one", 0), Catch::StartsWith("job.one |") && Catch::Contains("an array of target objects, got number"));
+  CHECK_THAT(error("bad", 0), Catch::StartsWith("job.bad[1] |") && Catch::Contains("must be a JSON object"));
+  CHECK_THAT(error("missing", 0), Catch::StartsWith("job.missing |") && Catch::Contains("required"));
+}
