@@ -1149,6 +1149,8 @@ DiagnosisReport Diagnosis::run() {
     Eigen::MatrixXd J;  // all rows (targets + probes)
     ScoreTest test;
     std::vector<double> shape_values;
+    std::vector<size_t> amplitudes;    // the effect parameters of J's columns
+    std::vector<double> unit_steps, steps;  // their finite-difference steps: unit coordinates, physical
   };
   std::vector<Signature> sigs(spec_.effects.size());
   const Eigen::MatrixXd Jt_n = Jt.topRows(static_cast<Eigen::Index>(n_));
@@ -1165,19 +1167,22 @@ DiagnosisReport Diagnosis::run() {
       std::vector<double> null;
       for (const auto& ep : eff.parameters) null.push_back(ep.shape ? effect_from_unit(ep, g) : ep.null_value);
       Eigen::MatrixXd Je(M, static_cast<Eigen::Index>(amp.size()));
+      std::vector<double> unit_steps, steps;
       for (size_t a = 0; a < amp.size(); ++a) {
         const auto& ep = eff.parameters[amp[a]];
         double u = effect_to_unit(ep, ep.null_value);
         double h = u + 0.1 <= 1.0 ? 0.1 : -0.1;
         std::vector<double> v = null;
         v[amp[a]] = effect_from_unit(ep, u + h);
+        unit_steps.push_back(h);
+        steps.push_back(v[amp[a]] - ep.null_value);
         EffectValues ev = {{eff.name, v}};
         Eigen::VectorXd y = eff.level == "engine" ? predict(theta, ev).mean : observe_all(base, ev);
         Je.col(static_cast<Eigen::Index>(a)) = ((y - base.mean).array() / h / sig_all.array()).matrix();
       }
       ScoreTest t = projected_score_test(z, Jt_n, Je.topRows(static_cast<Eigen::Index>(n_)));
       if (t.dof > 0) t.p_value = 1.0 - std::pow(1.0 - t.p_value, static_cast<double>(grid.size()));
-      if (t.p_value < best.test.p_value || (best.test.p_value > 1.0)) best = {Je, t, {g}};
+      if (t.p_value < best.test.p_value || (best.test.p_value > 1.0)) best = {Je, t, {g}, amp, unit_steps, steps};
     }
     sigs[e] = best;
   }
@@ -1195,6 +1200,19 @@ DiagnosisReport Diagnosis::run() {
     v.significant = t.dof > 0 && v.p_adjusted < spec_.alpha;
     v.confounded = t.absorbed_fraction > kConfounded;
     v.separating_experiment = eff.separating_experiment;
+    for (size_t a = 0; a < sigs[e].amplitudes.size(); ++a) {
+      const auto& ep = eff.parameters[sigs[e].amplitudes[a]];
+      EffectSensitivity s;
+      s.parameter = ep.name, s.unit = ep.unit, s.step = sigs[e].steps[a];
+      for (Eigen::Index i = 0; i < M; ++i) {
+        const auto k = static_cast<size_t>(i);
+        const TargetSpec& ts = k < n_ ? spec_.job.targets[k] : spec_.probes[k - n_].target;
+        const double dz = sigs[e].J(i, static_cast<Eigen::Index>(a)) * sigs[e].unit_steps[a];
+        s.targets.push_back(ts.name), s.units.push_back(ts.unit);
+        s.shift_sigma.push_back(dz), s.shift.push_back(dz * sig_all(i));
+      }
+      v.sensitivity.push_back(s);
+    }
     if (v.confounded && !spec_.probes.empty()) {
       // The probe that, added to the data, leaves the largest part of the signature unabsorbed.
       double best_kappa = t.absorbed_fraction;
@@ -1424,6 +1442,17 @@ json fitted_json(const std::vector<FittedValue>& fs) {
   return a;
 }
 
+json sensitivity_json(const std::vector<EffectSensitivity>& ss) {
+  json a = json::array();
+  for (const auto& s : ss) {
+    json shifts = json::array();
+    for (size_t i = 0; i < s.targets.size(); ++i)
+      shifts.push_back({{"target", s.targets[i]}, {"unit", s.units[i]}, {"shift", num(s.shift[i])}, {"shift_sigma", num(s.shift_sigma[i])}});
+    a.push_back({{"parameter", s.parameter}, {"unit", s.unit}, {"step", num(s.step)}, {"shifts", shifts}});
+  }
+  return a;
+}
+
 json gap_json(const GapMap& g) {
   json entries = json::array(), groups = json::array(), trends = json::array(), cons = json::array();
   for (const auto& e : g.entries) {
@@ -1467,7 +1496,7 @@ json to_json(const DiagnosisReport& r) {
                        {"heldout_shrinkage", num(v.heldout_shrinkage)},
                        {"criteria", {{"delta_bic_ge_6", v.bic_ok}, {"heldout_gap_shrinks", v.heldout_ok},
                                      {"no_group_worse_by_1_sigma", v.groups_ok}, {"not_at_bound", v.bounds_ok}}},
-                       {"reason", v.reason}, {"fitted", fitted_json(v.fitted)}});
+                       {"reason", v.reason}, {"fitted", fitted_json(v.fitted)}, {"sensitivity", sensitivity_json(v.sensitivity)}});
   }
   json holdouts = json::array();
   for (const auto& h : r.holdouts) {

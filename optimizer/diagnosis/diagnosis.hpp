@@ -165,6 +165,17 @@ struct FittedValue {
   bool at_bound = false;
 };
 
+// What one amplitude parameter of an effect moves: the score test's finite difference at the null
+// (at the incumbent; an engine effect through DEM runs), so a user sees the effect's signature over
+// the targets and probes, e.g. that rolling resistance lifts the bottom slope more than the apex.
+struct EffectSensitivity {
+  std::string parameter, unit;
+  double step = 0;                          // the parameter's step from its null value, in `unit`
+  std::vector<std::string> targets, units;  // job targets, then probes
+  std::vector<double> shift;                // change of the prediction per target, in its unit
+  std::vector<double> shift_sigma;          // the same in sigma_total of the target
+};
+
 struct EffectVerdict {
   std::string name, level;
   bool needs_dem_runs = false;
@@ -180,6 +191,7 @@ struct EffectVerdict {
   bool bic_ok = false, heldout_ok = false, groups_ok = false, bounds_ok = false;
   std::string reason;               // one line: why accepted or not
   std::vector<FittedValue> fitted;  // effect parameters of the refit
+  std::vector<EffectSensitivity> sensitivity;  // per amplitude parameter, at the null
 };
 
 struct HoldoutResult {

@@ -1,5 +1,6 @@
 #include "optimizer/diagnosis/diagnosis_markdown.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -19,6 +20,29 @@ std::string g3(const json& v) {
 }
 
 std::string yes_no(const json& v) { return v.is_boolean() && v.get<bool>() ? "yes" : "no"; }
+
+// Each effect's signature: the targets its amplitude parameters move most, in sigma_total.
+void sensitivity_table(std::ostringstream& o, const json& effects) {
+  constexpr size_t kShown = 4;
+  bool any = false;
+  for (const auto& e : effects) {
+    if (!e.contains("sensitivity")) continue;
+    for (const auto& s : e.at("sensitivity")) {
+      if (!any) o << "\nWhat each effect moves (a step of its parameter from the null, at the incumbent; the " << kShown
+                  << " largest shifts, in the target's unit and in sigma_total):\n\n| effect | step | largest shifts |\n|---|---|---|\n";
+      any = true;
+      std::vector<json> shifts(s.at("shifts").begin(), s.at("shifts").end());
+      auto size_of = [](const json& x) { return x.at("shift_sigma").is_number() ? std::abs(x.at("shift_sigma").get<double>()) : 0.0; };
+      std::stable_sort(shifts.begin(), shifts.end(), [&](const json& a, const json& b) { return size_of(a) > size_of(b); });
+      o << "| " << e.at("name").get<std::string>() << " | " << s.at("parameter").get<std::string>() << " + " << g3(s.at("step")) << " "
+        << s.at("unit").get<std::string>() << " |";
+      for (size_t k = 0; k < std::min(kShown, shifts.size()); ++k)
+        o << (k ? ";" : "") << " " << shifts[k].at("target").get<std::string>() << " " << g3(shifts[k].at("shift")) << " "
+          << shifts[k].at("unit").get<std::string>() << " (" << g3(shifts[k].at("shift_sigma")) << " sigma)";
+      o << " |\n";
+    }
+  }
+}
 
 void parameters_table(std::ostringstream& o, const json& params) {
   o << "| parameter | value | standard error | unit | at a bound |\n|---|---|---|---|---|\n";
@@ -82,6 +106,7 @@ std::string diagnosis_markdown(const json& r) {
       << g3(e.at("heldout_shrinkage")) << " | " << (e.at("accepted").get<bool>() ? "**yes**" : "no") << " | "
       << e.at("reason").get<std::string>() << " |\n";
   }
+  sensitivity_table(o, r.at("effects"));
   bool any_confounded = false;
   for (const auto& e : r.at("effects")) {
     if (!e.at("confounded").get<bool>() || e.at("separating_experiment").get<std::string>().empty()) continue;

@@ -39,5 +39,8 @@ TEST_CASE("the Markdown report of a diagnosis carries its gap map, ranked effect
   REQUIRE_FALSE(j["holdouts"].empty());
   CHECK(md.find(j["holdouts"][0]["name"].get<std::string>()) != std::string::npos);
   CHECK(md.find("#### The gap map after adding the selected effects") != std::string::npos);
+  // Each effect's signature: a row naming its parameter step and the targets it moves most.
+  CHECK(md.find("What each effect moves") != std::string::npos);
+  CHECK(md.find("| embedding | saturation_mass_g + ") != std::string::npos);
   CHECK_THROWS(diagnosis_markdown(json::object()));  // a non-report is refused, not rendered empty
 }

@@ -428,6 +428,58 @@ TEST_CASE("a null twin is not flagged and nothing is attributed", "[diagnosis][t
   CHECK(c.verdict == "unattributed");
 }
 
+TEST_CASE("each effect's reported sensitivity is its response at the incumbent", "[diagnosis][twin]") {
+  // The report's `sensitivity` is the score test's finite difference at the null. Against the
+  // noise-free reduced model at the incumbent, within the seed scatter (0.4 deg per angle) of the
+  // 5-seed means: the operator term reads 0.2 x (bottom - h/r) of the stored heaps (sd 0.05 deg,
+  // tolerance 4 sd), an engine effect differences two 5-seed means (sd 0.25 deg, tolerance 4 sd).
+  const json js = twin_diagnosis_spec("none", 0.0, 303);
+  ExactFit exact(js);
+  ReducedLabEvaluator ev;
+  const DiagnosisReport rep = diagnose_spec(js, ev);
+  std::vector<double> theta;
+  for (const auto& f : rep.incumbent) theta.push_back(f.value);
+  const std::vector<double> base = exact.model(theta, nullptr, {});
+  auto verdict = [&](const std::string& name) -> const EffectVerdict& {
+    for (const auto& v : rep.effects) if (v.name == name) return v;
+    FAIL("no verdict for " << name);
+    return rep.effects.front();
+  };
+  const auto n = exact.spec.job.targets.size();
+  {
+    const EffectVerdict& v = verdict("repose_operator");
+    REQUIRE(v.sensitivity.size() == 1);
+    const EffectSensitivity& s = v.sensitivity[0];
+    CHECK(s.parameter == "operator_weight");
+    CHECK(s.step == Approx(0.2));  // 10 % of the prior range [-0.5, 1.5] from the null 0
+    const std::vector<double> y = exact.model(theta, exact.effect("repose_operator"), {s.step});
+    REQUIRE(s.shift.size() >= n);
+    int moved = 0;
+    for (size_t i = 0; i < n; ++i) {
+      INFO(s.targets[i]);
+      CHECK(s.targets[i] == exact.spec.job.targets[i].name);
+      CHECK(s.shift[i] == Approx(y[i] - base[i]).margin(0.2));
+      moved += std::abs(s.shift[i]) > 1e-6;
+    }
+    CHECK(moved == 1);  // the operator moves the bottom-slope reading only
+  }
+  {
+    const EffectVerdict& v = verdict("rolling_resistance");
+    REQUIRE(v.sensitivity.size() == 1);
+    const EffectSensitivity& s = v.sensitivity[0];
+    CHECK(s.step == Approx(0.05));  // mu_r: 10 % of [0, 0.5]
+    const std::vector<double> y = exact.model(theta, exact.effect("rolling_resistance"), {s.step});
+    double largest = 0;
+    for (size_t i = 0; i < n; ++i) {
+      INFO(s.targets[i] << ": reported " << s.shift[i] << ", noise-free " << y[i] - base[i]);
+      if (s.units[i] == "deg") CHECK(std::abs(s.shift[i] - (y[i] - base[i])) < 1.0);
+      CHECK(s.shift_sigma[i] * rep.gap_map.entries[i].sigma_total == Approx(s.shift[i]).margin(1e-12));
+      largest = std::max(largest, std::abs(y[i] - base[i]));
+    }
+    CHECK(largest > 1.5);  // the heap angles move by degrees (h/r: 8 (1 - exp(-0.25)) = 1.77 deg)
+  }
+}
+
 TEST_CASE("the quick twin matrix meets the false-flag and wrong-attribution targets", "[diagnosis][twin][matrix]") {
   // `regocal diagnose-twin --quick`: one noise realisation per (effect, magnitude) cell. Issue
   // targets: recall >= 0.8 at 2 sigma, false flags <= 5 %, confident wrong <= 10 %. Reached (and
