@@ -4,8 +4,12 @@
 #   <!-- BEGIN generated: TAG -->  ...  <!-- END generated: TAG -->
 # (added at the end of the file if absent), with the command, the wall time and the machine.
 #
-# usage: [TRANSFER_FROM=SOURCE/diagnosis.json] bench/diagnosis_real_data.sh REGOCAL SPEC.json DB OUT_DIR TAG [--no-run]
+# usage: [TRANSFER_FROM=SOURCE/diagnosis.json] [RESUME_DB=SNAPSHOT.db.xz] bench/diagnosis_real_data.sh REGOCAL SPEC.json DB OUT_DIR TAG [--no-run]
 #   TRANSFER_FROM: the source report of the spec's `transfers` (regocal diagnose --transfer-from)
+#   RESUME_DB: an xz-compressed run cache (bench/data/, a run cut off by the end of a session) to
+#             start DB from when DB does not exist yet: the diagnosis is deterministic, so every run
+#             it already simulated is served from the cache and it goes on where it stopped. Only
+#             runs of the same engine version are served (the cache key records it).
 #   --no-run  only splice OUT_DIR/report.md (a diagnosis that already ran with this command; its
 #             diagnosis.json is rendered with `REGOCAL report` when report.md is missing)
 # e.g. bench/diagnosis_real_data.sh build/service/regocal configs/jobs/diagnose_lhs1_quick.json \
@@ -18,6 +22,11 @@ RUN=1
 [[ "${6:-}" == "--no-run" ]] && RUN=0
 export OMP_WAIT_POLICY=PASSIVE
 if (( RUN )); then
+  if [[ -n "${RESUME_DB:-}" && ! -e "$DB" ]]; then
+    mkdir -p "$(dirname "$DB")"
+    xz -dc "$RESUME_DB" > "$DB"
+    echo "diagnosis_real_data.sh: $DB restored from $RESUME_DB ($(sqlite3 "$DB" 'select count(*) from runs') runs)" >&2
+  fi
   start=$(date +%s)
   transfer=()
   [[ -n "${TRANSFER_FROM:-}" ]] && transfer=(--transfer-from "$TRANSFER_FROM")
