@@ -25,9 +25,9 @@ class Evaluator {
 };
 
 // Runs `run` on `config`; after a numerical blow-up (BlowUpError) it runs again with half the
-// time step fraction (time.step_fraction, default 0.2), at most `retries` times: a pin slice of the
-// LHS-1/LMS-1 diagnoses blew up about once in 100 runs (a grain shot off the pin's trailing edge
-// at 50 m/s) and one such run used to end a diagnosis of an hour. The result records every retry
+// time step fraction (time.step_fraction, default 0.2), at most `retries` times: 8 of 356 pin
+// slices of the LHS-1/LMS-1 diagnoses blew up (mostly a grain shot off the pin's trailing edge at
+// 50 m/s; docs/engine.md, Safety) and one such run used to end a diagnosis of hours. The result records every retry
 // (`blow_up_retries`: [{step_fraction, message}]) and `time_step_fraction_used`; the cache keeps
 // it under the requested config. A run that still blows up throws with every message; other
 // errors (a cancelled run, a bad config) pass through untouched.
