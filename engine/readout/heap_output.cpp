@@ -79,6 +79,7 @@ void write_heap_svg(const std::string& path, const HeapParticles& p, const Repos
   plot.series.push_back(cone);
   plot.series.push_back(line_series("side left " + degrees(r.side_left_deg), r.side_left_line, "#ff7f0e", true));
   plot.series.push_back(line_series("side right " + degrees(r.side_right_deg), r.side_right_line, "#9467bd", true));
+  plot.series.push_back(line_series("whole-surface cone " + degrees(r.surface_cone_deg), r.surface_cone_line, "#8c564b", false));
   write_svg(plot, path);
 }
 

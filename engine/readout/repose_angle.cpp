@@ -209,6 +209,7 @@ void check_options(const ReposeReadoutOptions& o) {
   };
   fraction_pair(o.bottom_band_low, o.bottom_band_high, "bottom_band_low", "bottom_band_high");
   fraction_pair(o.top_band_low, o.top_band_high, "top_band_low", "top_band_high");
+  fraction_pair(o.cone_band_low, o.cone_band_high, "cone_band_low", "cone_band_high");
   if (!(o.apex_radius_fraction > 0 && o.apex_radius_fraction <= 1))
     throw ConfigError("apex_radius_fraction", "must be in (0, 1]");
   if (o.min_particles < 1) throw ConfigError("min_particles", "must be in [1, inf)");
@@ -237,71 +238,81 @@ ReposeReadoutOptions read_repose_readout_options(const FieldReader& r) {
   o.bottom_band_high = r.number("bottom_band_high", closed(0.0, 1.0), o.bottom_band_high);
   o.top_band_low = r.number("top_band_low", closed(0.0, 1.0), o.top_band_low);
   o.top_band_high = r.number("top_band_high", closed(0.0, 1.0), o.top_band_high);
+  o.cone_band_low = r.number("cone_band_low", closed(0.0, 1.0), o.cone_band_low);
+  o.cone_band_high = r.number("cone_band_high", closed(0.0, 1.0), o.cone_band_high);
   o.apex_radius_fraction = r.number("apex_radius_fraction", positive(1.0), o.apex_radius_fraction);
   o.side_half_width_m = r.number("side_half_width_m", closed(0.0, 1.0), o.side_half_width_m);
   o.side_azimuth_deg = r.number("side_azimuth_deg", closed(-360.0, 360.0), o.side_azimuth_deg);
   o.min_particles = static_cast<int>(r.integer("min_particles", 1, 1000000000, o.min_particles));
   if (!(o.bottom_band_low < o.bottom_band_high)) r.fail("bottom_band_high", "must be greater than bottom_band_low");
   if (!(o.top_band_low < o.top_band_high)) r.fail("top_band_high", "must be greater than top_band_low");
+  if (!(o.cone_band_low < o.cone_band_high)) r.fail("cone_band_high", "must be greater than cone_band_low");
   r.finish();
   return o;
 }
 
-ReposeReadout read_repose_angles(const HeapParticles& particles, const ReposeReadoutOptions& options) {
-  check_particles(particles);
-  check_options(options);
-  ReposeReadout out;
-  const size_t n = particles.size();
-  out.particle_count = static_cast<int>(n);
-  out.axis_x_m = options.axis_x_m;
-  out.axis_y_m = options.axis_y_m;
-  out.plate_z_m = options.plate_z_m;
-  if (n == 0) {
-    out.reason = "no particles";
-    return out;
-  }
+namespace {
 
-  double mean_radius = 0, volume = 0, cx = 0, cy = 0;
+// The heap in cylindrical coordinates about its axis, with the grains seen from above.
+struct HeapFrame {
+  double mean_radius_m = 0, bin_width_m = 0;
+  std::vector<double> rho_m, top_m;  // per grain: distance from the axis, top above the plate
+  std::vector<char> exposed;         // per grain: nothing higher stands over it
+  size_t bins = 0;
+};
+
+// Axis (given or the volume centroid), radial bins, each grain's radius and top, exposed grains.
+HeapFrame heap_frame(const HeapParticles& particles, const ReposeReadoutOptions& options, ReposeReadout& out) {
+  const size_t n = particles.size();
+  HeapFrame f;
+  double volume = 0, cx = 0, cy = 0;
   for (size_t i = 0; i < n; ++i) {
     double r = particles.radius_m[i], v = r * r * r;  // volume up to 4 pi / 3
-    mean_radius += r;
+    f.mean_radius_m += r;
     volume += v;
     cx += v * particles.x_m[i];
     cy += v * particles.y_m[i];
   }
-  mean_radius /= static_cast<double>(n);
+  f.mean_radius_m /= static_cast<double>(n);
   if (options.axis_from_centroid) {
     out.axis_x_m = cx / volume;
     out.axis_y_m = cy / volume;
   }
-  const double w = options.bin_width_m > 0 ? options.bin_width_m : 2.0 * mean_radius;
-  out.bin_width_m = w;
-  const int sectors = options.sectors;
-
-  // Cylindrical coordinates about the axis; heights are particle tops above the plate.
-  std::vector<double> rho(n), top(n);
+  f.bin_width_m = options.bin_width_m > 0 ? options.bin_width_m : 2.0 * f.mean_radius_m;
+  out.bin_width_m = f.bin_width_m;
+  f.rho_m.resize(n);
+  f.top_m.resize(n);
   double rho_max = 0;
   for (size_t i = 0; i < n; ++i) {
-    rho[i] = std::hypot(particles.x_m[i] - out.axis_x_m, particles.y_m[i] - out.axis_y_m);
-    top[i] = particles.z_m[i] + particles.radius_m[i] - options.plate_z_m;
-    rho_max = std::max(rho_max, rho[i]);
+    f.rho_m[i] = std::hypot(particles.x_m[i] - out.axis_x_m, particles.y_m[i] - out.axis_y_m);
+    f.top_m[i] = particles.z_m[i] + particles.radius_m[i] - options.plate_z_m;
+    rho_max = std::max(rho_max, f.rho_m[i]);
   }
-  const size_t bins = static_cast<size_t>(std::floor(rho_max / w)) + 1;
+  f.bins = static_cast<size_t>(std::floor(rho_max / f.bin_width_m)) + 1;
+  // The whole-surface cone reads exposed grains whatever the envelope, so they are always found.
+  f.exposed = exposed_grains(particles, f.top_m);
+  return f;
+}
 
+size_t bin_of(const HeapFrame& f, size_t i) { return std::min(f.bins - 1, static_cast<size_t>(f.rho_m[i] / f.bin_width_m)); }
+
+// One envelope per angular sector (seed 4.4.2, Fig. 4.26).
+std::vector<Envelope> sector_envelopes(const HeapParticles& particles, const HeapFrame& f, const ReposeReadoutOptions& options,
+                                       const ReposeReadout& out) {
   const bool highest = options.envelope == ReposeEnvelope::kHighest;
-  const std::vector<char> exposed = highest ? std::vector<char>(n, 1) : exposed_grains(particles, top);
-  std::vector<Envelope> sector_env(static_cast<size_t>(sectors), Envelope(bins, highest));
-  for (size_t i = 0; i < n; ++i) {
+  const int sectors = options.sectors;
+  std::vector<Envelope> env(static_cast<size_t>(sectors), Envelope(f.bins, highest));
+  for (size_t i = 0; i < particles.size(); ++i) {
     double phi = std::atan2(particles.y_m[i] - out.axis_y_m, particles.x_m[i] - out.axis_x_m);  // (-pi, pi]
     int s = static_cast<int>(std::floor((phi + kPi) / (2.0 * kPi) * sectors));
     s = std::clamp(s, 0, sectors - 1);
-    size_t k = std::min(bins - 1, static_cast<size_t>(rho[i] / w));
-    sector_env[static_cast<size_t>(s)].add(k, rho[i], top[i], exposed[i]);
+    env[static_cast<size_t>(s)].add(bin_of(f, i), f.rho_m[i], f.top_m[i], highest || f.exposed[i]);
   }
-  std::vector<std::vector<Point>> sector_points;
-  for (const auto& e : sector_env) sector_points.push_back(e.points());
+  return env;
+}
 
-  // Sector-averaged envelope with the min/max band over sectors (Fig. 4.27).
+// Sector-averaged envelope with the min/max band over sectors (Fig. 4.27).
+std::vector<Point> averaged_profile(const std::vector<Envelope>& sector_env, size_t bins, ReposeReadout& out) {
   std::vector<Point> profile;
   for (size_t k = 0; k < bins; ++k) {
     double sr = 0, sh = 0, lo = std::numeric_limits<double>::infinity(), hi = -lo;
@@ -323,19 +334,28 @@ ReposeReadout read_repose_angles(const HeapParticles& particles, const ReposeRea
     out.profile_max_m.push_back(hi);
     out.profile_sectors.push_back(count);
   }
+  return profile;
+}
 
+// The heights every slope band is measured from, and which band rule applies.
+struct HeapLevels {
+  double base_m = 0, apex_raw_m = 0, span_m = 0, grain_m = 0, toe_m = 0;
+  bool flat = false, tall = false;
+};
+
+HeapLevels heap_levels(const std::vector<std::vector<Point>>& sector_points, const std::vector<Point>& profile,
+                       double mean_radius_m) {
+  HeapLevels l;
   // Base level: what lies on the plate at the foot of every sector.
   std::vector<double> foot_tops;
   for (const auto& pts : sector_points)
     if (!pts.empty()) foot_tops.push_back(pts.back().height_m);
-  const double base = median(foot_tops);
-  double apex_raw = base;
-  for (const auto& p : profile) apex_raw = std::max(apex_raw, p.height_m);
-  const double span = apex_raw - base;
+  l.base_m = median(foot_tops);
+  l.apex_raw_m = l.base_m;
+  for (const auto& p : profile) l.apex_raw_m = std::max(l.apex_raw_m, p.height_m);
+  l.span_m = l.apex_raw_m - l.base_m;
   // Less than one grain of relief above the foot: there is no slope to select bands on.
-  const bool flat = span < 2.0 * mean_radius;
-  out.base_level_m = base;
-
+  l.flat = l.span_m < 2.0 * mean_radius_m;
   // The toe: the lowest 1.5 grain diameters above the foot level b. A grain cannot stand under a
   // surface lower than itself and two cannot stack under one lower than two diameters, so there the
   // surface is stepped, not sloped: the envelope of synthetic cones 40 grain radii wide sags by 1-1.5
@@ -346,37 +366,36 @@ ReposeReadout read_repose_angles(const HeapParticles& particles, const ReposeRea
   // there both a taller toe and the radius re-selection of fit_band leave the bottom band a bin or
   // two wide and read worse (synthetic 35 deg cones 20 grain radii wide: mean bottom error +1.55 deg
   // against +0.75 deg; 7 of 15 DEM heaps invalid).
-  const double grain_m = 2.0 * mean_radius;
-  const bool tall = span >= 7.5 * grain_m;
-  const double toe_m = tall ? 1.5 * grain_m : grain_m;
-  out.bands_by_radius = tall;
-  out.toe_m = toe_m;
-  auto slope_band = [&](const std::vector<Point>& pts, double lo, double hi, double floor_m) {
-    return tall ? fit_band(pts, base, span, lo, hi, floor_m) : fit_line(band(pts, base, span, lo, hi, flat, floor_m));
-  };
-  out.bottom_line = slope_band(profile, options.bottom_band_low, options.bottom_band_high, toe_m);
-  out.top_line = slope_band(profile, options.top_band_low, options.top_band_high, 0.0);
-  out.bottom_deg = out.bottom_line.angle_deg;
-  out.top_deg = out.top_line.angle_deg;
-  const double tan_bottom = -out.bottom_line.slope;
+  l.grain_m = 2.0 * mean_radius_m;
+  l.tall = l.span_m >= 7.5 * l.grain_m;
+  l.toe_m = l.tall ? 1.5 * l.grain_m : l.grain_m;
+  return l;
+}
 
-  // Base radius per sector: foot-band points carried down to b along the bottom slope.
-  // Their floor is one grain diameter above b, lower than the slope bands' toe: on DEM heaps of
-  // quick fidelity (2 mm grains, 4-6 grains tall) a 1.5-diameter floor leaves most sectors without
-  // a foot point, and r would fall back to the outermost rolled grain (h/r 1-3 deg lower). Carrying
-  // a sagging toe point down the slope moves r by less than a grain: on synthetic cones h/r is
-  // unbiased either way (mean of 40 heaps within 0.05 deg at 25-45 deg).
-  const double foot_floor_m = grain_m;
+FittedLine slope_band(const std::vector<Point>& pts, const HeapLevels& l, double lo, double hi, double floor_m) {
+  return l.tall ? fit_band(pts, l.base_m, l.span_m, lo, hi, floor_m)
+                : fit_line(band(pts, l.base_m, l.span_m, lo, hi, l.flat, floor_m));
+}
+
+// Base radius per sector: foot-band points carried down to b along the bottom slope.
+// Their floor is one grain diameter above b, lower than the slope bands' toe: on DEM heaps of
+// quick fidelity (2 mm grains, 4-6 grains tall) a 1.5-diameter floor leaves most sectors without
+// a foot point, and r would fall back to the outermost rolled grain (h/r 1-3 deg lower). Carrying
+// a sagging toe point down the slope moves r by less than a grain: on synthetic cones h/r is
+// unbiased either way (mean of 40 heaps within 0.05 deg at 25-45 deg).
+std::vector<double> sector_base_radii(const std::vector<std::vector<Point>>& sector_points, const HeapLevels& l,
+                                      double tan_bottom, const ReposeReadoutOptions& options) {
+  const double foot_floor_m = l.grain_m;
   std::vector<double> sector_r;
   for (const auto& pts : sector_points) {
     if (pts.empty()) continue;
     double sum = 0;
     int used = 0;
-    if (!flat && tan_bottom > 1e-3) {
+    if (!l.flat && tan_bottom > 1e-3) {
       for (const auto& p : pts) {
-        double f = (p.height_m - base) / span;
-        if (f > options.bottom_band_low && f <= kFootBandHigh && p.height_m - base >= foot_floor_m) {
-          sum += p.radius_m + (p.height_m - base) / tan_bottom;
+        double f = (p.height_m - l.base_m) / l.span_m;
+        if (f > options.bottom_band_low && f <= kFootBandHigh && p.height_m - l.base_m >= foot_floor_m) {
+          sum += p.radius_m + (p.height_m - l.base_m) / tan_bottom;
           ++used;
         }
       }
@@ -385,6 +404,13 @@ ReposeReadout read_repose_angles(const HeapParticles& particles, const ReposeRea
     double r = used > 0 ? sum / used : pts.back().radius_m;
     sector_r.push_back(r);
   }
+  return sector_r;
+}
+
+// h/r (Table 4.10): the heap height by a line near the axis, over the mean base radius.
+void read_h_over_r(const std::vector<Point>& profile, const std::vector<std::vector<Point>>& sector_points,
+                   const HeapLevels& l, const ReposeReadoutOptions& options, ReposeReadout& out) {
+  const std::vector<double> sector_r = sector_base_radii(sector_points, l, -out.bottom_line.slope, options);
   double r_mean = 0;
   for (double r : sector_r) r_mean += r;
   r_mean = sector_r.empty() ? 0.0 : r_mean / static_cast<double>(sector_r.size());
@@ -396,66 +422,133 @@ ReposeReadout read_repose_angles(const HeapParticles& particles, const ReposeRea
   for (const auto& p : profile)
     if (p.radius_m <= options.apex_radius_fraction * r_mean) central.push_back(p);
   out.apex_line = fit_line(central);
-  out.heap_height_m = (out.apex_line.points >= 2 && !flat) ? out.apex_line.intercept_m : apex_raw;
-  auto chord_deg = [&](double r) { return r > 0 ? std::atan2(out.heap_height_m - base, r) * kRadToDeg : 0.0; };
+  out.heap_height_m = (out.apex_line.points >= 2 && !l.flat) ? out.apex_line.intercept_m : l.apex_raw_m;
+  auto chord_deg = [&](double r) { return r > 0 ? std::atan2(out.heap_height_m - l.base_m, r) * kRadToDeg : 0.0; };
   out.h_over_r_deg = chord_deg(r_mean);
   for (double r : sector_r) out.sector_h_over_r_deg.push_back(chord_deg(r));
+}
 
-  for (const auto& pts : sector_points) {
-    if (pts.empty()) continue;
-    out.sector_bottom_deg.push_back(
-        slope_band(pts, options.bottom_band_low, options.bottom_band_high, toe_m).angle_deg);
-    out.sector_top_deg.push_back(slope_band(pts, options.top_band_low, options.top_band_high, 0.0).angle_deg);
+// Side view: a vertical cut through the axis, read on each side like the photographs (Table 3.9).
+void read_side_cuts(const HeapParticles& particles, const HeapFrame& f, const HeapLevels& l,
+                    const ReposeReadoutOptions& options, ReposeReadout& out) {
+  const bool highest = options.envelope == ReposeEnvelope::kHighest;
+  const double half =
+      options.side_half_width_m > 0 ? options.side_half_width_m : kSideHalfWidthBaseRadii * out.base_radius_m;
+  const double az = options.side_azimuth_deg * kPi / 180.0, ca = std::cos(az), sa = std::sin(az);
+  Envelope left(f.bins, highest), right(f.bins, highest);
+  for (size_t i = 0; i < particles.size(); ++i) {
+    double dx = particles.x_m[i] - out.axis_x_m, dy = particles.y_m[i] - out.axis_y_m;
+    double u = dx * ca + dy * sa, v = -dx * sa + dy * ca;
+    if (std::abs(v) > half) continue;
+    // Binned and placed by the grain's radial distance: a grain off the cut plane lies on the
+    // slope at its radius, not at its projection (which would bend the profile near the axis).
+    (u < 0 ? left : right).add(bin_of(f, i), f.rho_m[i], f.top_m[i], highest || f.exposed[i]);
   }
-
-  // Side view: a vertical cut through the axis, read on each side like the photographs (Table 3.9).
-  {
-    const double half = options.side_half_width_m > 0 ? options.side_half_width_m : kSideHalfWidthBaseRadii * r_mean;
-    const double az = options.side_azimuth_deg * kPi / 180.0, ca = std::cos(az), sa = std::sin(az);
-    Envelope left(bins, highest), right(bins, highest);
-    for (size_t i = 0; i < n; ++i) {
-      double dx = particles.x_m[i] - out.axis_x_m, dy = particles.y_m[i] - out.axis_y_m;
-      double u = dx * ca + dy * sa, v = -dx * sa + dy * ca;
-      if (std::abs(v) > half) continue;
-      // Binned and placed by the grain's radial distance: a grain off the cut plane lies on the
-      // slope at its radius, not at its projection (which would bend the profile near the axis).
-      size_t k = std::min(bins - 1, static_cast<size_t>(rho[i] / w));
-      (u < 0 ? left : right).add(k, rho[i], top[i], exposed[i]);
-    }
-    auto lp = left.points(), rp = right.points();
-    for (const auto& p : lp) {
-      out.side_left_radius_m.push_back(p.radius_m);
-      out.side_left_height_m.push_back(p.height_m);
-    }
-    for (const auto& p : rp) {
-      out.side_right_radius_m.push_back(p.radius_m);
-      out.side_right_height_m.push_back(p.height_m);
-    }
-    out.side_left_line = slope_band(lp, options.bottom_band_low, options.bottom_band_high, toe_m);
-    out.side_right_line = slope_band(rp, options.bottom_band_low, options.bottom_band_high, toe_m);
-    out.side_left_deg = out.side_left_line.angle_deg;
-    out.side_right_deg = out.side_right_line.angle_deg;
+  auto lp = left.points(), rp = right.points();
+  for (const auto& p : lp) {
+    out.side_left_radius_m.push_back(p.radius_m);
+    out.side_left_height_m.push_back(p.height_m);
   }
+  for (const auto& p : rp) {
+    out.side_right_radius_m.push_back(p.radius_m);
+    out.side_right_height_m.push_back(p.height_m);
+  }
+  out.side_left_line = slope_band(lp, l, options.bottom_band_low, options.bottom_band_high, l.toe_m);
+  out.side_right_line = slope_band(rp, l, options.bottom_band_low, options.bottom_band_high, l.toe_m);
+  out.side_left_deg = out.side_left_line.angle_deg;
+  out.side_right_deg = out.side_right_line.angle_deg;
+}
 
-  // Validity, most basic reason first.
+// The whole-surface cone: one line through every exposed grain top (not a binned envelope) in
+// the height band [cone_band_low, cone_band_high] of the span, i.e. a cone fitted to the heap's
+// whole flank around the axis. It rests on hundreds of grains where the band operators rest on a
+// few envelope bins and h/r on the apex and foot, so it reads the flank's slope with the least
+// read-out noise (synthetic cones: tests/engine/readout_repose_angle_test.cpp). As in fit_band,
+// the height band only locates the flank: after a first fit the grains are re-selected by radius
+// between the radii where the line crosses the band's edges (selecting by a grain's own height
+// truncates its roughness at the edges and tilts the line), twice, so the selection settles.
+void read_surface_cone(const HeapFrame& f, const HeapLevels& l, const ReposeReadoutOptions& options, ReposeReadout& out) {
+  std::vector<Point> surface;
+  for (size_t i = 0; i < f.rho_m.size(); ++i)
+    if (f.exposed[i]) surface.push_back({f.rho_m[i], f.top_m[i], 1.0});
+  const double z_lo = l.base_m + std::max(options.cone_band_low * l.span_m, l.toe_m);
+  const double z_hi = l.base_m + options.cone_band_high * l.span_m;
+  FittedLine line = fit_line(band(surface, l.base_m, l.span_m, options.cone_band_low, options.cone_band_high, l.flat, l.toe_m));
+  for (int pass = 0; pass < 2 && !l.flat && line.points >= 2 && line.slope < 0 && z_hi > z_lo; ++pass) {
+    const double r_outer = (z_lo - line.intercept_m) / line.slope, r_inner = (z_hi - line.intercept_m) / line.slope;
+    std::vector<Point> by_radius;
+    for (const auto& p : surface)
+      if (p.radius_m >= r_inner && p.radius_m <= r_outer) by_radius.push_back(p);
+    FittedLine next = fit_line(by_radius);
+    if (next.points < 2) break;
+    line = next;
+  }
+  out.surface_cone_line = line;
+  out.surface_cone_deg = line.angle_deg;
+}
+
+// Validity, most basic reason first; anything non-finite is replaced by 0 and named.
+void judge(size_t n, const HeapLevels& l, const ReposeReadoutOptions& options, ReposeReadout& out) {
   if (static_cast<int>(n) < options.min_particles)
     out.reason = "too few particles: " + std::to_string(n) + " < min_particles " + std::to_string(options.min_particles);
-  else if (flat)
+  else if (l.flat)
     out.reason = "flat: the envelope rises less than one particle diameter above the base level";
   else if (out.bottom_line.points < 2 || out.top_line.points < 2)
     out.reason = "too few envelope bins in the bottom or top band for a regression";
   else if (out.side_left_line.points < 2 || out.side_right_line.points < 2)
     out.reason = "too few envelope bins on one side of the vertical cut";
+  else if (out.surface_cone_line.points < 2)
+    out.reason = "too few surface grains in the whole-surface cone's band";
 
   // The module promises no NaN: anything non-finite here is a bug made visible, not hidden.
   bool bad = false;
   for (double* v : {&out.h_over_r_deg, &out.bottom_deg, &out.top_deg, &out.side_left_deg, &out.side_right_deg,
-                    &out.heap_height_m, &out.base_radius_m, &out.base_level_m})
+                    &out.surface_cone_deg, &out.heap_height_m, &out.base_radius_m, &out.base_level_m})
     *v = finite_or_zero(*v, bad);
   for (auto* vec : {&out.sector_bottom_deg, &out.sector_top_deg, &out.sector_h_over_r_deg})
     for (double& v : *vec) v = finite_or_zero(v, bad);
   if (bad && out.reason.empty()) out.reason = "non-finite intermediate value (replaced by 0)";
   out.valid = out.reason.empty();
+}
+
+}  // namespace
+
+ReposeReadout read_repose_angles(const HeapParticles& particles, const ReposeReadoutOptions& options) {
+  check_particles(particles);
+  check_options(options);
+  ReposeReadout out;
+  const size_t n = particles.size();
+  out.particle_count = static_cast<int>(n);
+  out.axis_x_m = options.axis_x_m;
+  out.axis_y_m = options.axis_y_m;
+  out.plate_z_m = options.plate_z_m;
+  if (n == 0) {
+    out.reason = "no particles";
+    return out;
+  }
+  const HeapFrame frame = heap_frame(particles, options, out);
+  const std::vector<Envelope> sector_env = sector_envelopes(particles, frame, options, out);
+  std::vector<std::vector<Point>> sector_points;
+  for (const auto& e : sector_env) sector_points.push_back(e.points());
+  const std::vector<Point> profile = averaged_profile(sector_env, frame.bins, out);
+  const HeapLevels levels = heap_levels(sector_points, profile, frame.mean_radius_m);
+  out.base_level_m = levels.base_m;
+  out.bands_by_radius = levels.tall;
+  out.toe_m = levels.toe_m;
+
+  out.bottom_line = slope_band(profile, levels, options.bottom_band_low, options.bottom_band_high, levels.toe_m);
+  out.top_line = slope_band(profile, levels, options.top_band_low, options.top_band_high, 0.0);
+  out.bottom_deg = out.bottom_line.angle_deg;
+  out.top_deg = out.top_line.angle_deg;
+  read_h_over_r(profile, sector_points, levels, options, out);
+  for (const auto& pts : sector_points) {
+    if (pts.empty()) continue;
+    out.sector_bottom_deg.push_back(slope_band(pts, levels, options.bottom_band_low, options.bottom_band_high, levels.toe_m).angle_deg);
+    out.sector_top_deg.push_back(slope_band(pts, levels, options.top_band_low, options.top_band_high, 0.0).angle_deg);
+  }
+  read_side_cuts(particles, frame, levels, options, out);
+  read_surface_cone(frame, levels, options, out);
+  judge(n, levels, options, out);
   return out;
 }
 
@@ -479,7 +572,8 @@ json to_json(const ReposeReadout& r) {
                      {"bottom", r.bottom_deg},
                      {"top", r.top_deg},
                      {"side_left", r.side_left_deg},
-                     {"side_right", r.side_right_deg}};
+                     {"side_right", r.side_right_deg},
+                     {"surface_cone", r.surface_cone_deg}};
   j["heap_height_m"] = r.heap_height_m;
   j["base_radius_m"] = r.base_radius_m;
   j["base_level_m"] = r.base_level_m;
@@ -501,7 +595,8 @@ json to_json(const ReposeReadout& r) {
                {"top", line_json(r.top_line)},
                {"apex", line_json(r.apex_line)},
                {"side_left", line_json(r.side_left_line)},
-               {"side_right", line_json(r.side_right_line)}};
+               {"side_right", line_json(r.side_right_line)},
+               {"surface_cone", line_json(r.surface_cone_line)}};
   return j;
 }
 

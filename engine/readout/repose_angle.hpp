@@ -66,6 +66,9 @@ struct ReposeReadoutOptions {
   double bottom_band_low = 0.05, bottom_band_high = 0.60;
   // top: the upper slope below the apex cap (seed phi_top); above 0.9 the apex is rounded.
   double top_band_low = 0.50, top_band_high = 0.90;
+  // surface_cone: the whole flank, fitted through every exposed grain (not the binned envelope);
+  // 20 % - 80 % keeps the rounded apex and the stepped toe out.
+  double cone_band_low = 0.20, cone_band_high = 0.80;
   // h is read by a line through the envelope within this fraction of the base radius of the axis.
   double apex_radius_fraction = 0.25;
   // Side view (photo method, Table 3.9): particles within this distance of the vertical plane
@@ -109,6 +112,10 @@ struct ReposeReadout {
   double h_over_r_deg = 0.0;
   double bottom_deg = 0.0, top_deg = 0.0;           // regression on the averaged envelope bands
   double side_left_deg = 0.0, side_right_deg = 0.0;  // bottom band of a vertical cut, each side
+  // Whole-surface cone: a line through every exposed grain top whose height lies in the cone band
+  // (cone_band_low..cone_band_high of the span, above the toe), i.e. the mean slope of the whole
+  // flank all round the heap. Not a lab operator: the low-noise reading of the same heap.
+  double surface_cone_deg = 0.0;
   double heap_height_m = 0.0, base_radius_m = 0.0, base_level_m = 0.0;
   // Which slope-band rule read this heap (see the header comment): tall heaps (span >= 7.5 mean
   // diameters) re-select their bands by radius above a 1.5-diameter toe; shorter ones select by
@@ -125,7 +132,7 @@ struct ReposeReadout {
   // Per sector (for scatter / uncertainty): bottom and top fits of each sector's own envelope.
   std::vector<double> sector_bottom_deg, sector_top_deg, sector_h_over_r_deg, sector_base_radius_m;
 
-  FittedLine bottom_line, top_line, apex_line, side_left_line, side_right_line;
+  FittedLine bottom_line, top_line, apex_line, side_left_line, side_right_line, surface_cone_line;
 };
 
 // Throws ConfigError for inconsistent arrays, non-finite values, radii <= 0 or bad options.

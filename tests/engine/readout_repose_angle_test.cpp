@@ -264,3 +264,50 @@ TEST_CASE("benchmark: read-out error on synthetic cones", "[.bench][readout_accu
     }
   }
 }
+
+// The whole-surface cone (every exposed grain of the flank between 20 % and 80 % of the height)
+// rests on hundreds of grains, so it must read every single synthetic cone within 0.3 deg, at the
+// standard fidelity's resolution (0.5 mm grains, 40 radii across) as well as at 57 radii.
+TEST_CASE("readout: the whole-surface cone reads every synthetic cone within 0.3 deg", "[readout]") {
+  for (double grain_radius_m : {0.35e-3, 0.5e-3}) {
+    for (double angle : {25.0, 35.0, 45.0}) {
+      double mean = 0;
+      for (unsigned seed = 1; seed <= 8; ++seed) {
+        auto r = read_repose_angles(make_synthetic_cone(angle, 20e-3, grain_radius_m, seed), {});
+        INFO("cone " << angle << " deg, grain radius " << grain_radius_m << " m, seed " << seed << ": surface cone "
+                     << r.surface_cone_deg << " deg over " << r.surface_cone_line.points << " grains");
+        CHECK(r.valid);
+        CHECK(r.surface_cone_line.points > 200);
+        CHECK(std::abs(r.surface_cone_deg - angle) < 0.3);
+        mean += r.surface_cone_deg / 8;
+      }
+      INFO("mean of 8 heaps " << mean << " deg against " << angle);
+      CHECK(std::abs(mean - angle) < 0.1);
+    }
+  }
+}
+
+TEST_CASE("readout: the whole-surface cone reads a two-slope heap between its slopes, closer to the wider flank", "[readout]") {
+  // 41.1 deg below a kink at 8 mm, 31.3 deg above it (as the two-slope test above): the band
+  // 20-80 % of 13.1 mm spans both parts, the lower one over the larger radial range.
+  const double kPi = 3.14159265358979323846;
+  const double t_bot = std::tan(41.1 * kPi / 180), t_top = std::tan(31.3 * kPi / 180);
+  const double R = 20e-3, kink_h = 8e-3, kink_r = R - kink_h / t_bot, apex_h = kink_h + kink_r * t_top;
+  auto r = read_repose_angles(make_synthetic_heap({0.0, kink_r, R}, {apex_h, kink_h, 0.0}, 0.25e-3, 3), {});
+  INFO(to_json(r)["angles_deg"].dump());
+  CHECK(r.surface_cone_deg > 31.3 + 1.0);
+  CHECK(r.surface_cone_deg < 41.1 - 1.0);
+}
+
+TEST_CASE("readout: cone band options are checked and named", "[readout]") {
+  ReposeReadoutOptions o;
+  o.cone_band_low = 0.8;
+  o.cone_band_high = 0.2;
+  auto heap = make_synthetic_cone(35.0, 20e-3, 0.5e-3, 1);
+  try {
+    read_repose_angles(heap, o);
+    FAIL("no error");
+  } catch (const ConfigError& e) {
+    CHECK(std::string(e.what()).find("cone_band_high") != std::string::npos);
+  }
+}
