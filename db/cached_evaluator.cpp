@@ -1,5 +1,7 @@
 #include "db/cached_evaluator.hpp"
 
+#include "engine/evaluator/replicates.hpp"
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -221,12 +223,22 @@ CachedEvaluator::CachedEvaluator(Database& db, Evaluator& inner, CachedEvaluator
 CachedEvaluator::~CachedEvaluator() = default;
 
 Evaluation CachedEvaluator::evaluate(const json& config, const RunContext& context) {
+  if (has_replicates(config)) return evaluate_batch({config}, context).front();
   json canonical = impl_->options.canonicalize(config);
   std::string key = run_key(canonical);
   return impl_->evaluate_keyed(config, canonical, key, context);
 }
 
 std::vector<Evaluation> CachedEvaluator::evaluate_batch(const std::vector<json>& configs, const RunContext& context) {
+  // Replicates: every single-seed run is cached on its own; the aggregate is recomputed from them
+  // and reported under the key of the replicate config (which covers the seed set).
+  if (std::any_of(configs.begin(), configs.end(), [](const json& c) { return has_replicates(c); })) {
+    std::vector<Evaluation> out = evaluate_with_replicates(
+        configs, context, [this](const std::vector<json>& singles, const RunContext& c) { return evaluate_batch(singles, c); });
+    for (size_t i = 0; i < configs.size(); ++i)
+      if (has_replicates(configs[i])) out[i].key = run_key(canonical_replicate_form(configs[i], impl_->options.canonicalize));
+    return out;
+  }
   const size_t n = configs.size();
   std::vector<json> canon(n);
   std::vector<std::string> keys(n);

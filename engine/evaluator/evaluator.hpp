@@ -35,9 +35,17 @@ using ExperimentRunner = std::function<json(const json& config, const RunContext
 json run_with_blow_up_retries(const json& config, const RunContext& context, const ExperimentRunner& run, int retries = 2);
 
 // Runs the experiment in-process with the embedded engine (run_with_blow_up_retries).
+// A config with "replicates" runs each seed (engine/evaluator/replicates.hpp); a batch runs side by
+// side on the cores (engine/evaluator/concurrency.hpp), each run's files in a subdirectory of
+// context.output_dir (seed<N> for replicates).
 class EngineEvaluator final : public Evaluator {
  public:
   Evaluation evaluate(const json& config, const RunContext& context) override;
+  std::vector<Evaluation> evaluate_batch(const std::vector<json>& configs, const RunContext& context) override;
 };
+
+// The canonical form of any config the seam accepts: canonical_form() of the experiment, or of
+// its base config plus the sorted seed set for a replicate config.
+json canonical_run_form(const json& config);
 
 }  // namespace regocal

@@ -35,6 +35,7 @@ void write_mesh_vtk(const std::string& path, const TriangleMesh& mesh, const Wea
   scalars("area_m2", mesh.areas_m2);
   if (wear) {
     scalars("shear_work_J", wear->shear_work_J);
+    if (wear->rolling_work_J.size() == wear->shear_work_J.size()) scalars("rolling_work_J", wear->rolling_work_J);
     scalars("normal_impulse_N_s", wear->normal_impulse_N_s);
     scalars("wear_volume_m3", wear->wear_volume_m3);
     scalars("wear_depth_m", triangle_wear_depth_m(mesh, *wear));

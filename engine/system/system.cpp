@@ -284,8 +284,13 @@ void System::compute_forces() {
           Vec3 v_t;
           if (!apply_wall(law, c.normal, r_i - c.distance_m, mw.mesh.velocity_m_s, h, nullptr, &cf, &v_t)) continue;
           const double speed_t = norm(v_t);
+          // The mesh does not rotate: the relative rolling rotation is the grain's own spin
+          // about the contact's tangent plane (as contact_force() sees it).
+          const Vec3 w_i = p.angular_velocity_rad_s[i];
+          const Vec3 roll = w_i - dot(w_i, c.normal) * c.normal;
           records.push_back({c.triangle, -cf.force_N, std::abs(dot(cf.tangential_force_N, v_t)) * dt,
-                             std::abs(cf.normal_force_N) * dt, norm(cf.force_N) * speed_t * dt});
+                             std::abs(cf.normal_force_N) * dt, norm(cf.force_N) * speed_t * dt,
+                             std::abs(dot(cf.rolling_torque_Nm, roll)) * dt});
         }
         for (int s = 0; s < kMeshSlots; ++s)
           if (!kept[s]) slots[s] = MeshSlot{};
@@ -318,7 +323,8 @@ void System::compute_forces() {
       for (const auto& r : records) {
         s += r.force_on_mesh_N;
         count += 1;
-        if (mw.wear_enabled) mw.wear.accumulate(r.triangle, r.shear_work_J, r.normal_impulse_N_s, r.force_sliding_J);
+        if (mw.wear_enabled)
+          mw.wear.accumulate(r.triangle, r.shear_work_J, r.normal_impulse_N_s, r.force_sliding_J, r.rolling_work_J);
       }
     mw.contact_force_N = s;
     mw.contact_count = count;

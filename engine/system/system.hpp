@@ -141,6 +141,7 @@ class System {
     int triangle;
     Vec3 force_on_mesh_N;
     double shear_work_J, normal_impulse_N_s, force_sliding_J;
+    double rolling_work_J;  // |M_r . omega_t| dt: the rolling-resistance work (archard.hpp)
   };
   struct MeshLists {
     std::vector<std::uint32_t> start;

@@ -22,6 +22,7 @@ WearModel read_wear_model(const FieldReader& r) {
   if (law == "shear_work") {
     m.law = WearLaw::ShearWork;
     m.volume_per_shear_work_m3_J = r.number("volume_per_shear_work_m3_J", at_least(0.0));
+    m.count_rolling_work = r.boolean("count_rolling_work", true);
   } else {
     m.law = WearLaw::ForceVelocity;
     m.archard_k = r.number("archard_k", at_least(0.0));
@@ -51,29 +52,32 @@ WearState::WearState(const TriangleMesh& mesh) {
   shear_work_J.assign(nt, 0.0);
   normal_impulse_N_s.assign(nt, 0.0);
   force_sliding_J.assign(nt, 0.0);
+  rolling_work_J.assign(nt, 0.0);
   wear_volume_m3.assign(nt, 0.0);
+  applied_rolling_work_J.assign(nt, 0.0);
   applied_shear_work_J.assign(nt, 0.0);
   applied_force_sliding_J.assign(nt, 0.0);
   vertex_depth_m.assign(mesh.vertices.size(), 0.0);
 }
 
 void WearState::accumulate(int triangle, double shear_work, double normal_impulse,
-                           double force_sliding) {
+                           double force_sliding, double rolling_work) {
   if (triangle < 0 || triangle >= static_cast<int>(shear_work_J.size())) {
     throw std::out_of_range("WearState::accumulate: triangle " + std::to_string(triangle) +
                             " outside [0, " + std::to_string(shear_work_J.size()) + ")");
   }
   // Archard work is dissipated friction work: never negative.
-  if (!(shear_work >= 0) || !(normal_impulse >= 0) || !(force_sliding >= 0) ||
-      !std::isfinite(shear_work + normal_impulse + force_sliding)) {
+  if (!(shear_work >= 0) || !(normal_impulse >= 0) || !(force_sliding >= 0) || !(rolling_work >= 0) ||
+      !std::isfinite(shear_work + normal_impulse + force_sliding + rolling_work)) {
     throw std::invalid_argument("WearState::accumulate: triangle " + std::to_string(triangle) +
-                                ": shear_work_J, normal_impulse_N_s and force_sliding_J must be "
+                                ": shear_work_J, normal_impulse_N_s, force_sliding_J and rolling_work_J must be "
                                 "finite and >= 0, got " + num(shear_work) + ", " +
-                                num(normal_impulse) + ", " + num(force_sliding));
+                                num(normal_impulse) + ", " + num(force_sliding) + ", " + num(rolling_work));
   }
   shear_work_J[triangle] += shear_work;
   normal_impulse_N_s[triangle] += normal_impulse;
   force_sliding_J[triangle] += force_sliding;
+  rolling_work_J[triangle] += rolling_work;
 }
 
 double apply_wear(TriangleMesh& mesh, WearState& state, const WearModel& model, bool move_vertices) {
@@ -89,7 +93,8 @@ double apply_wear(TriangleMesh& mesh, WearState& state, const WearModel& model, 
   double total = 0;
   for (int t = 0; t < nt; ++t) {
     if (model.law == WearLaw::ShearWork) {
-      dv[t] = model.volume_per_shear_work_m3_J * (state.shear_work_J[t] - state.applied_shear_work_J[t]);
+      const double rolling = model.count_rolling_work ? state.rolling_work_J[t] - state.applied_rolling_work_J[t] : 0.0;
+      dv[t] = model.volume_per_shear_work_m3_J * (state.shear_work_J[t] - state.applied_shear_work_J[t] + rolling);
     } else {
       dv[t] = model.archard_k * (state.force_sliding_J[t] - state.applied_force_sliding_J[t]) /
               model.hardness_Pa;
@@ -158,6 +163,7 @@ double apply_wear(TriangleMesh& mesh, WearState& state, const WearModel& model, 
     state.wear_volume_m3[t] += dv[t];
     state.applied_shear_work_J[t] = state.shear_work_J[t];
     state.applied_force_sliding_J[t] = state.force_sliding_J[t];
+    state.applied_rolling_work_J[t] = state.rolling_work_J[t];
   }
   for (int v = 0; v < nv; ++v) state.vertex_depth_m[v] += depth[v];
   ++state.applications;
@@ -169,6 +175,7 @@ WearSummary summarize_wear(const TriangleMesh& mesh, const WearState& state, dou
   for (int t = 0; t < mesh.triangle_count(); ++t) {
     s.total_volume_m3 += state.wear_volume_m3[t];
     s.total_shear_work_J += state.shear_work_J[t];
+    s.total_rolling_work_J += state.rolling_work_J[t];
     if (state.wear_volume_m3[t] > 0) s.worn_area_m2 += mesh.areas_m2[t];
   }
   const double nominal = nominal_area_m2 > 0 ? nominal_area_m2 : mesh.total_area_m2();

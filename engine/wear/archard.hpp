@@ -4,6 +4,13 @@
 // work done since the last application into a volume loss and recedes the surface:
 //   shear-work law (seed eq. 2.41, incremental Archard):  dV = C dW_t,       C = k/H in m^3/J
 //   force-velocity law (seed eq. 3.16):                    dV = k F v_R dt / H, k dimensionless
+// Rolling work (shear-work law): with count_rolling_work the Archard work also counts the energy
+// the contacts on the triangle spend in rolling resistance, |M_r . omega_t| dt (rolling torque
+// times relative rolling rotation). Spheres stand in for angular grains, and their rolling
+// resistance stands in for the grain shape (docs/pin_on_disc.md): an angular grain dragged across
+// the pin face spends that energy sliding and ploughing on it, which is what wears the pin. Without
+// it the spheres roll under the pin and the sliding shear work is 0.6 % of the pin's friction work
+// (issue #13), so the fitted k would be a number of the sphere model, not of the material.
 // The triangle's volume goes 1/3 to each of its vertices; a vertex recedes by
 //   depth = (its volume) / (its area share = |sum of incident A_t n_t| / 3)
 // along minus its vertex normal (into the wall material, see TriangleMesh's orientation note).
@@ -24,13 +31,16 @@ struct WearModel {
   double volume_per_shear_work_m3_J = 0;  // C of eq. 2.41 (ShearWork)
   double archard_k = 0;                   // dimensionless k of eq. 3.16 (ForceVelocity)
   double hardness_Pa = 0;                 // H of eq. 3.16 (ForceVelocity)
+  // ShearWork: dV = C (dW_t + dW_roll) when true, C dW_t when false (see the header comment).
+  bool count_rolling_work = true;
   // A vertex may recede at most this fraction of its shortest incident edge per application;
   // beyond that the mesh would fold, so apply_wear() throws instead.
   double max_step_fraction_of_edge = 0.2;
 };
 
 // Reads {"law": "shear_work"|"force_velocity", "volume_per_shear_work_m3_J", "archard_k",
-// "hardness_Pa", "max_step_fraction_of_edge"}; only the fields of the chosen law are required.
+// "hardness_Pa", "count_rolling_work" (shear_work only, default true), "max_step_fraction_of_edge"};
+// only the fields of the chosen law are required.
 WearModel read_wear_model(const FieldReader& reader);
 // Throws ConfigError naming the field when a coefficient is negative/non-finite or missing for the law.
 void validate(const WearModel& model);
@@ -41,6 +51,7 @@ struct WearState {
 
   // Per triangle, cumulative since construction.
   std::vector<double> shear_work_J;        // sum of |F_t . ds| of contacts on the triangle
+  std::vector<double> rolling_work_J;      // sum of |M_r . omega_t| dt of contacts on the triangle
   std::vector<double> normal_impulse_N_s;  // sum of F_n dt
   std::vector<double> force_sliding_J;     // sum of F v_R dt (eq. 3.16 numerator without k/H)
   std::vector<double> wear_volume_m3;      // removed volume attributed to the triangle
@@ -51,10 +62,10 @@ struct WearState {
   // Plain accumulation (no locking): call from a serial, deterministic reduction. Throws
   // std::out_of_range for a bad triangle and std::invalid_argument for negative/non-finite input.
   void accumulate(int triangle, double shear_work_J, double normal_impulse_N_s,
-                  double force_sliding_J = 0.0);
+                  double force_sliding_J = 0.0, double rolling_work_J = 0.0);
 
   // Work already converted into volume by previous apply_wear() calls.
-  std::vector<double> applied_shear_work_J, applied_force_sliding_J;
+  std::vector<double> applied_shear_work_J, applied_force_sliding_J, applied_rolling_work_J;
 };
 
 // Converts the work accumulated since the last call into volume, moves the vertices and calls
@@ -69,6 +80,7 @@ double apply_wear(TriangleMesh& mesh, WearState& state, const WearModel& model, 
 struct WearSummary {
   double total_volume_m3 = 0;
   double total_shear_work_J = 0;
+  double total_rolling_work_J = 0;
   double worn_area_m2 = 0;           // area of triangles with wear_volume_m3 > 0
   double mean_depth_worn_m = 0;      // total volume / worn area
   double mean_depth_nominal_m = 0;   // total volume / nominal area

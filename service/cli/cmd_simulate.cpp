@@ -19,7 +19,7 @@ int simulate(const Args& args) {
   if (!out) throw UsageError("--out DIR is required");
   json config = load_json_file(pos[0]);
   for (const auto& s : sets) apply_override(config, s);
-  canonical_form(config);  // validate before creating anything
+  canonical_run_form(config);  // validate before creating anything
   ensure_directory(*out);
   RunContext ctx;
   ctx.threads = threads;
@@ -29,7 +29,7 @@ int simulate(const Args& args) {
   Evaluation e = engine.evaluate(config, ctx);
   if (isatty(STDERR_FILENO)) std::cerr << "\n";
   write_json_file(*out + "/result.json", e.result);
-  write_json_file(*out + "/config.resolved.json", canonical_form(config));
+  write_json_file(*out + "/config.resolved.json", canonical_run_form(config));
   std::cout << e.result.dump(2) << "\n";
   return 0;
 }

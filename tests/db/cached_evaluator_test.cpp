@@ -309,3 +309,34 @@ TEST_CASE("evaluate_batch keeps order, serves hits and repeats, and splits threa
   CHECK(scalar(db, "SELECT count(*) FROM runs WHERE json_extract(inputs, '$.x_m') = 5.0") == 0);
   CHECK(scalar(db, "SELECT count(*) FROM run_claims") == 0);
 }
+
+TEST_CASE("replicates: each single-seed run is cached on its own; the replicate key covers the seed set") {
+  Database db(":memory:");
+  test::CountingEvaluator inner;
+  CachedEvaluator cache(db, inner, toy_options());
+  RunContext ctx;
+  ctx.threads = 2;
+  json rep = test::toy_config(3.0, 4.0);
+  rep["replicates"] = {{"count", 3}};
+  Evaluation first = cache.evaluate(rep, ctx);
+  CHECK(inner.calls() == 3);
+  CHECK_FALSE(first.cached);
+  CHECK(first.result["distance_m"].get<double>() == Approx(5.0).epsilon(1e-12));
+  CHECK(first.result["replicates"]["keys"].size() == 3);
+  // Again: nothing simulated, and every single seed is a stored run of its own.
+  Evaluation again = cache.evaluate(rep, ctx);
+  CHECK(inner.calls() == 3);
+  CHECK(again.cached);
+  CHECK(again.key == first.key);
+  json single = test::toy_config(3.0, 4.0);
+  single["seed"] = 2;
+  CHECK(cache.evaluate(single, ctx).cached);
+  CHECK(inner.calls() == 3);
+  // A larger seed set reuses the three stored seeds and runs only the new one; its key differs.
+  json four = rep;
+  four["replicates"] = {{"seeds", {1, 2, 3, 4}}};
+  Evaluation more = cache.evaluate(four, ctx);
+  CHECK(inner.calls() == 4);
+  CHECK(more.key != first.key);
+  CHECK(scalar(db, "SELECT COUNT(*) FROM runs") == 4);
+}

@@ -135,3 +135,30 @@ TEST_CASE("wear inputs and model fields are validated with named errors", "[wear
   neg.volume_per_shear_work_m3_J = -1;
   REQUIRE_THROWS_AS(apply_wear(plate, state, neg), ConfigError);
 }
+
+TEST_CASE("shear-work law with count_rolling_work: dV = C (dW_t + dW_roll); without it dV = C dW_t", "[wear]") {
+  TriangleMesh plate = make_plate({0, 0, 0}, 0.01, 0.01, 10, 10, true, "disc");
+  for (bool count : {true, false}) {
+    TriangleMesh m = plate;
+    WearState state(m);
+    WearModel model;
+    model.volume_per_shear_work_m3_J = 1e-13;
+    model.count_rolling_work = count;
+    const int t = 2 * (5 * 10 + 4);
+    state.accumulate(t, 1.0, 0.01, 0.0, 3.0);  // 1 J sliding, 3 J rolling
+    const double dv = apply_wear(m, state, model);
+    CAPTURE(count);
+    CHECK(dv == Approx(1e-13 * (count ? 4.0 : 1.0)).epsilon(1e-12));
+    CHECK(state.rolling_work_J[t] == 3.0);
+    // A second application books only the work done since the first.
+    state.accumulate(t, 0.5, 0.0, 0.0, 0.5);
+    CHECK(apply_wear(m, state, model) == Approx(1e-13 * (count ? 1.0 : 0.5)).epsilon(1e-12));
+  }
+  // The config field, default true, and a negative rolling work refused.
+  json cfg = {{"law", "shear_work"}, {"volume_per_shear_work_m3_J", 1e-12}};
+  CHECK(read_wear_model(FieldReader(cfg, "wear", nullptr)).count_rolling_work);
+  cfg["count_rolling_work"] = false;
+  CHECK_FALSE(read_wear_model(FieldReader(cfg, "wear", nullptr)).count_rolling_work);
+  WearState s(plate);
+  CHECK_THROWS_AS(s.accumulate(0, 1.0, 0.0, 0.0, -1.0), std::invalid_argument);
+}

@@ -1,0 +1,63 @@
+#include "engine/evaluator/concurrency.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <exception>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace regocal {
+
+ThreadSplit split_threads(std::size_t items, const RunContext& context) {
+  const int total = context.threads > 0 ? context.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  ThreadSplit s;
+  s.workers = std::max<std::size_t>(1, std::min(items, static_cast<std::size_t>(total)));
+  s.threads_each = std::max(1, total / static_cast<int>(s.workers));
+  return s;
+}
+
+void for_each_concurrently(std::size_t count, std::size_t workers, const std::function<void(std::size_t)>& job) {
+  if (workers <= 1 || count <= 1) {
+    for (std::size_t i = 0; i < count; ++i) job(i);
+    return;
+  }
+  std::atomic<std::size_t> next{0};
+  std::atomic<bool> failed{false};
+  std::exception_ptr first_error;
+  std::mutex error_mutex;
+  std::vector<std::thread> pool;
+  for (std::size_t w = 0; w < std::min(workers, count); ++w) {
+    pool.emplace_back([&] {
+      for (;;) {
+        const std::size_t i = next.fetch_add(1);
+        if (i >= count || failed.load()) return;
+        try {
+          job(i);
+        } catch (...) {
+          std::lock_guard<std::mutex> g(error_mutex);
+          if (!first_error) first_error = std::current_exception();
+          failed = true;
+        }
+      }
+    });
+  }
+  for (auto& t : pool) t.join();
+  if (first_error) std::rethrow_exception(first_error);
+}
+
+RunContext shared_context(const RunContext& context, int threads_each) {
+  RunContext sub = context;
+  sub.threads = threads_each;
+  if (context.progress) {
+    auto progress_mutex = std::make_shared<std::mutex>();
+    sub.progress = [progress_mutex, cb = context.progress](const Progress& p) {
+      std::lock_guard<std::mutex> g(*progress_mutex);
+      cb(p);
+    };
+  }
+  return sub;
+}
+
+}  // namespace regocal

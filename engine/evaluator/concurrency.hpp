@@ -1,0 +1,30 @@
+#pragma once
+// Running independent DEM runs side by side. Results do not depend on the thread count
+// (docs/engine.md), so a batch may run as several single-thread runs at once or one after the
+// other with all threads: whichever keeps the cores busy. A run of a few thousand grains gains
+// little from a second thread (1.25-1.4x, docs/benchmarks.md), two runs side by side gain ~2x.
+#include <cstddef>
+#include <functional>
+
+#include "engine/experiments/experiment.hpp"
+
+namespace regocal {
+
+struct ThreadSplit {
+  std::size_t workers = 1;  // runs at a time
+  int threads_each = 1;     // OpenMP threads per run
+};
+
+// `items` runs on context.threads threads (0 = all cores): min(items, threads) workers, the
+// threads shared out evenly among them.
+ThreadSplit split_threads(std::size_t items, const RunContext& context);
+
+// Calls job(i) for every i in [0, count) on `workers` threads. After the first exception no new
+// item starts; it is rethrown once every worker has stopped.
+void for_each_concurrently(std::size_t count, std::size_t workers, const std::function<void(std::size_t)>& job);
+
+// The context for runs that share `context` from several threads: `threads_each` threads and a
+// progress callback serialised by a mutex (callbacks are written for one caller).
+RunContext shared_context(const RunContext& context, int threads_each);
+
+}  // namespace regocal
