@@ -150,8 +150,6 @@ void GaussianProcess::factorise() {
   Eigen::MatrixXd K = kernel_matrix(U_, hyper_.length_scales, hyper_.signal_variance, hyper_.noise_variance, floor_, nullptr);
   if (!robust_cholesky(K, chol_)) throw std::runtime_error("GaussianProcess: covariance matrix is not positive definite even with jitter");
   alpha_ = chol_.solve(z_);
-  double logdet = 2.0 * chol_.matrixL().toDenseMatrix().diagonal().array().log().sum();
-  lml_ = -0.5 * z_.dot(alpha_) - 0.5 * logdet - 0.5 * z_.size() * std::log(2.0 * M_PI);
 }
 
 void GaussianProcess::condition(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, const Eigen::VectorXd& noise_floor) {

@@ -47,9 +47,8 @@ class GaussianProcess {
   void fit(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, const Eigen::VectorXd& noise_floor,
            const GpFitOptions& options);
   // Conditions on (new) data with the current hyperparameters kept (no refit): used for
-  // "kriging believer" batches and for hyperparameters supplied by the caller.
+  // "kriging believer" batches.
   void condition(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, const Eigen::VectorXd& noise_floor);
-  void set_hyperparameters(const GpHyperparameters& h) { hyper_ = h; }
 
   GpPrediction predict(const Eigen::VectorXd& x) const;
   // Gradient of the posterior mean with respect to x (output units per input unit).
@@ -58,13 +57,10 @@ class GaussianProcess {
   const GpHyperparameters& hyperparameters() const { return hyper_; }
   // Length scales in the caller's input units (unit-box length times box width).
   Eigen::VectorXd input_length_scales() const;
-  double log_marginal_likelihood() const { return lml_; }
   Eigen::Index size() const { return X_.rows(); }
   Eigen::Index dimension() const { return lower_.size(); }
   const Eigen::MatrixXd& inputs() const { return X_; }
   const Eigen::VectorXd& outputs() const { return y_raw_; }
-  const Eigen::VectorXd& noise_floor() const { return floor_raw_; }
-  double output_scale() const { return y_sd_; }
 
  private:
   Eigen::VectorXd to_unit(const Eigen::VectorXd& x) const;
@@ -81,7 +77,6 @@ class GaussianProcess {
   double y_mean_ = 0.0, y_sd_ = 1.0;
   Eigen::LLT<Eigen::MatrixXd> chol_;
   Eigen::VectorXd alpha_;   // K^-1 z
-  double lml_ = 0.0;
 };
 
 // Matern-5/2 value for a scaled distance r (signal variance 1); exposed for tests of the kernel.

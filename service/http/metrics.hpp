@@ -19,9 +19,6 @@ class Metrics {
   void dem_evaluation(double seconds, bool ok);  // one inner (simulated) evaluation finished
   void cache_lookup(bool hit);                   // one evaluation requested through the cache
   void http_request(int status);
-  std::uint64_t dem_evaluations() const { return dem_ok_.load(); }
-  std::uint64_t cache_hits() const { return hits_.load(); }
-  std::uint64_t cache_misses() const { return misses_.load(); }
   std::string render(Database& db) const;
 
   // Upper bounds of the evaluation-time histogram buckets in seconds (plus +Inf).
