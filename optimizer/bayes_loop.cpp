@@ -2,10 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <nlopt.hpp>
 #include <stdexcept>
 
 #include "optimizer/design.hpp"
+#include "optimizer/nlopt_search.hpp"
 #include "optimizer/random.hpp"
 
 namespace regocal {
@@ -14,6 +14,13 @@ namespace {
 
 // Two points closer than this (unit box) count as the same request: the model would learn nothing.
 const double kMinSeparation = 1e-6;
+
+// Objective calls of the acquisition search per unit-box dimension, plus a base: DIRECT-L divides
+// the box into hyper-rectangles and needs a few hundred calls per dimension to resolve a basin of
+// ~0.1 of the box; the BOBYQA polish from its best point converges in a few dozen. The acquisition
+// is a surrogate (no DEM run), so these cost milliseconds.
+constexpr int kDirectEvaluationsPerDimension = 250, kDirectEvaluationsBase = 150;
+constexpr int kBobyqaEvaluationsPerDimension = 60, kBobyqaEvaluationsBase = 40;
 
 struct Data {
   std::vector<Eigen::VectorXd> x, y;
@@ -73,42 +80,37 @@ double distance_to(const std::vector<Eigen::VectorXd>& pts, const Eigen::VectorX
 // Maximises the acquisition over the unit box: DIRECT-L for the global picture, then BOBYQA from
 // DIRECT's best point and from the incumbent. Returns the best point and its value.
 std::pair<Eigen::VectorXd, double> maximise_acquisition(AcquisitionData& data, int d, const Eigen::VectorXd& incumbent) {
-  std::vector<double> lo(d, 0.0), hi(d, 1.0);
+  const NloptObjective objective = [&data](const std::vector<double>& u, std::vector<double>& grad) {
+    return acquisition(u, grad, &data);
+  };
   std::vector<Eigen::VectorXd> starts;
   double best_value = -1.0;
   Eigen::VectorXd best_u = incumbent;
   {
-    nlopt::opt global(nlopt::GN_DIRECT_L, d);
-    global.set_lower_bounds(lo);
-    global.set_upper_bounds(hi);
-    global.set_max_objective(acquisition, &data);
-    global.set_maxeval(250 * d + 150);
-    std::vector<double> u(d, 0.5);
-    double value = 0.0;
-    try {
-      global.optimize(u, value);
-    } catch (const std::exception&) {
-    }
+    NloptSearch global;
+    global.algorithm = nlopt::GN_DIRECT_L;
+    global.lower.assign(static_cast<size_t>(d), 0.0);
+    global.upper.assign(static_cast<size_t>(d), 1.0);
+    global.maximise = true;
+    global.max_evaluations = kDirectEvaluationsPerDimension * d + kDirectEvaluationsBase;
+    std::vector<double> u(static_cast<size_t>(d), 0.5);
+    run_nlopt(global, objective, u);  // an early stop leaves DIRECT's best point in u
     starts.push_back(Eigen::Map<Eigen::VectorXd>(u.data(), d));
   }
   starts.push_back(incumbent);
+  NloptSearch local;
+  local.algorithm = nlopt::LN_BOBYQA;
+  local.lower.assign(static_cast<size_t>(d), 0.0);
+  local.upper.assign(static_cast<size_t>(d), 1.0);
+  local.maximise = true;
+  local.max_evaluations = kBobyqaEvaluationsPerDimension * d + kBobyqaEvaluationsBase;
+  local.xtol_abs = 1e-7;
+  local.initial_step = 0.05;
+  local.reevaluate_after_stop = true;
   for (const auto& s : starts) {
-    nlopt::opt local(nlopt::LN_BOBYQA, d);
-    local.set_lower_bounds(lo);
-    local.set_upper_bounds(hi);
-    local.set_max_objective(acquisition, &data);
-    local.set_maxeval(60 * d + 40);
-    local.set_xtol_abs(1e-7);
-    local.set_initial_step(0.05);
     std::vector<double> u(s.data(), s.data() + d);
     for (double& v : u) v = std::min(1.0, std::max(0.0, v));
-    double value = 0.0;
-    try {
-      local.optimize(u, value);
-    } catch (const std::exception&) {
-      std::vector<double> g;
-      value = acquisition(u, g, &data);
-    }
+    const double value = run_nlopt(local, objective, u).value;
     if (value > best_value) {
       best_value = value;
       best_u = Eigen::Map<Eigen::VectorXd>(u.data(), d);

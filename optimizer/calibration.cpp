@@ -1,7 +1,6 @@
 #include "optimizer/calibration.hpp"
 
 #include <chrono>
-#include <nlopt.hpp>
 #include <cmath>
 #include <map>
 #include <set>
@@ -12,6 +11,7 @@
 #include "optimizer/design.hpp"
 #include "optimizer/least_squares.hpp"
 #include "optimizer/linear_parameter.hpp"
+#include "optimizer/nlopt_search.hpp"
 
 namespace regocal {
 
@@ -637,25 +637,21 @@ BaselineResult run_direct_bobyqa(const JobSpec& spec, Evaluator& evaluator, int 
   const int d = static_cast<int>(run.runner.searched.size());
   if (d == 0) throw ConfigError("parameters", "the BOBYQA baseline needs at least one searched parameter");
   const int per_point = static_cast<int>(target_experiments(spec).size());
-  nlopt::opt opt(nlopt::LN_BOBYQA, static_cast<unsigned>(d));
-  opt.set_lower_bounds(std::vector<double>(static_cast<size_t>(d), 0.0));
-  opt.set_upper_bounds(std::vector<double>(static_cast<size_t>(d), 1.0));
-  opt.set_initial_step(0.25);
-  opt.set_maxeval(std::max(1, max_evaluations / std::max(1, per_point)));
-  opt.set_xtol_abs(1e-6);
-  if (std::isfinite(threshold)) opt.set_stopval(threshold);
-  opt.set_min_objective(
-      [](const std::vector<double>& x, std::vector<double>&, void* data) {
-        return static_cast<BaselineRun*>(data)->at(Eigen::Map<const Eigen::VectorXd>(x.data(), static_cast<Eigen::Index>(x.size())));
-      },
-      &run);
+  NloptSearch search;
+  search.algorithm = nlopt::LN_BOBYQA;
+  search.lower.assign(static_cast<size_t>(d), 0.0);
+  search.upper.assign(static_cast<size_t>(d), 1.0);
+  search.initial_step = 0.25;
+  search.max_evaluations = std::max(1, max_evaluations / std::max(1, per_point));
+  search.xtol_abs = 1e-6;
+  if (std::isfinite(threshold)) search.stop_value = threshold;
+  // A DEM run that fails inside the objective stops the baseline with its error.
+  search.early_stop = NloptEarlyStop::roundoff_or_forced;
+  const NloptObjective objective = [&run](const std::vector<double>& x, std::vector<double>&) {
+    return run.at(Eigen::Map<const Eigen::VectorXd>(x.data(), static_cast<Eigen::Index>(x.size())));
+  };
   std::vector<double> x(static_cast<size_t>(d), 0.5);
-  double f = 0.0;
-  try {
-    opt.optimize(x, f);
-  } catch (const nlopt::roundoff_limited&) {
-  } catch (const nlopt::forced_stop&) {
-  }
+  run_nlopt(search, objective, x);
   run.finish(spec);
   return run.result;
 }

@@ -2,10 +2,10 @@
 
 #include <cmath>
 #include <limits>
-#include <nlopt.hpp>
 #include <stdexcept>
 #include <vector>
 
+#include "optimizer/nlopt_search.hpp"
 #include "optimizer/random.hpp"
 
 namespace regocal {
@@ -173,6 +173,16 @@ void GaussianProcess::fit(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, co
   hi[d + 1] = std::log(o.max_noise_variance);
 
   LmlData data{&U_, &z_, &floor_};
+  const NloptObjective objective = [&data](const std::vector<double>& p, std::vector<double>& grad) {
+    return negative_lml(p, grad, &data);
+  };
+  NloptSearch search;
+  search.algorithm = nlopt::LD_LBFGS;
+  search.lower = lo;
+  search.upper = hi;
+  search.max_evaluations = 200;
+  search.ftol_rel = 1e-9;
+  search.reevaluate_after_stop = true;
   SeededRandom rng(o.seed);
   std::vector<double> best_p;
   double best_value = std::numeric_limits<double>::infinity();
@@ -188,20 +198,8 @@ void GaussianProcess::fit(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, co
       p[d] = rng.uniform(std::log(0.3), std::log(3.0));  // standardised output: s2 near 1
     }
     for (int k = 0; k < np; ++k) p[k] = std::min(hi[k], std::max(lo[k], p[k]));
-    nlopt::opt opt(nlopt::LD_LBFGS, np);
-    opt.set_lower_bounds(lo);
-    opt.set_upper_bounds(hi);
-    opt.set_min_objective(negative_lml, &data);
-    opt.set_maxeval(200);
-    opt.set_ftol_rel(1e-9);
-    double value = std::numeric_limits<double>::infinity();
-    try {
-      opt.optimize(p, value);
-    } catch (const std::exception&) {
-      // L-BFGS stops with a roundoff error near flat optima; the point it reached is still usable.
-      std::vector<double> g;
-      value = negative_lml(p, g, &data);
-    }
+    // L-BFGS stops with a roundoff error near flat optima; the point it reached is still usable.
+    const double value = run_nlopt(search, objective, p).value;
     if (value < best_value) {
       best_value = value;
       best_p = p;

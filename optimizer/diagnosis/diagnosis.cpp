@@ -8,10 +8,10 @@
 #include <set>
 
 #include <Eigen/Dense>
-#include <nlopt.hpp>
 
 #include "optimizer/calibration.hpp"
 #include "optimizer/diagnosis/gap_statistics.hpp"
+#include "optimizer/nlopt_search.hpp"
 
 namespace regocal {
 
@@ -624,7 +624,7 @@ void Diagnosis::profile_observation(Point& q, const std::vector<std::string>& ef
     for (size_t s = 0; s < slots.size(); ++s) v[slots[s].effect][slots[s].k] = effect_from_unit(*slots[s].p, std::clamp(u[s], 0.0, 1.0));
     return v;
   };
-  std::function<double(const std::vector<double>&)> f = [&](const std::vector<double>& u) {
+  const NloptObjective f = [&](const std::vector<double>& u, std::vector<double>&) {
     return residual(q.pred, values_at(u), rows).squaredNorm();
   };
   std::vector<double> u0(d);
@@ -639,23 +639,17 @@ void Diagnosis::profile_observation(Point& q, const std::vector<std::string>& ef
     }
     if (any) starts.push_back(u);
   }
+  NloptSearch search;
+  search.algorithm = nlopt::LN_BOBYQA;
+  search.lower.assign(d, 0.0);
+  search.upper.assign(d, 1.0);
+  search.xtol_abs = 1e-7;
+  search.max_evaluations = static_cast<int>(300 * d);
+  search.reevaluate_after_stop = true;  // roundoff-limited: the point reached is still a valid point
   double best = q.chi2;
   std::vector<double> ub;
   for (auto u : starts) {
-    nlopt::opt o(nlopt::LN_BOBYQA, d);
-    o.set_lower_bounds(0.0);
-    o.set_upper_bounds(1.0);
-    o.set_min_objective([](const std::vector<double>& x, std::vector<double>&, void* data) {
-      return (*static_cast<std::function<double(const std::vector<double>&)>*>(data))(x);
-    }, &f);
-    o.set_xtol_abs(1e-7);
-    o.set_maxeval(static_cast<int>(300 * d));
-    double v = 0;
-    try {
-      o.optimize(u, v);
-    } catch (const std::exception&) {
-      v = f(u);  // roundoff-limited: the point reached is still a valid point
-    }
+    const double v = run_nlopt(search, f, u).value;
     if (v < best) best = v, ub = u;
   }
   if (!ub.empty()) q.values = values_at(ub), q.chi2 = best;
@@ -720,26 +714,19 @@ void Diagnosis::polish(Point& q, const std::vector<std::string>& effects, const 
     // unit box (the small damping picks the shortest step along directions A does not see).
     std::vector<double> x(d, 0.0), lo(d), hi(d);
     for (size_t c = 0; c < d; ++c) lo[c] = -u0(static_cast<Eigen::Index>(c)), hi[c] = 1.0 - u0(static_cast<Eigen::Index>(c));
-    std::function<double(const std::vector<double>&, std::vector<double>&)> q2 = [&](const std::vector<double>& xv, std::vector<double>& g) {
+    const NloptObjective q2 = [&](const std::vector<double>& xv, std::vector<double>& g) {
       Eigen::Map<const Eigen::VectorXd> dxv(xv.data(), static_cast<Eigen::Index>(d));
       Eigen::VectorXd rr = r0 + A * dxv;
       if (!g.empty()) Eigen::Map<Eigen::VectorXd>(g.data(), static_cast<Eigen::Index>(d)) = 2.0 * (A.transpose() * rr + 1e-6 * dxv);
       return rr.squaredNorm() + 1e-6 * dxv.squaredNorm();
     };
-    nlopt::opt lin(nlopt::LD_LBFGS, static_cast<unsigned>(d));
-    lin.set_lower_bounds(lo);
-    lin.set_upper_bounds(hi);
-    lin.set_min_objective([](const std::vector<double>& xv, std::vector<double>& g, void* data) {
-      return (*static_cast<std::function<double(const std::vector<double>&, std::vector<double>&)>*>(data))(xv, g);
-    }, &q2);
-    lin.set_ftol_abs(1e-10);
-    lin.set_maxeval(2000);
-    double fv = 0;
-    try {
-      lin.optimize(x, fv);
-    } catch (const std::exception&) {
-      // roundoff-limited: x holds the best point reached
-    }
+    NloptSearch lin;
+    lin.algorithm = nlopt::LD_LBFGS;
+    lin.lower = lo;
+    lin.upper = hi;
+    lin.ftol_abs = 1e-10;
+    lin.max_evaluations = 2000;
+    run_nlopt(lin, q2, x);  // roundoff-limited: x holds the best point reached
     Eigen::VectorXd dx = Eigen::Map<const Eigen::VectorXd>(x.data(), static_cast<Eigen::Index>(d));
     if (dx.norm() < 1e-6) break;
     bool moved = false;
