@@ -87,10 +87,7 @@ std::pair<Eigen::VectorXd, double> maximise_acquisition(AcquisitionData& data, i
   double best_value = -1.0;
   Eigen::VectorXd best_u = incumbent;
   {
-    NloptSearch global;
-    global.algorithm = nlopt::GN_DIRECT_L;
-    global.lower.assign(static_cast<size_t>(d), 0.0);
-    global.upper.assign(static_cast<size_t>(d), 1.0);
+    NloptSearch global = unit_box_search(nlopt::GN_DIRECT_L, static_cast<size_t>(d));
     global.maximise = true;
     global.max_evaluations = kDirectEvaluationsPerDimension * d + kDirectEvaluationsBase;
     std::vector<double> u(static_cast<size_t>(d), 0.5);
@@ -98,10 +95,7 @@ std::pair<Eigen::VectorXd, double> maximise_acquisition(AcquisitionData& data, i
     starts.push_back(Eigen::Map<Eigen::VectorXd>(u.data(), d));
   }
   starts.push_back(incumbent);
-  NloptSearch local;
-  local.algorithm = nlopt::LN_BOBYQA;
-  local.lower.assign(static_cast<size_t>(d), 0.0);
-  local.upper.assign(static_cast<size_t>(d), 1.0);
+  NloptSearch local = unit_box_search(nlopt::LN_BOBYQA, static_cast<size_t>(d));
   local.maximise = true;
   local.max_evaluations = kBobyqaEvaluationsPerDimension * d + kBobyqaEvaluationsBase;
   local.xtol_abs = 1e-7;

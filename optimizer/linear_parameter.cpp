@@ -10,12 +10,9 @@ LinearSolution solve_linear_parameter(const Eigen::VectorXd& f, const Eigen::Vec
   if (f.size() != t.size() || f.size() != s.size() || f.size() == 0) {
     throw std::invalid_argument("solve_linear_parameter: need matching, non-empty fields, targets and sigmas");
   }
-  double sff = 0.0, sft = 0.0;
-  for (Eigen::Index j = 0; j < f.size(); ++j) {
-    double w = 1.0 / (s(j) * s(j));
-    sff += w * f(j) * f(j);
-    sft += w * f(j) * t(j);
-  }
+  ScaleFitSums sums;
+  for (Eigen::Index j = 0; j < f.size(); ++j) sums.add(f(j), t(j), s(j));
+  const double sff = sums.sff, sft = sums.sft;
   if (!(sff > 0.0)) throw std::invalid_argument("solve_linear_parameter: every simulated field is zero, k is not determined");
   LinearSolution out;
   out.unclipped = k0 * sft / sff;

@@ -6,6 +6,19 @@
 
 namespace regocal {
 
+// The sums of the closed-form weighted fit of a scale a in min sum_j ((a f_j - t_j) / s_j)^2:
+// a = sft / sff, var(a) = 1 / sff. One accumulator for the calibration's profiled misfit and the
+// solve below, so both add the same terms in the same order.
+struct ScaleFitSums {
+  double sff = 0.0;  // sum f^2 / s^2
+  double sft = 0.0;  // sum f t / s^2
+  void add(double f, double t, double s) {
+    const double w = 1.0 / (s * s);
+    sff += w * f * f;
+    sft += w * f * t;
+  }
+};
+
 struct LinearSolution {
   double value = 0.0;      // k, clipped into the bounds
   double stderr_ = 0.0;    // standard error of k from the weighted fit

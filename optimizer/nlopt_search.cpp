@@ -12,6 +12,14 @@ double call_objective(const std::vector<double>& x, std::vector<double>& grad, v
 
 }  // namespace
 
+NloptSearch unit_box_search(nlopt::algorithm algorithm, size_t dimension) {
+  NloptSearch search;
+  search.algorithm = algorithm;
+  search.lower.assign(dimension, 0.0);
+  search.upper.assign(dimension, 1.0);
+  return search;
+}
+
 NloptOutcome run_nlopt(const NloptSearch& search, const NloptObjective& objective, std::vector<double>& x) {
   nlopt::opt opt(search.algorithm, static_cast<unsigned>(x.size()));
   opt.set_lower_bounds(search.lower);

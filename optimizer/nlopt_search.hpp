@@ -41,6 +41,9 @@ struct NloptOutcome {
   bool stopped_early = false;
 };
 
+// A search of `algorithm` over the unit box [0, 1]^dimension (the optimizer's search space).
+NloptSearch unit_box_search(nlopt::algorithm algorithm, size_t dimension);
+
 // Runs the search from x; x is moved to the point reached.
 NloptOutcome run_nlopt(const NloptSearch& search, const NloptObjective& objective, std::vector<double>& x);
 

@@ -639,10 +639,7 @@ void Diagnosis::profile_observation(Point& q, const std::vector<std::string>& ef
     }
     if (any) starts.push_back(u);
   }
-  NloptSearch search;
-  search.algorithm = nlopt::LN_BOBYQA;
-  search.lower.assign(d, 0.0);
-  search.upper.assign(d, 1.0);
+  NloptSearch search = unit_box_search(nlopt::LN_BOBYQA, d);
   search.xtol_abs = 1e-7;
   search.max_evaluations = static_cast<int>(300 * d);
   search.reevaluate_after_stop = true;  // roundoff-limited: the point reached is still a valid point

@@ -1,0 +1,58 @@
+// to_json of a CalibrationResult: the result.json of `regocal calibrate` and the HTTP job result.
+#include "optimizer/calibration.hpp"
+
+#include <cmath>
+
+namespace regocal {
+
+json to_json(const CalibrationResult& r) {
+  json j;
+  j["name"] = r.name;
+  j["simulant"] = r.simulant;
+  j["parameters"] = json::object();
+  for (const auto& p : r.parameters) {
+    json e = {{"value", p.value}, {"stderr", p.stderr_}, {"unit", p.unit}, {"bounds", {p.lower, p.upper}},
+              {"solve", p.linear ? "linear" : "search"}};
+    if (p.linear) e["clipped_to_bounds"] = p.clipped;
+    else e["at_bound"] = p.at_bound;
+    j["parameters"][p.name] = e;
+  }
+  j["evaluations_simulated"] = r.evaluations_simulated;
+  j["evaluations_cached"] = r.evaluations_cached;
+  j["misfit"] = r.misfit;
+  j["misfit_surrogate"] = r.surrogate_misfit;
+  j["misfit_threshold"] = r.misfit_threshold;
+  j["misfit_note"] = "chi^2 = sum(((simulated - measured)/sigma)^2) at the check evaluation; the threshold is its expectation "
+                     "at the true parameters, sum over targets of (1 + noise_sd^2/sigma^2), a target profiled by a linear parameter "
+                     "counting (n - 1)/n of that (n = targets of that parameter)";
+  j["residuals"] = json::object();
+  for (const auto& t : r.residuals) {
+    j["residuals"][t.name] = {{"experiment", t.experiment}, {"field", t.field}, {"unit", t.unit}, {"measured", t.measured},
+                              {"sigma", t.sigma}, {"noise_sd", t.noise_sd}, {"simulated", t.simulated}, {"surrogate", t.surrogate},
+                              {"surrogate_sd", t.surrogate_sd}, {"normalised_residual", t.residual}};
+  }
+  j["stop_reason"] = r.stop_reason;
+  json corr = json::array();
+  for (Eigen::Index i = 0; i < r.correlations.rows(); ++i) {
+    json row = json::array();
+    for (Eigen::Index k = 0; k < r.correlations.cols(); ++k) row.push_back(r.correlations(i, k));
+    corr.push_back(row);
+  }
+  j["correlations"] = {{"parameters", r.correlation_names}, {"matrix", corr}, {"covariance_note", r.covariance_note}};
+  if (r.ridge.present) {
+    json dir = json::object();
+    for (size_t k = 0; k < r.correlation_names.size() && k < r.ridge.direction.size(); ++k) dir[r.correlation_names[k]] = r.ridge.direction[k];
+    j["ridge"] = {{"parameters", r.ridge.parameters}, {"direction", dir},
+                  {"direction_note", "unit vector in parameter coordinates scaled by each search range"},
+                  {"condition_number", std::isfinite(r.ridge.condition_number) ? json(r.ridge.condition_number) : json("inf")},
+                  {"max_abs_correlation", r.ridge.max_abs_correlation}, {"breaker", r.ridge.breaker}};
+  } else {
+    j["ridge"] = nullptr;
+  }
+  j["check_evaluation"] = r.check_evaluation;
+  j["fidelity"] = r.fidelity;
+  j["misfit_history"] = r.misfit_history;
+  return j;
+}
+
+}  // namespace regocal
