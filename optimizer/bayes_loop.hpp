@@ -69,6 +69,12 @@ struct LoopOptions {
   GpFitOptions gp;
   // Called after every batch; returning false stops the loop ("cancelled").
   std::function<bool(const LoopState&)> progress;
+
+  // True when every field is in its range (gp included); otherwise false, *error names the first
+  // field out of range with its allowed range and value (e.g. "batch_size must be >= 1 (points
+  // per iteration), got 0") and *field its name ("gp.min_length_scale" for a GP option), each when
+  // given. run_bayes_loop calls it and throws ConfigError(field, error): nothing is clamped.
+  bool IsValid(std::string* error, std::string* field = nullptr) const;
 };
 
 struct LoopResult {
@@ -84,6 +90,8 @@ struct LoopResult {
   int iterations = 0;
 };
 
+// Throws std::invalid_argument for an inconsistent problem and ConfigError for options that are
+// not IsValid().
 LoopResult run_bayes_loop(const LoopProblem& problem, const LoopOptions& options);
 
 // Refits one GP per output on the loop's data (used by the loop, and by callers that add data).

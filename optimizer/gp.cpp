@@ -5,7 +5,9 @@
 #include <stdexcept>
 #include <vector>
 
+#include "engine/config/config_reader.hpp"
 #include "optimizer/nlopt_search.hpp"
+#include "optimizer/option_check.hpp"
 #include "optimizer/random.hpp"
 
 namespace regocal {
@@ -157,8 +159,23 @@ void GaussianProcess::condition(const Eigen::MatrixXd& X, const Eigen::VectorXd&
   factorise();
 }
 
+bool GpFitOptions::IsValid(std::string* error, std::string* field) const {
+  OptionCheck check;
+  check.require(restarts >= 0, "restarts", ">= 0 (random starts besides the default one)", restarts);
+  // The hyperparameters are searched in log space between each pair of bounds.
+  const auto bounds = [&check](const char* lower_name, double lower, const char* upper_name, double upper, const char* unit) {
+    check.require(positive().contains(lower), lower_name, std::string("a finite number > 0 (") + unit + ")", lower);
+    check.require(std::isfinite(upper) && upper >= lower, upper_name, std::string("finite and >= ") + lower_name + " (" + unit + ")", upper);
+  };
+  bounds("min_length_scale", min_length_scale, "max_length_scale", max_length_scale, "unit-box units");
+  bounds("min_noise_variance", min_noise_variance, "max_noise_variance", max_noise_variance, "standardised output variance");
+  bounds("min_signal_variance", min_signal_variance, "max_signal_variance", max_signal_variance, "standardised output variance");
+  return check.passed(error, field);
+}
+
 void GaussianProcess::fit(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, const Eigen::VectorXd& noise_floor,
                           const GpFitOptions& o) {
+  if (std::string error, field; !o.IsValid(&error, &field)) throw ConfigError(field, error);
   standardise(X, y, noise_floor);
   const int d = static_cast<int>(lower_.size());
   const int np = d + 2;
@@ -186,7 +203,7 @@ void GaussianProcess::fit(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, co
   SeededRandom rng(o.seed);
   std::vector<double> best_p;
   double best_value = std::numeric_limits<double>::infinity();
-  for (int start = 0; start <= std::max(0, o.restarts); ++start) {
+  for (int start = 0; start <= o.restarts; ++start) {
     std::vector<double> p(np);
     if (start == 0) {
       // Default start: length 0.3 of the box, unit signal, small noise.

@@ -10,6 +10,7 @@
 //    several seeded starts, in log-parameters); Cholesky with escalating jitter.
 #include <Eigen/Dense>
 #include <cstdint>
+#include <string>
 
 namespace regocal {
 
@@ -29,6 +30,11 @@ struct GpFitOptions {
   double max_noise_variance = 1.0;
   double min_signal_variance = 1e-2;
   double max_signal_variance = 1e2;
+
+  // True when every field is in its range (restarts >= 0, each lower bound > 0 and at most its
+  // upper bound); otherwise false with the first bad field named in *error and *field, each when
+  // given. GaussianProcess::fit calls it and throws ConfigError(field, error).
+  bool IsValid(std::string* error, std::string* field = nullptr) const;
 };
 
 struct GpPrediction {
@@ -43,7 +49,8 @@ class GaussianProcess {
   GaussianProcess(Eigen::VectorXd lower, Eigen::VectorXd upper);
 
   // X: n x d inputs (rows), y: n outputs, noise_floor: n known noise variances in output units
-  // (empty = none). Fits the hyperparameters, then conditions on the data.
+  // (empty = none). Fits the hyperparameters, then conditions on the data. Throws ConfigError when
+  // the options are not IsValid().
   void fit(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, const Eigen::VectorXd& noise_floor,
            const GpFitOptions& options);
   // Conditions on (new) data with the current hyperparameters kept (no refit): used for
