@@ -58,6 +58,157 @@ std::map<std::string, json> read_overrides(const FieldReader& root, const std::s
   return out;
 }
 
+// A key of experiment `id`: in its merged config, or else in its canonical form (defaults
+// resolved) when the engine knows the experiment; null when neither has it. `merged` must outlive
+// the pointer.
+const json* find_job_key(const json& merged, const std::map<std::string, json>& canonical, const std::string& id,
+                         const std::string& key) {
+  const json* v = find_config_key(merged, key);
+  auto c = canonical.find(id);
+  if (!v && c != canonical.end()) v = find_config_key(c->second, key);
+  return v;
+}
+
+// Experiments: inline configs or {"config_file": path relative to the job file}.
+void read_experiments(const FieldReader& root, const std::string& base_dir, JobSpec& spec) {
+  FieldReader ex = root.object("experiments");
+  if (ex.keys().empty()) root.fail("experiments", "must name at least one experiment");
+  for (const auto& id : ex.keys()) {
+    FieldReader e = ex.object(id);
+    json config;
+    if (e.has("config_file")) {
+      std::string file = e.text("config_file");
+      e.finish();
+      std::filesystem::path p(file);
+      if (p.is_relative()) p = std::filesystem::path(base_dir) / p;
+      try {
+        config = load_json_file(p.string());
+      } catch (const ConfigError& err) {
+        throw ConfigError(e.path_of("config_file"), err.what());
+      }
+    } else {
+      config = ex.raw(id);
+    }
+    if (!config.is_object() || !config.contains("experiment") || !config["experiment"].is_string()) {
+      throw ConfigError(ex.path_of(id) + ".experiment", "is required (the engine experiment name, a string)");
+    }
+    spec.experiments[id] = config;
+  }
+}
+
+// One {experiment, key} of a parameter: the key must exist and be a number in that experiment's
+// config; a linear parameter takes its reference k0 from the first positive value.
+ParameterKey read_parameter_key(const FieldReader& kr, const JobSpec& spec, const std::map<std::string, json>& canonical,
+                                ParameterSpec& ps) {
+  ParameterKey pk;
+  pk.experiment = kr.text("experiment");
+  pk.key = kr.text("key");
+  kr.finish();
+  if (!spec.experiments.count(pk.experiment)) kr.fail("experiment", "names no experiment of this job ('" + pk.experiment + "')");
+  const json merged = merged_config(spec, pk.experiment);
+  const json* v = find_job_key(merged, canonical, pk.experiment, pk.key);
+  if (!v) {
+    kr.fail("key", "'" + pk.key + "' does not exist in the config of experiment '" + pk.experiment + "'" +
+                       (canonical.count(pk.experiment) ? " (checked against its canonical form)" : ""));
+  }
+  if (!v->is_number()) kr.fail("key", "'" + pk.key + "' is not a number in the config of experiment '" + pk.experiment + "'");
+  if (ps.linear && ps.reference == 0.0 && v->get<double>() > 0.0) ps.reference = v->get<double>();
+  return pk;
+}
+
+// Parameters: names unique, bounds ordered, keys that exist; a linear parameter's reference k0.
+void read_parameters(const FieldReader& root, JobSpec& spec, const std::map<std::string, json>& canonical) {
+  std::set<std::string> names;
+  for (const FieldReader& p : root.objects("parameters", "parameter objects", 1)) {
+    ParameterSpec ps;
+    ps.name = p.text("name");
+    if (!names.insert(ps.name).second) p.fail("name", "parameter '" + ps.name + "' is defined twice");
+    ps.unit = p.text("unit");
+    auto b = p.numbers("bounds", Range{}, 2, 2);
+    if (!(b[1] > b[0])) {
+      p.fail("bounds", "must be [lower, upper] with lower < upper; got [" + std::to_string(b[0]) + ", " + std::to_string(b[1]) + "]");
+    }
+    ps.lower = b[0];
+    ps.upper = b[1];
+    ps.log_scale = p.boolean("log_scale", false);
+    if (ps.log_scale && !(ps.lower > 0.0)) p.fail("bounds", "log_scale needs positive bounds");
+    ps.linear = p.text("solve", {"search", "linear"}, "search") == "linear";
+    for (const FieldReader& kr : p.objects("keys", "{experiment, key}", 1)) ps.keys.push_back(read_parameter_key(kr, spec, canonical, ps));
+    if (ps.linear && !(ps.reference > 0.0)) {
+      // The base config does not set a usable value: run at the geometric (or arithmetic) centre.
+      ps.reference = ps.lower > 0.0 ? std::sqrt(ps.lower * ps.upper) : 0.5 * (ps.lower + ps.upper);
+      if (ps.reference == 0.0) p.fail("bounds", "a linear parameter needs a non-zero reference value inside its bounds");
+    }
+    p.finish();
+    spec.parameters.push_back(ps);
+  }
+}
+
+TargetSpec read_target(const FieldReader& t, const JobSpec& spec) {
+  TargetSpec ts;
+  ts.experiment = t.text("experiment");
+  if (!spec.experiments.count(ts.experiment)) {
+    t.fail("experiment", "names no experiment of this job ('" + ts.experiment + "'); experiments are the keys of 'experiments'");
+  }
+  ts.field = t.text("field");
+  if (ts.field.empty()) t.fail("field", "must be a dotted path into the result, e.g. 'angles_deg.h_over_r'");
+  ts.value = t.number("value", Range{});
+  ts.sigma = t.number("sigma", positive());
+  ts.unit = t.text("unit");
+  ts.noise_sd = t.number("noise_sd", at_least(0.0), 0.0);
+  if (t.has("depends_linearly_on")) {
+    ts.depends_linearly_on = t.text("depends_linearly_on");
+    auto it = std::find_if(spec.parameters.begin(), spec.parameters.end(),
+                           [&](const ParameterSpec& p) { return p.name == ts.depends_linearly_on; });
+    if (it == spec.parameters.end() || !it->linear) {
+      t.fail("depends_linearly_on", "must name a parameter with \"solve\": \"linear\"; got '" + ts.depends_linearly_on + "'");
+    }
+    bool sets = std::any_of(it->keys.begin(), it->keys.end(), [&](const ParameterKey& k) { return k.experiment == ts.experiment; });
+    if (!sets) t.fail("depends_linearly_on", "parameter '" + ts.depends_linearly_on + "' sets no key of experiment '" + ts.experiment + "'");
+  }
+  t.finish();
+  return ts;
+}
+
+// Targets: names unique, experiments of the job, a linear dependence only on a linear parameter
+// that sets a key of the target's experiment.
+void read_targets(const FieldReader& root, JobSpec& spec) {
+  std::set<std::string> names;
+  for (const FieldReader& t : root.objects("targets", "target objects", 1)) {
+    const std::string name = t.text("name");
+    if (!names.insert(name).second) t.fail("name", "target '" + name + "' is defined twice");
+    TargetSpec ts = read_target(t, spec);
+    ts.name = name;
+    spec.targets.push_back(ts);
+  }
+}
+
+// A linear parameter is solved from the targets that depend on it: it needs at least one.
+void require_linear_targets(const JobSpec& spec) {
+  for (size_t i = 0; i < spec.parameters.size(); ++i) {
+    const auto& p = spec.parameters[i];
+    if (!p.linear) continue;
+    bool used = std::any_of(spec.targets.begin(), spec.targets.end(), [&](const TargetSpec& t) { return t.depends_linearly_on == p.name; });
+    if (!used) throw ConfigError("parameters[" + std::to_string(i) + "].solve", "a linear parameter needs at least one target with depends_linearly_on = '" + p.name + "'");
+  }
+}
+
+// Budget, seeds and batch size; with noise seeds, the seed key must exist in every run experiment.
+void read_run_settings(const FieldReader& root, JobSpec& spec, const std::map<std::string, json>& canonical) {
+  spec.budget = static_cast<int>(root.integer("budget", 1, 100000, 30));
+  spec.seed = static_cast<unsigned long>(root.integer("seed", 0, 2147483647, 1));
+  spec.noise_seeds = static_cast<int>(root.integer("noise_seeds", 0, 100, 0));
+  if (root.has("noise_seed_key")) spec.noise_seed_key = root.text("noise_seed_key");
+  spec.batch_size = static_cast<int>(root.integer("batch_size", 1, 256, 1));
+  if (spec.noise_seeds == 0) return;
+  for (const auto& id : target_experiments(spec)) {
+    const json merged = merged_config(spec, id);
+    if (!find_job_key(merged, canonical, id, spec.noise_seed_key)) {
+      root.fail("noise_seed_key", "'" + spec.noise_seed_key + "' does not exist in the config of experiment '" + id + "', so other seeds cannot be run");
+    }
+  }
+}
+
 }  // namespace
 
 const json* find_result_field(const json& result, const std::string& dotted) {
@@ -91,32 +242,7 @@ JobSpec parse_job_spec(const json& spec_json, const std::string& base_dir, const
   spec.name = root.text("name");
   spec.simulant = root.text("simulant");
 
-  // Experiments: inline configs or {"config_file": path relative to the job file}.
-  {
-    FieldReader ex = root.object("experiments");
-    if (ex.keys().empty()) root.fail("experiments", "must name at least one experiment");
-    for (const auto& id : ex.keys()) {
-      FieldReader e = ex.object(id);
-      json config;
-      if (e.has("config_file")) {
-        std::string file = e.text("config_file");
-        e.finish();
-        std::filesystem::path p(file);
-        if (p.is_relative()) p = std::filesystem::path(base_dir) / p;
-        try {
-          config = load_json_file(p.string());
-        } catch (const ConfigError& err) {
-          throw ConfigError(e.path_of("config_file"), err.what());
-        }
-      } else {
-        config = ex.raw(id);
-      }
-      if (!config.is_object() || !config.contains("experiment") || !config["experiment"].is_string()) {
-        throw ConfigError(ex.path_of(id) + ".experiment", "is required (the engine experiment name, a string)");
-      }
-      spec.experiments[id] = config;
-    }
-  }
+  read_experiments(root, base_dir, spec);
   spec.fixed = read_overrides(root, "fixed", spec);
   spec.fidelity = read_overrides(root, "fidelity", spec);
 
@@ -137,105 +263,10 @@ JobSpec parse_job_spec(const json& spec_json, const std::string& base_dir, const
     }
   }
 
-  // Parameters.
-  {
-    std::set<std::string> names;
-    for (const FieldReader& p : root.objects("parameters", "parameter objects", 1)) {
-      ParameterSpec ps;
-      ps.name = p.text("name");
-      if (!names.insert(ps.name).second) p.fail("name", "parameter '" + ps.name + "' is defined twice");
-      ps.unit = p.text("unit");
-      auto b = p.numbers("bounds", Range{}, 2, 2);
-      if (!(b[1] > b[0])) {
-        p.fail("bounds", "must be [lower, upper] with lower < upper; got [" + std::to_string(b[0]) + ", " + std::to_string(b[1]) + "]");
-      }
-      ps.lower = b[0];
-      ps.upper = b[1];
-      ps.log_scale = p.boolean("log_scale", false);
-      if (ps.log_scale && !(ps.lower > 0.0)) p.fail("bounds", "log_scale needs positive bounds");
-      ps.linear = p.text("solve", {"search", "linear"}, "search") == "linear";
-      for (const FieldReader& kr : p.objects("keys", "{experiment, key}", 1)) {
-        ParameterKey pk;
-        pk.experiment = kr.text("experiment");
-        pk.key = kr.text("key");
-        kr.finish();
-        if (!spec.experiments.count(pk.experiment)) kr.fail("experiment", "names no experiment of this job ('" + pk.experiment + "')");
-        const json merged = merged_config(spec, pk.experiment);
-        bool exists = find_config_key(merged, pk.key) != nullptr;
-        auto c = canonical.find(pk.experiment);
-        if (c != canonical.end()) exists = exists || find_config_key(c->second, pk.key) != nullptr;
-        if (!exists) {
-          kr.fail("key", "'" + pk.key + "' does not exist in the config of experiment '" + pk.experiment + "'" +
-                             (c != canonical.end() ? " (checked against its canonical form)" : ""));
-        }
-        const json* v = find_config_key(merged, pk.key);
-        if (!v && c != canonical.end()) v = find_config_key(c->second, pk.key);
-        if (v && !v->is_number()) kr.fail("key", "'" + pk.key + "' is not a number in the config of experiment '" + pk.experiment + "'");
-        if (ps.linear && ps.reference == 0.0 && v && v->get<double>() > 0.0) ps.reference = v->get<double>();
-        ps.keys.push_back(pk);
-      }
-      if (ps.linear && !(ps.reference > 0.0)) {
-        // The base config does not set a usable value: run at the geometric (or arithmetic) centre.
-        ps.reference = ps.lower > 0.0 ? std::sqrt(ps.lower * ps.upper) : 0.5 * (ps.lower + ps.upper);
-        if (ps.reference == 0.0) p.fail("bounds", "a linear parameter needs a non-zero reference value inside its bounds");
-      }
-      p.finish();
-      spec.parameters.push_back(ps);
-    }
-  }
-
-  // Targets.
-  {
-    std::set<std::string> names;
-    for (const FieldReader& t : root.objects("targets", "target objects", 1)) {
-      TargetSpec ts;
-      ts.name = t.text("name");
-      if (!names.insert(ts.name).second) t.fail("name", "target '" + ts.name + "' is defined twice");
-      ts.experiment = t.text("experiment");
-      if (!spec.experiments.count(ts.experiment)) {
-        t.fail("experiment", "names no experiment of this job ('" + ts.experiment + "'); experiments are the keys of 'experiments'");
-      }
-      ts.field = t.text("field");
-      if (ts.field.empty()) t.fail("field", "must be a dotted path into the result, e.g. 'angles_deg.h_over_r'");
-      ts.value = t.number("value", Range{});
-      ts.sigma = t.number("sigma", positive());
-      ts.unit = t.text("unit");
-      ts.noise_sd = t.number("noise_sd", at_least(0.0), 0.0);
-      if (t.has("depends_linearly_on")) {
-        ts.depends_linearly_on = t.text("depends_linearly_on");
-        auto it = std::find_if(spec.parameters.begin(), spec.parameters.end(),
-                               [&](const ParameterSpec& p) { return p.name == ts.depends_linearly_on; });
-        if (it == spec.parameters.end() || !it->linear) {
-          t.fail("depends_linearly_on", "must name a parameter with \"solve\": \"linear\"; got '" + ts.depends_linearly_on + "'");
-        }
-        bool sets = std::any_of(it->keys.begin(), it->keys.end(), [&](const ParameterKey& k) { return k.experiment == ts.experiment; });
-        if (!sets) t.fail("depends_linearly_on", "parameter '" + ts.depends_linearly_on + "' sets no key of experiment '" + ts.experiment + "'");
-      }
-      t.finish();
-      spec.targets.push_back(ts);
-    }
-  }
-  for (size_t i = 0; i < spec.parameters.size(); ++i) {
-    const auto& p = spec.parameters[i];
-    if (!p.linear) continue;
-    bool used = std::any_of(spec.targets.begin(), spec.targets.end(), [&](const TargetSpec& t) { return t.depends_linearly_on == p.name; });
-    if (!used) throw ConfigError("parameters[" + std::to_string(i) + "].solve", "a linear parameter needs at least one target with depends_linearly_on = '" + p.name + "'");
-  }
-
-  spec.budget = static_cast<int>(root.integer("budget", 1, 100000, 30));
-  spec.seed = static_cast<unsigned long>(root.integer("seed", 0, 2147483647, 1));
-  spec.noise_seeds = static_cast<int>(root.integer("noise_seeds", 0, 100, 0));
-  if (root.has("noise_seed_key")) spec.noise_seed_key = root.text("noise_seed_key");
-  spec.batch_size = static_cast<int>(root.integer("batch_size", 1, 256, 1));
-  if (spec.noise_seeds > 0) {
-    for (const auto& id : target_experiments(spec)) {
-      json merged = merged_config(spec, id);
-      bool exists = find_config_key(merged, spec.noise_seed_key) != nullptr;
-      auto c = canonical.find(id);
-      if (c != canonical.end()) exists = exists || find_config_key(c->second, spec.noise_seed_key) != nullptr;
-      if (!exists) root.fail("noise_seed_key", "'" + spec.noise_seed_key + "' does not exist in the config of experiment '" + id + "', so other seeds cannot be run");
-    }
-  }
+  read_parameters(root, spec, canonical);
+  read_targets(root, spec);
+  require_linear_targets(spec);
+  read_run_settings(root, spec, canonical);
   root.finish();
   return spec;
 }
