@@ -1,0 +1,148 @@
+#pragma once
+// The state and stages of one diagnosis run (diagnose() in diagnosis.hpp). Private to
+// optimizer/diagnosis/: the stages live in diagnosis.cpp (1-5: incumbent, seeds and gap map,
+// Jacobians, signatures, verdicts), diagnosis_selection.cpp (6: greedy forward selection) and
+// diagnosis_transfer.cpp (7-8: held-out and transfer shrinkage); the numerics every stage uses
+// (predictions, whitening, refits, polish) in diagnosis_fit.cpp, the gap map in diagnosis_gap_map.cpp.
+#include <Eigen/Dense>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "optimizer/calibration.hpp"
+#include "optimizer/diagnosis/diagnosis.hpp"
+#include "optimizer/diagnosis/effect_layer.hpp"
+#include "optimizer/diagnosis/gap_statistics.hpp"
+
+namespace regocal::detail {
+
+constexpr double kGroupAlpha = 0.0027;  // two-sided 3-sigma level, Bonferroni-divided by the group count
+constexpr double kConfounded = 0.9;     // absorbed fraction above which an effect is confounded on this data
+
+struct Prediction {
+  Eigen::VectorXd mean, sd;                          // over seeds, per target (job + probe targets)
+  std::map<std::string, std::vector<json>> results;  // experiment -> result per seed
+};
+
+struct FitOutcome {
+  std::vector<double> theta;
+  EffectValues effects;
+  std::vector<FittedValue> effect_fits, base_fits;
+  Prediction prediction;
+  Eigen::VectorXd z;
+  double chi2 = 0;
+};
+
+// An observation-effect parameter (profiled on stored results, no DEM run): parameter k of `effect`.
+struct ObsSlot {
+  std::string effect;
+  size_t k;
+  const EffectParameter* p;
+};
+
+// An effect's signature at the incumbent and its projected score test.
+struct Signature {
+  Eigen::MatrixXd J;  // d(whitened prediction) / d(unit amplitude), all rows (targets + probes)
+  ScoreTest test;
+  std::vector<double> shape_values;
+  std::vector<size_t> amplitudes;         // the effect parameters of J's columns
+  std::vector<double> unit_steps, steps;  // their finite-difference steps: unit coordinates, physical
+};
+
+// The current model of the greedy selection and what its acceptance needs.
+struct Selection {
+  std::vector<std::string> current;  // accepted effects, in order
+  double chi2 = 0;                   // of the current model over all targets
+  int parameters = 0;                // base parameters + accepted effect parameters
+  Eigen::VectorXd z;                 // its whitened residuals
+  std::vector<FittedValue> final_parameters;
+  // Held-out fits of the current model (recomputed after each acceptance); a held-out refit that
+  // blew up leaves NaN and its message.
+  std::map<std::string, double> holdout_chi2;
+  std::map<std::string, std::string> holdout_stopped;
+};
+
+class Diagnosis {
+ public:
+  Diagnosis(const DiagnosisSpec& spec, Evaluator& evaluator, const DiagnosisOptions& options);
+
+  DiagnosisReport run();
+
+ private:
+  // A point of a fit: base parameters, effect values, its prediction and chi-square over the fit rows.
+  struct Point {
+    std::vector<double> theta;
+    EffectValues values;
+    Prediction pred;
+    double chi2 = 0;
+  };
+
+  // Stages of run(), in order (diagnosis.cpp).
+  void find_incumbent(DiagnosisReport& rep);
+  void seed_incumbent(DiagnosisReport& rep);
+  void base_jacobian();
+  void incumbent_stderrs(DiagnosisReport& rep) const;
+  void consistency_checks(DiagnosisReport& rep) const;
+  Signature signature_of(const Effect& eff);
+  void effect_signatures();
+  EffectVerdict verdict_of(size_t e) const;
+  void distinguishability(DiagnosisReport& rep) const;
+  // Stage 6 (diagnosis_selection.cpp).
+  std::vector<size_t> refit_candidates(DiagnosisReport& rep) const;
+  void select_effects(DiagnosisReport& rep);
+  // Refits the current model plus the candidate and judges it; true when it passes every criterion.
+  bool try_candidate(EffectVerdict& v, Selection& s, FitOutcome& fit);
+  bool groups_ok(const Eigen::VectorXd& z_before, const Eigen::VectorXd& z_after, std::string& worse) const;
+  void judge_heldout(EffectVerdict& v, Selection& s, const std::vector<std::string>& with, std::string& heldout_stopped);
+  void accept(EffectVerdict& v, int step, const FitOutcome& fit, Selection& s);
+  // Stages 7-8 (diagnosis_transfer.cpp).
+  double holdout_chi2(const std::vector<std::string>& effects, const HoldoutSpec& h, Eigen::VectorXd* mean, std::string* stopped = nullptr);
+  HoldoutResult holdout(const HoldoutSpec& h, const std::vector<std::string>& selected);
+  HoldoutResult transfer(const TransferSpec& t, const std::vector<double>& theta);
+  // Absolute errors per predicted target and their RMSE (physical units), base against effect model.
+  void summarise_errors(HoldoutResult& hr, const std::vector<size_t>& rows, const Eigen::VectorXd& mb, const Eigen::VectorXd& me) const;
+
+  // Numerics (diagnosis_fit.cpp).
+  static std::vector<ObsTarget> obs_targets(const DiagnosisSpec& spec);
+  void progress(const std::string& stage, const std::string& message);
+  json diag_block(const std::string& id, const EffectValues& values) const;
+  CalibrationOptions calibration_options() const;
+  // DEM means over the seeds (same seeds for every variant: common random numbers).
+  Prediction predict(const std::vector<double>& theta, const EffectValues& values);
+  // Target values (job targets then probes) from stored results, for other observation effects.
+  Eigen::VectorXd observe_all(const Prediction& p, const EffectValues& values, Eigen::VectorXd* sd = nullptr) const;
+  Eigen::VectorXd sigma_total(size_t rows) const;
+  Eigen::VectorXd whiten(const Eigen::VectorXd& mean) const;
+  Eigen::VectorXd residual(const Prediction& p, const EffectValues& values, const std::vector<size_t>& rows) const;
+  std::vector<ObsSlot> obs_slots(const std::vector<std::string>& effects) const;
+  void profile_observation(Point& q, const std::vector<std::string>& effects, const std::vector<size_t>& rows) const;
+  void polish(Point& q, const std::vector<std::string>& effects, const std::vector<size_t>& rows);
+  FitOutcome refit(const std::vector<std::string>& effects, const std::vector<size_t>& fit_targets, const std::string& stage);
+  std::vector<size_t> indices(const std::vector<std::string>& names) const;
+  double chi2_of(const Eigen::VectorXd& z, const std::vector<size_t>& rows) const;
+  std::vector<size_t> all_targets() const;
+  // The gap map of a prediction with dof_params fitted parameters (diagnosis_gap_map.cpp).
+  GapMap gap_map(const Prediction& p, int dof_params) const;
+
+  const DiagnosisSpec& spec_;
+  const DiagnosisOptions& options_;
+  EffectLayer layer_;
+  size_t n_ = 0;      // job targets
+  size_t m_ = 0;      // job targets + probes
+  int searched_ = 0;  // base parameters
+  Eigen::VectorXd measured_, sigma_meas_, seed_sd_, sigma_sur_, sig_;
+  std::vector<long> seeds_;
+  // The incumbent and what stages 2-5 measured there.
+  std::vector<double> theta_;
+  Prediction base_;
+  Eigen::VectorXd sig_all_;  // sigma_total of every row (targets + probes)
+  Eigen::VectorXd z_;        // whitened residuals of the base model
+  Eigen::MatrixXd jt_;       // base-parameter Jacobian, whitened, unit coordinates (all rows)
+  std::vector<Signature> sigs_;
+  // The current model of the greedy selection (the warm start of every refit: the new effect at its null).
+  std::vector<double> cur_theta_;
+  EffectValues cur_values_;
+  Prediction cur_pred_;
+};
+
+}  // namespace regocal::detail
