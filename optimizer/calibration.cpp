@@ -248,12 +248,7 @@ void estimate_parameters(const JobSpec& spec, const CalibrationProblem& pb, cons
   if (d > 0) cov_phys = scale.asDiagonal() * opt.covariance_unit * scale.asDiagonal();
   for (size_t i = 0; i < spec.parameters.size(); ++i) {
     const auto& p = spec.parameters[i];
-    ParameterEstimate e;
-    e.name = p.name;
-    e.unit = p.unit;
-    e.lower = p.lower;
-    e.upper = p.upper;
-    e.linear = p.linear;
+    ParameterEstimate e{.name = p.name, .unit = p.unit, .lower = p.lower, .upper = p.upper, .linear = p.linear};
     if (p.linear) {
       size_t k = static_cast<size_t>(std::find(linear_params.begin(), linear_params.end(), static_cast<int>(i)) - linear_params.begin());
       e.value = linear_solutions[k].value;
@@ -310,14 +305,8 @@ void compare_residuals(const JobSpec& spec, const CalibrationProblem& pb, const 
     const auto& t = spec.targets[static_cast<size_t>(j)];
     int l = pb.misfit.linear_of[static_cast<size_t>(j)];
     double a = l >= 0 ? alpha_final[static_cast<size_t>(l)] : 1.0;
-    TargetResidual r;
-    r.name = t.name;
-    r.experiment = t.experiment;
-    r.field = t.field;
-    r.unit = t.unit;
-    r.measured = t.value;
-    r.sigma = t.sigma;
-    r.noise_sd = std::sqrt(opt.noise_variance(j));
+    TargetResidual r{.name = t.name, .experiment = t.experiment, .field = t.field, .unit = t.unit, .measured = t.value, .sigma = t.sigma,
+                     .noise_sd = std::sqrt(opt.noise_variance(j))};
     if (pb.d > 0) {
       auto p = opt.gps[static_cast<size_t>(j)].predict(opt.u_opt);
       r.surrogate = a * p.mean;

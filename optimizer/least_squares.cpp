@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include "optimizer/ceres_options.hpp"
+
 namespace regocal {
 
 namespace {
@@ -52,16 +54,8 @@ LeastSquaresFit fit_least_squares(const ResidualModel& model, const Eigen::Vecto
   po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
   ceres::Problem problem(po);
   problem.AddResidualBlock(new ModelCost(model), nullptr, x.data());
-  for (int k = 0; k < n; ++k) {
-    problem.SetParameterLowerBound(x.data(), k, lower(k));
-    problem.SetParameterUpperBound(x.data(), k, upper(k));
-  }
-  ceres::Solver::Options so;
-  so.linear_solver_type = ceres::DENSE_QR;
-  so.max_num_iterations = 200;
-  so.function_tolerance = 1e-12;
-  so.gradient_tolerance = 1e-12;
-  so.parameter_tolerance = 1e-12;
+  for (int k = 0; k < n; ++k) set_parameter_bounds(problem, x.data(), k, lower(k), upper(k));
+  ceres::Solver::Options so = dense_qr_options(200, 1e-12);
   so.logging_type = ceres::SILENT;
   so.minimizer_progress_to_stdout = false;
   ceres::Solver::Summary summary;

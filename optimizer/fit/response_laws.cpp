@@ -8,6 +8,8 @@
 #include <set>
 #include <stdexcept>
 
+#include "optimizer/ceres_options.hpp"
+
 namespace regocal {
 
 namespace {
@@ -53,16 +55,8 @@ LawFit solve(const std::vector<double>& x, const std::vector<double>& y, double*
   for (size_t i = 0; i < x.size(); ++i) {
     problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Functor, 1, P>(new Functor{x[i], y[i]}), nullptr, params);
   }
-  for (const auto& b : bounds) {
-    problem.SetParameterLowerBound(params, b.first, b.second.first);
-    problem.SetParameterUpperBound(params, b.first, b.second.second);
-  }
-  ceres::Solver::Options options;
-  options.linear_solver_type = ceres::DENSE_QR;
-  options.max_num_iterations = 500;
-  options.function_tolerance = 1e-14;
-  options.parameter_tolerance = 1e-14;
-  options.gradient_tolerance = 1e-14;
+  for (const auto& b : bounds) set_parameter_bounds(problem, params, b.first, b.second.first, b.second.second);
+  const ceres::Solver::Options options = dense_qr_options(500, 1e-14);
   ceres::Solver::Summary summary;
   ceres::Solve(options, &problem, &summary);
   *final_cost = summary.final_cost;
