@@ -6,12 +6,11 @@
 #include <filesystem>
 #include <iostream>
 
-#include "db/cached_evaluator.hpp"
-#include "db/database.hpp"
 #include "engine/io/svg_plot.hpp"
 #include "optimizer/calibration.hpp"
 #include "optimizer/calibration_plots.hpp"
 #include "service/cli/command.hpp"
+#include "service/common/cached_engine.hpp"
 #include "service/common/run_output.hpp"
 
 namespace regocal::cli {
@@ -31,34 +30,25 @@ std::string duration_text(double s) {
 
 int calibrate_command(const Args& args) {
   ArgParser p(args);
-  auto db_path = p.option("db");
-  auto out_dir = p.option("out");
-  int threads = p.integer_option("threads", 0, 0, 256);
-  auto pos = p.positionals();
-  if (pos.size() != 1) throw UsageError("expected exactly one JOB.json");
-  if (!db_path) throw UsageError("--db FILE is required");
-  if (!out_dir) throw UsageError("--out DIR is required");
-
-  JobSpec spec = load_job_spec(pos[0]);
-  ensure_directory(*out_dir);
-  Database db(*db_path);
-  EngineEvaluator engine;
-  CachedEvaluator cached(db, engine);
+  const CachedJobArgs a = read_cached_job_args(p, "JOB.json");
+  JobSpec spec = load_job_spec(a.job);
+  ensure_directory(a.out);
+  CachedEngine cache(a.db);
 
   CalibrationOptions options;
-  options.threads = threads;
+  options.threads = a.threads;
   options.progress = [](const CalibrationProgress& pr) {
     std::cerr << "\reval " << pr.evaluations << "/" << pr.budget << " (" << pr.cached << " cached), best misfit "
               << (std::isfinite(pr.best_misfit) ? std::to_string(pr.best_misfit) : std::string("-")) << ", est. time left "
               << duration_text(pr.seconds_left) << " [" << pr.stage << "]   " << std::flush;
   };
-  CalibrationResult result = calibrate(spec, cached, options);
+  CalibrationResult result = calibrate(spec, cache.evaluator(), options);
   std::cerr << "\n";
 
   json j = to_json(result);
-  auto plots = write_calibration_plots(result, spec, *out_dir);
+  auto plots = write_calibration_plots(result, spec, a.out);
   j["plots"] = plots;
-  const std::string result_path = (std::filesystem::path(*out_dir) / "result.json").string();
+  const std::string result_path = (std::filesystem::path(a.out) / "result.json").string();
   write_json_file(result_path, j);
 
   std::cout << "calibration '" << spec.name << "': " << result.stop_reason << ", misfit " << result.misfit << " (threshold "

@@ -5,13 +5,12 @@
 #include <cmath>
 #include <fstream>
 #include <iostream>
-#include <memory>
+#include <optional>
 #include <sstream>
 
-#include "db/cached_evaluator.hpp"
-#include "db/database.hpp"
 #include "engine/evaluator/evaluator.hpp"
 #include "service/cli/command.hpp"
+#include "service/common/cached_engine.hpp"
 #include "service/common/run_output.hpp"
 #include "optimizer/fit/response_laws.hpp"
 #include "service/common/sweep.hpp"
@@ -28,18 +27,16 @@ int sweep(const Args& args) {
   auto db_path = a.option("db");
   auto sets = a.options("set");
   const int jobs = a.integer_option("jobs", 1, 1, 64);
-  const int threads = a.integer_option("threads", 0, 0, 256);
-  auto pos = a.positionals();
-  if (pos.size() != 1) throw UsageError("expected exactly one CONFIG.json");
-  if (!out) throw UsageError("--out DIR is required");
-  if (!param) throw UsageError("--param dotted.key is required");
-  if (!values) throw UsageError("--values a,b,c is required");
-
+  const int threads = a.threads();
+  const std::string config_path = a.single_positional("CONFIG.json");
+  const std::string out_dir = required(out, "--out DIR is required");
   SweepSpec spec;
-  spec.base_config = load_json_file(pos[0]);
+  spec.param = required(param, "--param dotted.key is required");
+  const std::string value_list = required(values, "--values a,b,c is required");
+
+  spec.base_config = load_json_file(config_path);
   for (const auto& s : sets) apply_override(spec.base_config, s);
-  spec.param = *param;
-  spec.values = parse_value_list(*values);
+  spec.values = parse_value_list(value_list);
   if (seeds) {
     for (const auto& s : parse_value_list(*seeds)) {
       if (!s.is_number_integer()) throw UsageError("--seeds must be integers, got '" + s.dump() + "'");
@@ -48,27 +45,24 @@ int sweep(const Args& args) {
   }
   spec.jobs = jobs;
   spec.threads = threads;
-  spec.out_dir = *out;
+  spec.out_dir = out_dir;
   plan_sweep(spec);  // validate every point before creating anything
-  ensure_directory(*out);
+  ensure_directory(out_dir);
 
   RunContext ctx;
   ctx.threads = threads;
   ctx.progress = terminal_progress();
   EngineEvaluator engine;
-  std::unique_ptr<Database> db;
-  std::unique_ptr<CachedEvaluator> cached;
+  std::optional<CachedEngine> cache;
   Evaluator* evaluator = &engine;
   if (db_path) {
-    db = std::make_unique<Database>(*db_path);
-    cached = std::make_unique<CachedEvaluator>(*db, engine);
-    evaluator = cached.get();
+    evaluator = &cache.emplace(*db_path).evaluator();
     spec.use_batch = jobs > 1;  // the cache splits threads among its own workers
   }
   std::vector<SweepPoint> points = run_sweep(spec, *evaluator, ctx);
   std::cerr << "\n";
-  write_sweep_csv(*out + "/sweep.csv", spec, points);
-  write_sweep_svgs(*out, spec, points);
+  write_sweep_csv(out_dir + "/sweep.csv", spec, points);
+  write_sweep_svgs(out_dir, spec, points);
   int failed = 0;
   for (const auto& p : points) {
     const json angles = p.result.is_object() ? p.result.value("angles_deg", json::object()) : json::object();
@@ -81,7 +75,7 @@ int sweep(const Args& args) {
     std::cout << "  h_over_r " << angles.value("h_over_r", 0.0) << " deg  bottom " << angles.value("bottom", 0.0)
               << " deg  wall " << p.result.value("wall_s", 0.0) << " s" << (p.cached ? "  (cached)" : "") << "\n";
   }
-  std::cout << "wrote " << *out << "/sweep.csv and " << *out << "/angle_*.svg\n";
+  std::cout << "wrote " << out_dir << "/sweep.csv and " << out_dir << "/angle_*.svg\n";
   return failed ? 1 : 0;
 }
 
@@ -97,11 +91,10 @@ int fit_law(const Args& args) {
   auto out = a.option("out");
   // h/r is defined on heaps the band operators reject (too flat for a bottom band): allow them.
   const bool include_invalid = a.flag("include-invalid");
-  auto pos = a.positionals();
-  if (pos.size() != 1) throw UsageError("expected exactly one SWEEP.csv");
+  const std::string csv_path = a.single_positional("SWEEP.csv");
   if (law != "logistic" && law != "linear") throw UsageError("--law must be logistic or linear");
-  std::ifstream in(pos[0]);
-  if (!in) throw std::runtime_error("cannot open " + pos[0]);
+  std::ifstream in(csv_path);
+  if (!in) throw std::runtime_error("cannot open " + csv_path);
   std::string line;
   std::getline(in, line);
   std::vector<std::string> header;
@@ -115,7 +108,7 @@ int fit_law(const Args& args) {
     if (header[i] == "angle_" + angle + "_deg") col = static_cast<int>(i);
     if (header[i] == "valid") valid_col = static_cast<int>(i);
   }
-  if (col < 0) throw UsageError("no column angle_" + angle + "_deg in " + pos[0]);
+  if (col < 0) throw UsageError("no column angle_" + angle + "_deg in " + csv_path);
   std::vector<double> x, y;
   int skipped = 0;
   while (std::getline(in, line)) {

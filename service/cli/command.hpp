@@ -38,12 +38,31 @@ class ArgParser {
   std::vector<std::string> options(const std::string& name);  // repeatable (--set a=1 --set b=2)
   bool flag(const std::string& name);
   int integer_option(const std::string& name, int fallback, int lo, int hi);
+  // --threads N of a command that runs the engine: 0 (all cores, the default) to 256.
+  int threads();
   // The remaining positional arguments; throws UsageError if any unknown --option is left.
   std::vector<std::string> positionals();
+  // The one positional argument of a command (read after every option); UsageError "expected
+  // exactly one <what>" otherwise.
+  std::string single_positional(const std::string& what);
 
  private:
   std::vector<std::string> args_;
   std::vector<bool> used_;
 };
+
+// The value of an option a command cannot run without; UsageError `message` when it is absent.
+std::string required(const std::optional<std::string>& value, const std::string& message);
+
+// JOB --db FILE --out DIR [--threads N]: a command that runs a job through the run cache.
+struct CachedJobArgs {
+  std::string job, db, out;
+  int threads = 0;
+};
+
+// Reads --db, --out and --threads, then the command's own options (`own`, which must read every
+// other option: the positional comes last), then the one positional `job_name`; --db and --out are
+// required.
+CachedJobArgs read_cached_job_args(ArgParser& p, const std::string& job_name, const std::function<void()>& own = {});
 
 }  // namespace regocal::cli

@@ -76,6 +76,31 @@ int ArgParser::integer_option(const std::string& name, int fallback, int lo, int
   }
 }
 
+int ArgParser::threads() { return integer_option("threads", 0, 0, 256); }
+
+std::string ArgParser::single_positional(const std::string& what) {
+  auto pos = positionals();
+  if (pos.size() != 1) throw UsageError("expected exactly one " + what);
+  return pos[0];
+}
+
+std::string required(const std::optional<std::string>& value, const std::string& message) {
+  if (!value) throw UsageError(message);
+  return *value;
+}
+
+CachedJobArgs read_cached_job_args(ArgParser& p, const std::string& job_name, const std::function<void()>& own) {
+  auto db = p.option("db");
+  auto out = p.option("out");
+  CachedJobArgs a;
+  a.threads = p.threads();
+  if (own) own();
+  a.job = p.single_positional(job_name);
+  a.db = required(db, "--db FILE is required");
+  a.out = required(out, "--out DIR is required");
+  return a;
+}
+
 std::vector<std::string> ArgParser::positionals() {
   std::vector<std::string> out;
   for (size_t i = 0; i < args_.size(); ++i) {
