@@ -9,19 +9,32 @@
 namespace regocal::cli {
 namespace {
 
-int simulate(const Args& args) {
+struct SimulateArgs {
+  std::string config_path, out;
+  std::vector<std::string> sets;  // dotted.key=value overrides, in order
+  int threads = 0;
+};
+
+SimulateArgs read_simulate_args(const Args& args) {
   ArgParser a(args);
   auto out_dir = a.option("out");
-  auto sets = a.options("set");
-  const int threads = a.threads();
-  const std::string config_path = a.single_positional("CONFIG.json");
-  const std::string out = required(out_dir, "--out DIR is required");
-  json config = load_json_file(config_path);
-  for (const auto& s : sets) apply_override(config, s);
+  SimulateArgs r;
+  r.sets = a.options("set");
+  r.threads = a.threads();
+  r.config_path = a.single_positional("CONFIG.json");
+  r.out = required(out_dir, "--out DIR is required");
+  return r;
+}
+
+int simulate(const Args& args) {
+  const SimulateArgs r = read_simulate_args(args);
+  const std::string& out = r.out;
+  json config = load_json_file(r.config_path);
+  for (const auto& s : r.sets) apply_override(config, s);
   canonical_form(config);  // validate before creating anything
   ensure_directory(out);
   RunContext ctx;
-  ctx.threads = threads;
+  ctx.threads = r.threads;
   ctx.output_dir = out;
   ctx.progress = terminal_progress();
   EngineEvaluator engine;
