@@ -72,20 +72,11 @@ LoopProblem never_evaluated() {
   return p;
 }
 
-}  // namespace
-
-TEST_CASE("options: the defaults of the loop and the GP fit are valid", "[options]") {
-  std::string error = "untouched", field = "untouched";
-  CHECK(GpFitOptions{}.IsValid(&error, &field));
-  CHECK(LoopOptions{}.IsValid(&error, &field));
-  CHECK(error == "untouched");
-  CHECK(field == "untouched");
-  CHECK(LoopOptions{}.IsValid(nullptr));
-}
-
-TEST_CASE("options: GpFitOptions::IsValid names each field out of range", "[options][gp]") {
-  for (const auto& bad : bad_gp_options()) {
-    GpFitOptions o;
+// Every bad option makes IsValid false, naming the field, its allowed range and the value given.
+template <typename Options>
+void check_each_is_refused(const std::vector<BadOption<Options>>& bad_options) {
+  for (const auto& bad : bad_options) {
+    Options o;
     bad.spoil(o);
     std::string error, field;
     INFO(bad.field);
@@ -98,53 +89,55 @@ TEST_CASE("options: GpFitOptions::IsValid names each field out of range", "[opti
   }
 }
 
+// Every bad option makes `use` throw a ConfigError naming the field and its range.
+template <typename Options>
+void check_each_throws(const std::vector<BadOption<Options>>& bad_options, const std::function<void(const Options&)>& use) {
+  for (const auto& bad : bad_options) {
+    Options o;
+    bad.spoil(o);
+    INFO(bad.field);
+    try {
+      use(o);
+      FAIL("no ConfigError");
+    } catch (const ConfigError& e) {
+      CHECK(e.field() == bad.field);
+      CHECK(std::string(e.what()).find(bad.range_words) != std::string::npos);
+    }
+  }
+}
+
+}  // namespace
+
+TEST_CASE("options: the defaults of the loop and the GP fit are valid", "[options]") {
+  std::string error = "untouched", field = "untouched";
+  CHECK(GpFitOptions{}.IsValid(&error, &field));
+  CHECK(LoopOptions{}.IsValid(&error, &field));
+  CHECK(error == "untouched");
+  CHECK(field == "untouched");
+  CHECK(LoopOptions{}.IsValid(nullptr));
+}
+
+TEST_CASE("options: GpFitOptions::IsValid names each field out of range", "[options][gp]") {
+  check_each_is_refused(bad_gp_options());
+}
+
 TEST_CASE("options: GaussianProcess::fit refuses invalid options with a ConfigError naming the field", "[options][gp]") {
   Eigen::MatrixXd X(3, 1);
   X << 0.1, 0.5, 0.9;
   Eigen::VectorXd y(3);
   y << 1.0, 2.0, 1.5;
-  for (const auto& bad : bad_gp_options()) {
-    GpFitOptions o;
-    bad.spoil(o);
+  check_each_throws<GpFitOptions>(bad_gp_options(), [&](const GpFitOptions& o) {
     GaussianProcess gp(Eigen::VectorXd::Zero(1), Eigen::VectorXd::Ones(1));
-    INFO(bad.field);
-    try {
-      gp.fit(X, y, Eigen::VectorXd(), o);
-      FAIL("no ConfigError");
-    } catch (const ConfigError& e) {
-      CHECK(e.field() == bad.field);
-      CHECK(std::string(e.what()).find(bad.range_words) != std::string::npos);
-    }
-  }
+    gp.fit(X, y, Eigen::VectorXd(), o);
+  });
 }
 
 TEST_CASE("options: LoopOptions::IsValid names each field out of range", "[options][loop]") {
-  for (const auto& bad : bad_loop_options()) {
-    LoopOptions o;
-    bad.spoil(o);
-    std::string error, field;
-    INFO(bad.field);
-    CHECK_FALSE(o.IsValid(&error, &field));
-    CHECK(field == bad.field);
-    CHECK(error.rfind(bad.field + " must be ", 0) == 0);
-    CHECK(error.find(bad.range_words) != std::string::npos);
-    CHECK(error.find(", got ") != std::string::npos);
-  }
+  check_each_is_refused(bad_loop_options());
 }
 
 TEST_CASE("options: run_bayes_loop refuses invalid options before any evaluation, instead of clamping", "[options][loop]") {
-  for (const auto& bad : bad_loop_options()) {
-    LoopOptions o;
-    bad.spoil(o);
-    INFO(bad.field);
-    try {
-      run_bayes_loop(never_evaluated(), o);
-      FAIL("no ConfigError");
-    } catch (const ConfigError& e) {
-      CHECK(e.field() == bad.field);
-      CHECK(std::string(e.what()).find(bad.range_words) != std::string::npos);
-    }
-  }
+  check_each_throws<LoopOptions>(bad_loop_options(), [](const LoopOptions& o) { run_bayes_loop(never_evaluated(), o); });
 }
 
 TEST_CASE("options: the first field out of range is the one reported", "[options][loop]") {
