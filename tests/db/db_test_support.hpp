@@ -1,6 +1,6 @@
 #pragma once
-// Shared by the db tests: a scratch directory, a toy canonical form and an Evaluator that computes
-// its result from the config (no engine), counting every call.
+// Shared by the db tests: a scratch directory (tests/support/scratch_dir.hpp), a toy canonical
+// form and an Evaluator that computes its result from the config (no engine), counting every call.
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -14,25 +14,9 @@
 #include <vector>
 
 #include "engine/evaluator/evaluator.hpp"
+#include "tests/support/scratch_dir.hpp"
 
 namespace regocal::test {
-
-class ScratchDir {
- public:
-  ScratchDir() {
-    std::string tmpl = (std::filesystem::temp_directory_path() / "regocal-db-test-XXXXXX").string();
-    if (!mkdtemp(tmpl.data())) throw std::runtime_error("mkdtemp failed");
-    path_ = tmpl;
-  }
-  ~ScratchDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  std::filesystem::path path_;
-};
 
 // Toy canonical form: defaults filled in (y_m = 0, seed = 1) and an engine version stamped unless
 // the config names one, like regocal::canonical_form does for real experiments.

@@ -26,7 +26,7 @@ json tiny_diagnosis(double incumbent = 0.5) {
 }  // namespace
 
 TEST_CASE("a diagnosis runs in the worker pool through the run cache and is read back", "[service][diagnosis]") {
-  TempDir dir;
+  ScratchDir dir;
   TestServer s(dir.file("store.db"));
   auto r = s.post("/v1/diagnoses", tiny_diagnosis());
   REQUIRE(r);
@@ -75,7 +75,7 @@ TEST_CASE("a diagnosis runs in the worker pool through the run cache and is read
 }
 
 TEST_CASE("diagnosis submissions are authorised and validated like jobs", "[service][diagnosis]") {
-  TempDir dir;
+  ScratchDir dir;
   TestServer s(dir.file("store.db"));
   auto unauth = s.client->Post("/v1/diagnoses", tiny_diagnosis().dump(), "application/json");
   require_error(unauth, 401, "Authorization");
@@ -108,7 +108,7 @@ TEST_CASE("diagnosis submissions are authorised and validated like jobs", "[serv
 }
 
 TEST_CASE("a transfer diagnosis takes its source from a succeeded diagnosis", "[service][diagnosis]") {
-  TempDir dir;
+  ScratchDir dir;
   TestServer s(dir.file("store.db"));
   auto r = s.post("/v1/diagnoses", tiny_diagnosis(0.5));
   REQUIRE(r);

@@ -24,7 +24,7 @@ std::size_t stored_runs(const std::string& db_path) {
 }  // namespace
 
 TEST_CASE("health version and metrics with 404 and 405 as JSON errors", "[service]") {
-  TempDir dir;
+  ScratchDir dir;
   TestServer s(dir.file("store.db"));
   json h = s.get_json("/v1/health");
   CHECK(h["status"] == "ok");
@@ -68,7 +68,7 @@ TEST_CASE("docs/openapi.json documents exactly the routes the server answers", "
       if (method != "GET") CHECK(op.value().contains("security"));
     }
   }
-  TempDir dir;
+  ScratchDir dir;
   http::ServerOptions o;
   o.db_path = dir.file("store.db");
   http::Server server(o);
@@ -79,7 +79,7 @@ TEST_CASE("docs/openapi.json documents exactly the routes the server answers", "
 }
 
 TEST_CASE("a job runs to a result and an identical resubmission is served from the cache", "[service]") {
-  TempDir dir;
+  ScratchDir dir;
   const std::string db = dir.file("store.db");
   TestServer s(db);
   auto r = s.post("/v1/jobs", tiny_job(3));
@@ -146,7 +146,7 @@ TEST_CASE("a job runs to a result and an identical resubmission is served from t
 }
 
 TEST_CASE("cancel stops a queued job at once and a running job at its next evaluation boundary", "[service]") {
-  TempDir dir;
+  ScratchDir dir;
   const std::string db = dir.file("store.db");
   TestServer s(db);  // one worker: the second job waits in the queue
   auto a = s.post("/v1/jobs", tiny_job(40, "test-simulant", 0.3, 0.9));
@@ -188,7 +188,7 @@ TEST_CASE("cancel stops a queued job at once and a running job at its next evalu
 }
 
 TEST_CASE("bad requests get a 4xx naming the field and the server keeps serving", "[service]") {
-  TempDir dir;
+  ScratchDir dir;
   TestServer s(dir.file("store.db"), "s3cret-token", 64 * 1024);
   auto alive = [&] { CHECK(s.get_json("/v1/health")["status"] == "ok"); };
   const std::string good = tiny_job(3).dump();
@@ -265,7 +265,7 @@ TEST_CASE("bad requests get a 4xx naming the field and the server keeps serving"
 }
 
 TEST_CASE("simulations answer 202 with an id when new and 200 from the cache afterwards", "[service]") {
-  TempDir dir;
+  ScratchDir dir;
   TestServer s(dir.file("store.db"));
   json config = tiny_settle_config(0.3);
   auto r = s.post("/v1/simulations", config);
@@ -301,7 +301,7 @@ TEST_CASE("simulations answer 202 with an id when new and 200 from the cache aft
 }
 
 TEST_CASE("runs listing with filters and keyset pages and CSV", "[service]") {
-  TempDir dir;
+  ScratchDir dir;
   const std::string db_path = dir.file("store.db");
   std::vector<std::string> keys;
   {
@@ -363,7 +363,7 @@ TEST_CASE("runs listing with filters and keyset pages and CSV", "[service]") {
 }
 
 TEST_CASE("simulants are created with measurements and listed and a second create is 409", "[service]") {
-  TempDir dir;
+  ScratchDir dir;
   TestServer s(dir.file("store.db"));
   json body = {{"name", "MGS-1"},
                {"data", {{"particle_density_kg_m3", 2700.0}}},
@@ -394,7 +394,7 @@ TEST_CASE("simulants are created with measurements and listed and a second creat
 }
 
 TEST_CASE("a stopped server requeues its running job and the next one resumes it without repeating an evaluation", "[service]") {
-  TempDir dir;
+  ScratchDir dir;
   const std::string db = dir.file("store.db");
   std::string url;
   std::size_t runs_before = 0;

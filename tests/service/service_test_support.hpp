@@ -8,31 +8,14 @@
 #include <chrono>
 #include <filesystem>
 #include <memory>
-#include <random>
 #include <string>
 #include <thread>
 
 #include "engine/config/config_reader.hpp"
 #include "service/http/server.hpp"
+#include "tests/support/scratch_dir.hpp"
 
 namespace regocal::test {
-
-class TempDir {
- public:
-  TempDir() {
-    std::random_device rd;
-    path_ = std::filesystem::temp_directory_path() / ("regocal-service-test-" + std::to_string(rd()) + std::to_string(rd()));
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  std::filesystem::path path_;
-};
 
 // A 4xx/5xx answer with the JSON error body naming `field` (empty: no field), and no paths or
 // traces of this machine in the message.
