@@ -67,14 +67,12 @@ struct LmlData {
   const Eigen::MatrixXd* U;
   const Eigen::VectorXd* z;
   const Eigen::VectorXd* floor;
-  int evaluations = 0;
 };
 
 // Negative log marginal likelihood in log-parameters p = [log l_1..d, log s2, log n2] and its
 // gradient: d(-lml)/dp = -0.5 tr((alpha alpha' - K^-1) dK/dp)   (R&W eq. 5.9).
 double negative_lml(const std::vector<double>& p, std::vector<double>& grad, void* data) {
-  auto* D = static_cast<LmlData*>(data);
-  ++D->evaluations;
+  auto* D = static_cast<const LmlData*>(data);
   const Eigen::Index d = D->U->cols(), n = D->U->rows();
   Eigen::VectorXd l(d);
   for (Eigen::Index k = 0; k < d; ++k) l(k) = std::exp(p[k]);
