@@ -2,10 +2,12 @@
 
 #include <cmath>
 #include <limits>
-#include <nlopt.hpp>
 #include <stdexcept>
 #include <vector>
 
+#include "engine/config/config_reader.hpp"
+#include "optimizer/nlopt_search.hpp"
+#include "optimizer/option_check.hpp"
 #include "optimizer/random.hpp"
 
 namespace regocal {
@@ -65,14 +67,12 @@ struct LmlData {
   const Eigen::MatrixXd* U;
   const Eigen::VectorXd* z;
   const Eigen::VectorXd* floor;
-  int evaluations = 0;
 };
 
 // Negative log marginal likelihood in log-parameters p = [log l_1..d, log s2, log n2] and its
 // gradient: d(-lml)/dp = -0.5 tr((alpha alpha' - K^-1) dK/dp)   (R&W eq. 5.9).
 double negative_lml(const std::vector<double>& p, std::vector<double>& grad, void* data) {
-  auto* D = static_cast<LmlData*>(data);
-  ++D->evaluations;
+  auto* D = static_cast<const LmlData*>(data);
   const Eigen::Index d = D->U->cols(), n = D->U->rows();
   Eigen::VectorXd l(d);
   for (Eigen::Index k = 0; k < d; ++k) l(k) = std::exp(p[k]);
@@ -150,8 +150,6 @@ void GaussianProcess::factorise() {
   Eigen::MatrixXd K = kernel_matrix(U_, hyper_.length_scales, hyper_.signal_variance, hyper_.noise_variance, floor_, nullptr);
   if (!robust_cholesky(K, chol_)) throw std::runtime_error("GaussianProcess: covariance matrix is not positive definite even with jitter");
   alpha_ = chol_.solve(z_);
-  double logdet = 2.0 * chol_.matrixL().toDenseMatrix().diagonal().array().log().sum();
-  lml_ = -0.5 * z_.dot(alpha_) - 0.5 * logdet - 0.5 * z_.size() * std::log(2.0 * M_PI);
 }
 
 void GaussianProcess::condition(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, const Eigen::VectorXd& noise_floor) {
@@ -159,8 +157,23 @@ void GaussianProcess::condition(const Eigen::MatrixXd& X, const Eigen::VectorXd&
   factorise();
 }
 
+bool GpFitOptions::IsValid(std::string* error, std::string* field) const {
+  OptionCheck check;
+  check.require(restarts >= 0, "restarts", ">= 0 (random starts besides the default one)", restarts);
+  // The hyperparameters are searched in log space between each pair of bounds.
+  const auto bounds = [&check](const char* lower_name, double lower, const char* upper_name, double upper, const char* unit) {
+    check.require(positive().contains(lower), lower_name, std::string("a finite number > 0 (") + unit + ")", lower);
+    check.require(std::isfinite(upper) && upper >= lower, upper_name, std::string("finite and >= ") + lower_name + " (" + unit + ")", upper);
+  };
+  bounds("min_length_scale", min_length_scale, "max_length_scale", max_length_scale, "unit-box units");
+  bounds("min_noise_variance", min_noise_variance, "max_noise_variance", max_noise_variance, "standardised output variance");
+  bounds("min_signal_variance", min_signal_variance, "max_signal_variance", max_signal_variance, "standardised output variance");
+  return check.passed(error, field);
+}
+
 void GaussianProcess::fit(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, const Eigen::VectorXd& noise_floor,
                           const GpFitOptions& o) {
+  if (std::string error, field; !o.IsValid(&error, &field)) throw ConfigError(field, error);
   standardise(X, y, noise_floor);
   const int d = static_cast<int>(lower_.size());
   const int np = d + 2;
@@ -175,10 +188,20 @@ void GaussianProcess::fit(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, co
   hi[d + 1] = std::log(o.max_noise_variance);
 
   LmlData data{&U_, &z_, &floor_};
+  const NloptObjective objective = [&data](const std::vector<double>& p, std::vector<double>& grad) {
+    return negative_lml(p, grad, &data);
+  };
+  NloptSearch search;
+  search.algorithm = nlopt::LD_LBFGS;
+  search.lower = lo;
+  search.upper = hi;
+  search.max_evaluations = 200;
+  search.ftol_rel = 1e-9;
+  search.reevaluate_after_stop = true;
   SeededRandom rng(o.seed);
   std::vector<double> best_p;
   double best_value = std::numeric_limits<double>::infinity();
-  for (int start = 0; start <= std::max(0, o.restarts); ++start) {
+  for (int start = 0; start <= o.restarts; ++start) {
     std::vector<double> p(np);
     if (start == 0) {
       // Default start: length 0.3 of the box, unit signal, small noise.
@@ -190,20 +213,8 @@ void GaussianProcess::fit(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, co
       p[d] = rng.uniform(std::log(0.3), std::log(3.0));  // standardised output: s2 near 1
     }
     for (int k = 0; k < np; ++k) p[k] = std::min(hi[k], std::max(lo[k], p[k]));
-    nlopt::opt opt(nlopt::LD_LBFGS, np);
-    opt.set_lower_bounds(lo);
-    opt.set_upper_bounds(hi);
-    opt.set_min_objective(negative_lml, &data);
-    opt.set_maxeval(200);
-    opt.set_ftol_rel(1e-9);
-    double value = std::numeric_limits<double>::infinity();
-    try {
-      opt.optimize(p, value);
-    } catch (const std::exception&) {
-      // L-BFGS stops with a roundoff error near flat optima; the point it reached is still usable.
-      std::vector<double> g;
-      value = negative_lml(p, g, &data);
-    }
+    // L-BFGS stops with a roundoff error near flat optima; the point it reached is still usable.
+    const double value = run_nlopt(search, objective, p).value;
     if (value < best_value) {
       best_value = value;
       best_p = p;

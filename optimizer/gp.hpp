@@ -10,6 +10,7 @@
 //    several seeded starts, in log-parameters); Cholesky with escalating jitter.
 #include <Eigen/Dense>
 #include <cstdint>
+#include <string>
 
 namespace regocal {
 
@@ -29,6 +30,11 @@ struct GpFitOptions {
   double max_noise_variance = 1.0;
   double min_signal_variance = 1e-2;
   double max_signal_variance = 1e2;
+
+  // True when every field is in its range (restarts >= 0, each lower bound > 0 and at most its
+  // upper bound); otherwise false with the first bad field named in *error and *field, each when
+  // given. GaussianProcess::fit calls it and throws ConfigError(field, error).
+  bool IsValid(std::string* error, std::string* field = nullptr) const;
 };
 
 struct GpPrediction {
@@ -43,13 +49,13 @@ class GaussianProcess {
   GaussianProcess(Eigen::VectorXd lower, Eigen::VectorXd upper);
 
   // X: n x d inputs (rows), y: n outputs, noise_floor: n known noise variances in output units
-  // (empty = none). Fits the hyperparameters, then conditions on the data.
+  // (empty = none). Fits the hyperparameters, then conditions on the data. Throws ConfigError when
+  // the options are not IsValid().
   void fit(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, const Eigen::VectorXd& noise_floor,
            const GpFitOptions& options);
   // Conditions on (new) data with the current hyperparameters kept (no refit): used for
-  // "kriging believer" batches and for hyperparameters supplied by the caller.
+  // "kriging believer" batches.
   void condition(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, const Eigen::VectorXd& noise_floor);
-  void set_hyperparameters(const GpHyperparameters& h) { hyper_ = h; }
 
   GpPrediction predict(const Eigen::VectorXd& x) const;
   // Gradient of the posterior mean with respect to x (output units per input unit).
@@ -58,13 +64,10 @@ class GaussianProcess {
   const GpHyperparameters& hyperparameters() const { return hyper_; }
   // Length scales in the caller's input units (unit-box length times box width).
   Eigen::VectorXd input_length_scales() const;
-  double log_marginal_likelihood() const { return lml_; }
   Eigen::Index size() const { return X_.rows(); }
   Eigen::Index dimension() const { return lower_.size(); }
   const Eigen::MatrixXd& inputs() const { return X_; }
   const Eigen::VectorXd& outputs() const { return y_raw_; }
-  const Eigen::VectorXd& noise_floor() const { return floor_raw_; }
-  double output_scale() const { return y_sd_; }
 
  private:
   Eigen::VectorXd to_unit(const Eigen::VectorXd& x) const;
@@ -81,7 +84,6 @@ class GaussianProcess {
   double y_mean_ = 0.0, y_sd_ = 1.0;
   Eigen::LLT<Eigen::MatrixXd> chol_;
   Eigen::VectorXd alpha_;   // K^-1 z
-  double lml_ = 0.0;
 };
 
 // Matern-5/2 value for a scaled distance r (signal variance 1); exposed for tests of the kernel.

@@ -9,27 +9,39 @@
 namespace regocal::cli {
 namespace {
 
-int simulate(const Args& args) {
+struct SimulateArgs {
+  std::string config_path, out;
+  std::vector<std::string> sets;  // dotted.key=value overrides, in order
+  int threads = 0;
+};
+
+SimulateArgs read_simulate_args(const Args& args) {
   ArgParser a(args);
-  auto out = a.option("out");
-  auto sets = a.options("set");
-  int threads = a.integer_option("threads", 0, 0, 256);
-  auto pos = a.positionals();
-  if (pos.size() != 1) throw UsageError("expected exactly one CONFIG.json");
-  if (!out) throw UsageError("--out DIR is required");
-  json config = load_json_file(pos[0]);
-  for (const auto& s : sets) apply_override(config, s);
+  auto out_dir = a.option("out");
+  SimulateArgs r;
+  r.sets = a.options("set");
+  r.threads = a.threads();
+  r.config_path = a.single_positional("CONFIG.json");
+  r.out = required(out_dir, "--out DIR is required");
+  return r;
+}
+
+int simulate(const Args& args) {
+  const SimulateArgs r = read_simulate_args(args);
+  const std::string& out = r.out;
+  json config = load_json_file(r.config_path);
+  for (const auto& s : r.sets) apply_override(config, s);
   canonical_run_form(config);  // validate before creating anything
-  ensure_directory(*out);
+  ensure_directory(out);
   RunContext ctx;
-  ctx.threads = threads;
-  ctx.output_dir = *out;
+  ctx.threads = r.threads;
+  ctx.output_dir = out;
   ctx.progress = terminal_progress();
   EngineEvaluator engine;
   Evaluation e = engine.evaluate(config, ctx);
   if (isatty(STDERR_FILENO)) std::cerr << "\n";
-  write_json_file(*out + "/result.json", e.result);
-  write_json_file(*out + "/config.resolved.json", canonical_run_form(config));
+  write_json_file(out + "/result.json", e.result);
+  write_json_file(out + "/config.resolved.json", canonical_run_form(config));
   std::cout << e.result.dump(2) << "\n";
   return 0;
 }
