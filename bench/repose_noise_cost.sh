@@ -22,13 +22,15 @@ SEEDS="${SEEDS:-1 2 3 4 5 6 7 8}"
 CFG="$ROOT/configs/experiments/repose_quick.json"
 PP="pairs.lhs1-lhs1"
 
-# cell NAME DIAMETER_M TUBE(lab|scaled) GAMMA_J_M2 [SPREAD]: prints the --set arguments of one run.
-# SPREAD > 0: radii uniform in (1 +- SPREAD) x d/2 instead of monodisperse.
+# cell NAME DIAMETER_M TUBE(lab|scaled) GAMMA_J_M2 [SPREAD [KEY=VALUE,...]]: prints the --set
+# arguments of one run. SPREAD > 0: radii uniform in (1 +- SPREAD) x d/2 instead of monodisperse;
+# KEY=VALUE pairs (comma-separated) are further overrides, e.g. the sliding friction.
 cell_args() {
   python3 - "$@" <<'EOF'
 import json, sys
 name, d, tube, gamma = sys.argv[1], float(sys.argv[2]), sys.argv[3], float(sys.argv[4])
 spread = float(sys.argv[5]) if len(sys.argv) > 5 else 0.0
+extra = [kv for kv in sys.argv[6].split(",") if kv] if len(sys.argv) > 6 and sys.argv[6] != "-" else []
 r = d / 2
 ke = 1e-9 * (r / 1e-3) ** 3           # the fidelities' rule: the same rms speed means settled
 size = ({"kind": "monodisperse", "radius_m": r} if spread == 0 else
@@ -39,6 +41,7 @@ sets = [f'particles.size_distribution={json.dumps(size)}',
 if tube == "scaled":
     sets += [f"cylinder.inner_diameter_m={20 * d:.6g}", f"cylinder.height_m={30 * d:.6g}",
              f"plate.radius_m={50 * d:.6g}"]
+sets += extra
 print("\n".join(sets))
 EOF
 }
@@ -63,21 +66,23 @@ lab_d1.0_coh_gd  0.0010 lab    0.01
 scaled_d2.0_coh  0.0020 scaled 0.02
 lab_d2.0_dry_p10 0.0020 lab    1e-7 0.1
 lab_d2.0_dry_p25 0.0020 lab    1e-7 0.25
+lab_d1.6_mu0.3   0.0016 lab    1e-7 0 pairs.lhs1-lhs1.sliding_friction=0.3
+lab_d1.0_mu0.3   0.0010 lab    1e-7 0 pairs.lhs1-lhs1.sliding_friction=0.3
 EOF
 )
 
-run_one() {  # run_one NAME D TUBE GAMMA SPREAD SEED
-  local dir="$OUT/$1/seed$6"
+run_one() {  # run_one NAME D TUBE GAMMA SPREAD EXTRA SEED
+  local dir="$OUT/$1/seed$7"
   [[ -f "$dir/result.json" ]] && return 0
   mkdir -p "$dir"
-  mapfile -t sets < <(cell_args "$1" "$2" "$3" "$4" "$5")
+  mapfile -t sets < <(cell_args "$1" "$2" "$3" "$4" "$5" "$6")
   local args=()
   for s in "${sets[@]}"; do args+=(--set "$s"); done
-  /usr/bin/time -f "%U %S %e" -o "$dir/time.txt" "$REGOCAL" simulate "$CFG" "${args[@]}" --set "seed=$6" \
-    --threads 1 --out "$dir.tmp" > /dev/null 2> "$dir/stderr.txt" || { echo "$1 seed $6 failed" >&2; return 0; }
+  /usr/bin/time -f "%U %S %e" -o "$dir/time.txt" "$REGOCAL" simulate "$CFG" "${args[@]}" --set "seed=$7" \
+    --threads 1 --out "$dir.tmp" > /dev/null 2> "$dir/stderr.txt" || { echo "$1 seed $7 failed" >&2; return 0; }
   mv "$dir.tmp/result.json" "$dir/result.json"
   rm -rf "$dir.tmp"
-  echo "$1 seed $6: $(cut -d' ' -f1 "$dir/time.txt") s CPU" >&2
+  echo "$1 seed $7: $(cut -d' ' -f1 "$dir/time.txt") s CPU" >&2
 }
 export -f run_one cell_args
 export OUT REGOCAL CFG
@@ -87,9 +92,9 @@ case "${1:-}" in
   run)
     shift
     want=" $* "
-    while read -r name d tube gamma spread; do
+    while read -r name d tube gamma spread extra; do
       [[ $# -eq 0 || "$want" == *" $name "* ]] || continue
-      for s in $SEEDS; do echo "$name $d $tube $gamma ${spread:-0} $s"; done
+      for s in $SEEDS; do echo "$name $d $tube $gamma ${spread:-0} ${extra:--} $s"; done
     done <<< "$CELLS" | xargs -P "$JOBS" -L 1 bash -c 'run_one "$@"' _
     ;;
   table)

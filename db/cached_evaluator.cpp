@@ -1,5 +1,6 @@
 #include "db/cached_evaluator.hpp"
 
+#include "engine/evaluator/concurrency.hpp"
 #include "engine/evaluator/replicates.hpp"
 
 #include <algorithm>
@@ -262,46 +263,16 @@ std::vector<Evaluation> CachedEvaluator::evaluate_batch(const std::vector<json>&
     }
   }
 
-  const int total_threads =
-      context.threads > 0 ? context.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  const size_t workers =
-      impl_->options.parallel_batch ? std::min(misses.size(), static_cast<size_t>(total_threads)) : 1;
+  const ThreadSplit split = split_threads(misses.size(), context);
+  const size_t workers = impl_->options.parallel_batch ? split.workers : 1;
   if (workers <= 1) {
     for (size_t i : misses) out[i] = impl_->evaluate_keyed(configs[i], canon[i], keys[i], context);
   } else {
-    RunContext sub = context;
-    sub.threads = std::max(1, total_threads / static_cast<int>(workers));
-    // Progress callbacks were written for one caller; serialise them.
-    auto progress_mutex = std::make_shared<std::mutex>();
-    if (context.progress) {
-      sub.progress = [progress_mutex, cb = context.progress](const Progress& p) {
-        std::lock_guard<std::mutex> g(*progress_mutex);
-        cb(p);
-      };
-    }
-    std::atomic<size_t> next{0};
-    std::atomic<bool> failed{false};
-    std::exception_ptr first_error;
-    std::mutex error_mutex;
-    std::vector<std::thread> pool;
-    for (size_t w = 0; w < workers; ++w) {
-      pool.emplace_back([&] {
-        for (;;) {
-          size_t m = next.fetch_add(1);
-          if (m >= misses.size() || failed.load()) return;
-          size_t i = misses[m];
-          try {
-            out[i] = impl_->evaluate_keyed(configs[i], canon[i], keys[i], sub);
-          } catch (...) {
-            std::lock_guard<std::mutex> g(error_mutex);
-            if (!first_error) first_error = std::current_exception();
-            failed = true;
-          }
-        }
-      });
-    }
-    for (auto& t : pool) t.join();
-    if (first_error) std::rethrow_exception(first_error);
+    const RunContext sub = shared_context(context, split.threads_each);
+    for_each_concurrently(misses.size(), workers, [&](size_t m) {
+      const size_t i = misses[m];
+      out[i] = impl_->evaluate_keyed(configs[i], canon[i], keys[i], sub);
+    });
   }
 
   std::vector<Evaluation> result;
