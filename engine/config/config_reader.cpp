@@ -24,10 +24,6 @@ std::string type_name(const json& v) {
 }
 }  // namespace
 
-ConfigError::ConfigError(std::string field, const std::string& message)
-    : std::runtime_error(field.empty() ? message : "field '" + field + "': " + message),
-      field_(std::move(field)) {}
-
 bool Range::contains(double v) const {
   if (!std::isfinite(v)) return false;
   if (min_open ? !(v > min) : !(v >= min)) return false;

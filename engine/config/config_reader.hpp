@@ -14,21 +14,12 @@
 #include <string>
 #include <vector>
 
+#include "engine/core/errors.hpp"
 #include "engine/core/vec3.hpp"
 
 namespace regocal {
 
 using json = nlohmann::json;
-
-// A bad value in a config, job spec or request. `field` is the dotted path of the offending field.
-class ConfigError : public std::runtime_error {
- public:
-  ConfigError(std::string field, const std::string& message);
-  const std::string& field() const { return field_; }
-
- private:
-  std::string field_;
-};
 
 // Closed or open interval for a numeric field; `unit` only decorates the error message.
 struct Range {

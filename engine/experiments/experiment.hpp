@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "engine/config/config_reader.hpp"
+#include "engine/core/errors.hpp"
 
 namespace regocal {
 
@@ -15,20 +16,6 @@ struct Progress {
   std::string stage;      // "fill", "settle", "lift", "rest", "slide", ...
   double fraction = 0.0;  // of the whole run, 0..1
   std::string message;    // one human line (time, kinetic energy, contacts, max overlap)
-};
-
-// Raised when a run must stop: numerical blow-up, a cancelled job. The message names step and particle.
-class SimulationError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
-
-// The numerical blow-ups a smaller time step can avoid: a non-finite state, a particle faster than
-// safety.max_speed_m_s, a wall overlap too deep, a grain through the pin's face. (A cancelled run,
-// a timed-out stage or a squeezed-out layer are plain SimulationErrors.)
-class BlowUpError : public SimulationError {
- public:
-  using SimulationError::SimulationError;
 };
 
 struct RunContext {

@@ -5,7 +5,7 @@
 #include <omp.h>
 #include <sstream>
 
-#include "engine/experiments/experiment.hpp"
+#include "engine/core/errors.hpp"
 
 namespace regocal {
 
