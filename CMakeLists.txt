@@ -32,6 +32,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 enable_testing()
+include(cmake/layering.cmake)
 
 add_subdirectory(engine)
 add_subdirectory(db)

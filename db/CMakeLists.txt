@@ -7,4 +7,7 @@ else()
   add_library(regocal_db INTERFACE)
   set(_scope INTERFACE)
 endif()
-target_link_libraries(regocal_db ${_scope} regocal_engine SQLite::SQLite3 OpenSSL::Crypto Threads::Threads)
+# Sees its own room and the engine API only (cmake/layering.cmake).
+regocal_room_view(db DB_INCLUDE_DIR)
+target_include_directories(regocal_db ${_scope} ${DB_INCLUDE_DIR})
+target_link_libraries(regocal_db ${_scope} regocal_engine_api SQLite::SQLite3 OpenSSL::Crypto Threads::Threads)

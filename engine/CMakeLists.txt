@@ -5,3 +5,21 @@ add_library(regocal_engine STATIC ${ENGINE_SOURCES})
 target_include_directories(regocal_engine PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(regocal_engine PUBLIC REGOCAL_ENGINE_VERSION="${REGOCAL_ENGINE_VERSION}")
 target_link_libraries(regocal_engine PUBLIC nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+
+# The engine's public face (docs/architecture.md): the Evaluator seam with the canonical form, the
+# config reader, the error types, Vec3 (a config field type) and the SVG plot writer. db/ and
+# optimizer/ link this target, not regocal_engine: they compile against these headers only (the
+# include view below holds nothing else) and get the engine's code at link time, without its
+# compile flags (OpenMP) or definitions (the engine version is read from canonical forms).
+# An API header includes only API headers (tests/check_layering.sh).
+set(REGOCAL_ENGINE_API_HEADERS
+    engine/core/errors.hpp
+    engine/core/vec3.hpp
+    engine/config/config_reader.hpp
+    engine/evaluator/evaluator.hpp
+    engine/io/svg_plot.hpp)
+set(REGOCAL_ENGINE_API_HEADERS ${REGOCAL_ENGINE_API_HEADERS} PARENT_SCOPE)
+regocal_header_view(engine_api ENGINE_API_INCLUDE_DIR ${REGOCAL_ENGINE_API_HEADERS})
+add_library(regocal_engine_api INTERFACE)
+target_include_directories(regocal_engine_api INTERFACE ${ENGINE_API_INCLUDE_DIR})
+target_link_libraries(regocal_engine_api INTERFACE nlohmann_json::nlohmann_json $<LINK_ONLY:regocal_engine>)

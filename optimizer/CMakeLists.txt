@@ -7,4 +7,7 @@ else()
   add_library(regocal_optimizer INTERFACE)
   set(_scope INTERFACE)
 endif()
-target_link_libraries(regocal_optimizer ${_scope} regocal_engine Eigen3::Eigen NLopt::nlopt Ceres::ceres)
+# Sees its own room and the engine API only (cmake/layering.cmake).
+regocal_room_view(optimizer OPT_INCLUDE_DIR)
+target_include_directories(regocal_optimizer ${_scope} ${OPT_INCLUDE_DIR})
+target_link_libraries(regocal_optimizer ${_scope} regocal_engine_api Eigen3::Eigen NLopt::nlopt Ceres::ceres)

@@ -4,7 +4,7 @@
 #include <filesystem>
 #include <set>
 
-#include "engine/experiments/experiment.hpp"
+#include "engine/evaluator/evaluator.hpp"
 
 namespace regocal {
 

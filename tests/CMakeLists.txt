@@ -8,8 +8,19 @@ foreach(room engine db optimizer service)
   file(GLOB_RECURSE ROOM_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${room}/*_test.cpp)
   if(ROOM_TESTS)
     add_executable(test_${room} ${CMAKE_CURRENT_SOURCE_DIR}/catch_main.cpp ${ROOM_TESTS})
+    # Tests may reach into their room's internals (tests/<room>/...), so they see the whole tree.
+    target_include_directories(test_${room} PRIVATE ${PROJECT_SOURCE_DIR})
     target_link_libraries(test_${room} PRIVATE ${${room}_LIB} Catch2::Catch2)
     target_compile_definitions(test_${room} PRIVATE REGOCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
     catch_discover_tests(test_${room} TEST_PREFIX "${room}: " PROPERTIES TIMEOUT 900)
   endif()
 endforeach()
+
+# The rooms' layering (docs/architecture.md): every include of the product's sources follows it,
+# and the include views that make the compiler enforce it for db/ and optimizer/ hold what they
+# should (cmake/layering.cmake).
+add_test(NAME "layering: every include follows the rooms (docs/architecture.md)"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.sh ${PROJECT_SOURCE_DIR} ${REGOCAL_ENGINE_API_HEADERS})
+add_test(NAME "layering: the engine API is closed and db/, optimizer/ cannot reach engine internals"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_include_views.sh ${CMAKE_CXX_COMPILER} ${REGOCAL_INCLUDE_VIEWS}
+                 "$<TARGET_PROPERTY:nlohmann_json::nlohmann_json,INTERFACE_INCLUDE_DIRECTORIES>" ${REGOCAL_ENGINE_API_HEADERS})

@@ -1,5 +1,6 @@
 #include "engine/evaluator/evaluator.hpp"
 
+#include "engine/experiments/experiment.hpp"
 #include "engine/system/simulation_setup.hpp"
 
 namespace regocal {

@@ -2,12 +2,40 @@
 // The one seam through which every DEM run in the product passes. The CLI, the HTTP service, the
 // calibration loop and the diagnosis hold an Evaluator and never run the engine directly; the run
 // cache (db/CachedEvaluator), a test double or a remote backend plug in here and nowhere else.
+//
+// Part of the engine API (target regocal_engine_api, with engine/config/config_reader.hpp,
+// engine/core/errors.hpp, engine/core/vec3.hpp and engine/io/svg_plot.hpp): the only engine headers
+// db/ and optimizer/ may include, and they include no other engine header (docs/architecture.md).
+#include <atomic>
 #include <functional>
+#include <string>
 #include <vector>
 
-#include "engine/experiments/experiment.hpp"
+#include "engine/config/config_reader.hpp"
+#include "engine/core/errors.hpp"
 
 namespace regocal {
+
+struct Progress {
+  std::string stage;      // "fill", "settle", "lift", "rest", "slide", ...
+  double fraction = 0.0;  // of the whole run, 0..1
+  std::string message;    // one human line (time, kinetic energy, contacts, max overlap)
+};
+
+struct RunContext {
+  int threads = 0;             // 0 = all cores
+  std::string output_dir;      // empty = write no files, only return the result
+  std::function<void(const Progress&)> progress;  // may be empty
+  const std::atomic<bool>* cancel = nullptr;      // checked at output intervals
+};
+
+// The canonical form of any experiment config: the experiment's resolved config (every default
+// filled in, pair names sorted) plus "experiment" and "engine_version". Everything that determines
+// a run's result is in it; nothing else is (not the thread count: results do not depend on it, see
+// docs/engine.md; not output paths). The run cache keys on it (db/CachedEvaluator). Throws
+// ConfigError naming the field for a bad config, on field "experiment" for an unknown experiment.
+// Implemented by the experiments (engine/experiments/experiment.cpp).
+json canonical_form(const json& config);
 
 struct Evaluation {
   json result;          // result.json content
@@ -34,7 +62,9 @@ class Evaluator {
 using ExperimentRunner = std::function<json(const json& config, const RunContext& context)>;
 json run_with_blow_up_retries(const json& config, const RunContext& context, const ExperimentRunner& run, int retries = 2);
 
-// Runs the experiment in-process with the embedded engine (run_with_blow_up_retries).
+// Runs the experiment in-process with the embedded engine (run_with_blow_up_retries). Declared
+// here so that whoever assembles the product (service/, the tests) can create it; db/ and
+// optimizer/ only ever hold an Evaluator&.
 class EngineEvaluator final : public Evaluator {
  public:
   Evaluation evaluate(const json& config, const RunContext& context) override;

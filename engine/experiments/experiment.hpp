@@ -2,28 +2,16 @@
 // An experiment is a virtual lab test: it turns a config into a result. Each one supplies two free
 // functions: `resolve` validates a config and returns its canonical form (every default filled in,
 // so two configs that mean the same run have the same form), and `run` performs the simulation.
-#include <atomic>
-#include <functional>
+// Engine-internal: db/ and optimizer/ reach experiments only through the seam it implements
+// (engine/evaluator/evaluator.hpp: RunContext, Progress, canonical_form; docs/architecture.md).
 #include <string>
 #include <vector>
 
 #include "engine/config/config_reader.hpp"
 #include "engine/core/errors.hpp"
+#include "engine/evaluator/evaluator.hpp"
 
 namespace regocal {
-
-struct Progress {
-  std::string stage;      // "fill", "settle", "lift", "rest", "slide", ...
-  double fraction = 0.0;  // of the whole run, 0..1
-  std::string message;    // one human line (time, kinetic energy, contacts, max overlap)
-};
-
-struct RunContext {
-  int threads = 0;             // 0 = all cores
-  std::string output_dir;      // empty = write no files, only return the result
-  std::function<void(const Progress&)> progress;  // may be empty
-  const std::atomic<bool>* cancel = nullptr;      // checked at output intervals
-};
 
 struct Experiment {
   std::string name;
@@ -45,11 +33,6 @@ json resolve_by_reading(const json& config) {
 const std::vector<Experiment>& experiments();
 // Throws ConfigError on field "experiment" when the name is unknown.
 const Experiment& find_experiment(const std::string& name);
-
-// The canonical form of any experiment config: the experiment's resolved config plus the engine
-// version. Everything that determines a run's result is in it; nothing else is (not the thread
-// count: results do not depend on it, see docs/engine.md; not output paths).
-json canonical_form(const json& config);
 
 // Runs a config (canonicalising it first) and returns result.json's content. Every result carries
 // engine_version, experiment, particles, steps, simulated_s, wall_s and threads.
