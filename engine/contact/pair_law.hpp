@@ -32,10 +32,13 @@ struct PairLaw {
   double rolling_friction = 0;
   double rolling_damping_ratio = 0;  // viscous part of EPSD (0: purely elastic-plastic)
   // Adhesion (JKR, Johnson-Kendall-Roberts 1971) from the surface energy gamma of each surface;
-  // the work of adhesion is w = 2 gamma (docs/contact_models.md).
+  // the work of adhesion is w = 2 gamma (engine/contact/jkr.hpp; docs/engine.md, "Contact law").
   AdhesionModel adhesion = AdhesionModel::None;
   double surface_energy_J_m2 = 0;
 };
+
+// True when the pair's normal law is JKR (gamma = 0 selects plain Hertz: bitwise the Hertz run).
+inline bool uses_jkr(const PairLaw& law) { return law.adhesion == AdhesionModel::Jkr && law.surface_energy_J_m2 > 0; }
 
 // ln e / sqrt(ln^2 e + pi^2): the damping ratio of a linear oscillator with restitution e, which,
 // used with the Hertz tangent stiffness, reproduces e exactly for the Hertz law (Tsuji 1992;

@@ -13,7 +13,7 @@ void Particles::add(const Vec3& position, double radius, int material_index, dou
   torque_N_m.push_back({});
   radius_m.push_back(radius);
   inv_mass_1_kg.push_back(1.0 / mass);
-  inv_inertia_1_kg_m2.push_back(1.0 / (0.4 * mass * radius * radius));
+  inv_inertia_1_kg_m2.push_back(1.0 / solid_sphere_inertia_kg_m2(mass, radius));
   material.push_back(static_cast<std::uint16_t>(material_index));
   id.push_back(static_cast<std::uint32_t>(id.size() == 0 ? 0 : id.back() + 1));
 }

@@ -8,6 +8,17 @@
 
 namespace regocal {
 
+// Solid sphere: I = 2/5 m r^2 about its centre. About a point of its surface (parallel axes) it is
+// I + m r^2 = (1 + 2/5) m r^2, the per-sphere rolling inertia of Ai et al. (2011) used by the
+// viscous part of EPSD rolling. The factor is named once, here.
+inline constexpr double kSolidSphereInertiaFactor = 2.0 / 5.0;
+inline double solid_sphere_inertia_kg_m2(double mass_kg, double radius_m) {
+  return kSolidSphereInertiaFactor * mass_kg * radius_m * radius_m;
+}
+inline double solid_sphere_rolling_inertia_kg_m2(double mass_kg, double radius_m) {
+  return (1.0 + kSolidSphereInertiaFactor) * mass_kg * radius_m * radius_m;
+}
+
 struct Particles {
   std::vector<Vec3> position_m;
   std::vector<Vec3> velocity_m_s;
@@ -16,7 +27,7 @@ struct Particles {
   std::vector<Vec3> torque_N_m;
   std::vector<double> radius_m;
   std::vector<double> inv_mass_1_kg;
-  std::vector<double> inv_inertia_1_kg_m2;  // solid sphere: I = 2/5 m r^2
+  std::vector<double> inv_inertia_1_kg_m2;  // solid sphere: solid_sphere_inertia_kg_m2
   std::vector<std::uint16_t> material;
   std::vector<std::uint32_t> id;  // stable across re-ordering and removal (output, history)
 

@@ -30,7 +30,7 @@ ContactGeometry wall_geometry(const Particles& p, std::size_t i, const Vec3& nor
   g.relative_spin_rad_s = p.angular_velocity_rad_s[i];
   g.radius_eff_m = p.radius_m[i];
   g.mass_eff_kg = 1.0 / p.inv_mass_1_kg[i];
-  g.rolling_inertia_kg_m2 = 1.4 * g.mass_eff_kg * p.radius_m[i] * p.radius_m[i];  // I + m r^2, solid sphere
+  g.rolling_inertia_kg_m2 = solid_sphere_rolling_inertia_kg_m2(g.mass_eff_kg, p.radius_m[i]);
   return g;
 }
 
@@ -175,7 +175,7 @@ void System::compute_forces() {
       g.radius_eff_m = r_i * r_j / (r_i + r_j);
       const double m_j = 1.0 / p.inv_mass_1_kg[j];
       g.mass_eff_kg = m_i * m_j / (m_i + m_j);
-      const double ri_i = 1.4 * m_i * r_i * r_i, ri_j = 1.4 * m_j * r_j * r_j;  // I + m r^2 of each sphere
+      const double ri_i = solid_sphere_rolling_inertia_kg_m2(m_i, r_i), ri_j = solid_sphere_rolling_inertia_kg_m2(m_j, r_j);
       g.rolling_inertia_kg_m2 = ri_i * ri_j / (ri_i + ri_j);
       ContactForce cf;
       if (!contact_force(materials_.pair(p.material[i], p.material[j]), g, hist[k], dt, cf)) {
@@ -448,8 +448,8 @@ EnergyBreakdown System::energy() const {
       if (ov <= 0) continue;
       const PairLaw& law = materials_.pair(p.material[i], p.material[j]);
       const double R = p.radius_m[i] * p.radius_m[j] / (p.radius_m[i] + p.radius_m[j]);
-      e.elastic_J += hertz_elastic_energy_J(law.effective_youngs_Pa, R, ov) +
-                     0.5 * 8.0 * law.effective_shear_Pa * std::sqrt(R * ov) * norm2(pl.history[k].tangential_spring_m);
+      const double spring_N_m = mindlin_tangential_stiffness_N_m(law.effective_shear_Pa, hertz_contact_radius_m(R, ov));
+      e.elastic_J += hertz_elastic_energy_J(law.effective_youngs_Pa, R, ov) + 0.5 * spring_N_m * norm2(pl.history[k].tangential_spring_m);
     }
   for (std::size_t w = 0; w < planes_.size(); ++w)
     for (std::size_t i = 0; i < p.size(); ++i) {
