@@ -53,8 +53,6 @@ int System::add_plane(const PlaneWall& w) {
 int System::add_cylinder(const CylinderWall& w) {
   cylinders_.push_back(w);
   cylinder_history_.emplace_back(particles_.size());
-  cylinder_particle_force_.emplace_back();
-  cylinder_force_.emplace_back();
   needs_rebuild_ = true;
   return static_cast<int>(cylinders_.size()) - 1;
 }
@@ -107,7 +105,6 @@ void System::rebuild_lists(const std::vector<char>* remove) {
   pair_active_.resize(neighbors_.pairs().size());
   for (std::size_t k = 0; k < pair_active_.size(); ++k) pair_active_[k] = neighbors_.pairs().history[k].touching;
   for (auto& f : plane_particle_force_) f.assign(n, Vec3{});
-  for (auto& f : cylinder_particle_force_) f.assign(n, Vec3{});
 
   for (std::size_t m = 0; m < meshes_.size(); ++m) {
     MeshWall& w = *meshes_[m];
@@ -249,13 +246,11 @@ void System::compute_forces() {
         double gap;
         Vec3 normal;
         ContactHistory& h = cylinder_history_[w][i];
-        Vec3* store = cw.measure_force ? &cylinder_particle_force_[w][i] : nullptr;
         if (!cylinder_gap(cw, p.position_m[i], r_i, gap, normal, range_m_) || (gap >= range_m_ && !h.touching)) {
           if (h.touching) h = ContactHistory{};
-          if (store) *store = Vec3{};
           continue;
         }
-        apply_wall(materials_.pair(p.material[i], cw.material), normal, -gap, cw.velocity_m_s, h, store, nullptr, nullptr);
+        apply_wall(materials_.pair(p.material[i], cw.material), normal, -gap, cw.velocity_m_s, h, nullptr, nullptr, nullptr);
       }
       for (std::size_t m = 0; m < meshes_.size(); ++m) {
         MeshWall& mw = *meshes_[m];
@@ -303,12 +298,6 @@ void System::compute_forces() {
     Vec3 s{};
     for (const Vec3& f : plane_particle_force_[w]) s += f;
     plane_force_[w] = s;
-  }
-  for (std::size_t w = 0; w < cylinders_.size(); ++w) {
-    if (!cylinders_[w].measure_force) continue;
-    Vec3 s{};
-    for (const Vec3& f : cylinder_particle_force_[w]) s += f;
-    cylinder_force_[w] = s;
   }
   for (std::size_t m = 0; m < meshes_.size(); ++m) {
     MeshWall& mw = *meshes_[m];

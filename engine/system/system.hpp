@@ -71,21 +71,18 @@ class System {
   const Particles& particles() const { return particles_; }
   const MaterialTable& materials() const { return materials_; }
   const SystemSettings& settings() const { return settings_; }
-  void set_threads(int threads) { settings_.threads = threads; }
 
   int add_plane(const PlaneWall& w);
   int add_cylinder(const CylinderWall& w);
   int add_mesh(MeshWall w);
   const std::vector<PlaneWall>& planes() const { return planes_; }
   const std::vector<CylinderWall>& cylinders() const { return cylinders_; }
-  std::size_t mesh_count() const { return meshes_.size(); }
   PlaneWall& plane(int i) { return planes_[i]; }
   CylinderWall& cylinder(int i) { return cylinders_[i]; }
   MeshWall& mesh(int i) { return *meshes_[i]; }
   const MeshWall& mesh(int i) const { return *meshes_[i]; }
-  // Total force of the particles on a plane/cylinder at the last step (measure_force must be set).
+  // Total force of the particles on a plane at the last step (measure_force must be set).
   Vec3 plane_force_N(int i) const { return plane_force_[i]; }
-  Vec3 cylinder_force_N(int i) const { return cylinder_force_[i]; }
 
   // Checks that every pair of materials that can meet has a law (ConfigError naming pairs.a-b).
   void validate_pairs() const;
@@ -127,10 +124,10 @@ class System {
   };
   std::vector<Reaction> pair_reaction_;
   std::vector<std::uint8_t> pair_active_;
-  // Per particle and wall: contact histories (planes, cylinders) and measured forces.
+  // Per particle and wall: contact histories (planes, cylinders) and measured plane forces.
   std::vector<std::vector<ContactHistory>> plane_history_, cylinder_history_;
-  std::vector<std::vector<Vec3>> plane_particle_force_, cylinder_particle_force_;
-  std::vector<Vec3> plane_force_, cylinder_force_;
+  std::vector<std::vector<Vec3>> plane_particle_force_;
+  std::vector<Vec3> plane_force_;
   // Mesh walls: candidate triangles per particle (CSR) and per-feature histories (fixed slots).
   static constexpr int kMeshSlots = 6;
   struct MeshSlot {

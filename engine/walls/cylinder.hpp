@@ -16,7 +16,6 @@ struct CylinderWall {
   double radius_m = 0;   // inner radius
   double height_m = 0;
   Vec3 velocity_m_s;     // translation (a lifting tube)
-  bool measure_force = false;
 };
 
 // Nearest point of the finite inner surface to the sphere centre; returns false when the sphere

@@ -175,15 +175,12 @@ Observations cylinder_observations() {
   tube.radius_m = 5e-3;
   tube.height_m = 0.01;
   tube.velocity_m_s = {0, 0, 0.01};
-  tube.measure_force = true;
   s.add_cylinder(tube);
   add_particle(s, {4.01e-3, 0, 4e-3}, {0.01, 0.03, -0.01}, {0, 0, 20});  // inner face
   add_particle(s, {-4.4e-3, 0, -0.7e-3}, {0, 0.01, 0.02}, {0, 5, 0});    // under the bottom rim
   for (int k = 0; k < 8; ++k) {
     s.step();
-    const std::string at = "cylinder/step" + std::to_string(k) + "/";
-    record_particles(obs, at, s);
-    record(obs, at + "tube_force_N", s.cylinder_force_N(0));
+    record_particles(obs, "cylinder/step" + std::to_string(k) + "/", s);
   }
   return obs;
 }
@@ -295,7 +292,9 @@ TEST_CASE("golden forces: the table exercises what it claims to", "[golden]") {
   CHECK(t.at("epsd2/step3/rolling_torque_Nm")[1] != t.at("epsd/step3/rolling_torque_Nm")[1]);
   CHECK(t.at("hertz_damping/step2/normal_force_N")[0] != t.at("hertz/step2/normal_force_N")[0]);
   CHECK(t.at("plane/step3/floor_force_N")[2] < 0.0);  // pushed down (by step 7 the grain rebounds)
-  CHECK(t.at("cylinder/step7/tube_force_N")[0] != 0.0);
+  CHECK(t.at("cylinder/step0/p0/force_N")[0] < 0.0);  // pushed inwards by the face
+  CHECK(t.at("cylinder/step0/p1/force_N")[0] > 0.0);  // pushed inwards and down by the bottom rim
+  CHECK(t.at("cylinder/step0/p1/force_N")[2] < 0.0);
   CHECK(t.at("mesh/step7/mesh_contacts")[0] >= 3.0);
   double work = 0;
   for (double w : t.at("mesh/shear_work_J")) work += w;
