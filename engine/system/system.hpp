@@ -7,7 +7,9 @@
 // Forces are computed in two passes over particles (no atomics, no per-thread partial sums): pass 1
 // computes each listed pair once and adds it to its first particle, leaving the reaction in a per-pair
 // buffer; pass 2 gathers reactions, walls and gravity per particle in a fixed order. The result is
-// bitwise independent of the number of threads (tests/engine/determinism_test.cpp).
+// bitwise independent of the number of threads (tests/engine/system_test.cpp, "results are bitwise
+// identical ..."). The passes live in files named for what they hold: pair_forces.cpp,
+// wall_forces.cpp (planes, cylinders), mesh_contact_slots.cpp (meshes), safety_checks.cpp.
 #include <functional>
 #include <memory>
 #include <string>
@@ -16,6 +18,7 @@
 #include "engine/materials/material_table.hpp"
 #include "engine/neighbor/neighbor_list.hpp"
 #include "engine/particles/particles.hpp"
+#include "engine/system/mesh_contact_slots.hpp"
 #include "engine/walls/cylinder.hpp"
 #include "engine/walls/plane.hpp"
 #include "engine/walls/triangle_mesh.hpp"
@@ -58,6 +61,7 @@ struct EnergyBreakdown {
   double total_J() const { return kinetic_J + rotational_J + gravitational_J + elastic_J; }
 };
 
+// Also the tally each thread keeps in the force passes (summed, and maxed, over threads).
 struct StepStats {
   std::size_t contacts = 0;       // particle-particle and particle-wall contacts in force
   double max_overlap_ratio = 0;   // max overlap / smaller radius
@@ -104,7 +108,27 @@ class System {
 
  private:
   void rebuild_lists(const std::vector<char>* remove);
+  void rebuild_mesh_candidates(double reach_extra_m);  // mesh_contact_slots.cpp
+
+  // The force passes, in this order (compute_forces). Pass 1 is its own parallel loop over the
+  // pair list (pair_forces.cpp). Pass 2 runs in one parallel region: each step below is an
+  // orphaned `omp for schedule(static) nowait` over particles, and the same static schedule over
+  // the same count gives each thread the same particles in every step, so a particle's force is
+  // summed in one fixed order (reactions, planes, cylinders, meshes, gravity) whatever the
+  // thread count. The tally counts contacts and the deepest overlap of the calling thread.
   void compute_forces();
+  void add_pair_forces(StepStats& tally);       // pair_forces.cpp: pass 1
+  void gather_pair_reactions();                 // pair_forces.cpp
+  void add_plane_forces(StepStats& tally);      // wall_forces.cpp
+  void add_cylinder_forces(StepStats& tally);   // wall_forces.cpp
+  void add_mesh_forces(StepStats& tally);       // mesh_contact_slots.cpp
+  void add_gravity();
+  // Serial, ordered reductions after pass 2 (deterministic).
+  void sum_plane_forces();                      // wall_forces.cpp
+  void sum_mesh_contacts();                     // mesh_contact_slots.cpp: mesh force, wear records
+
+  // Safety (safety_checks.cpp).
+  void check_overlaps(double max_overlap_ratio) const;
   void check_state() const;
   [[noreturn]] void blow_up(std::size_t i, const std::string& what) const;
 
@@ -129,23 +153,6 @@ class System {
   std::vector<std::vector<Vec3>> plane_particle_force_;
   std::vector<Vec3> plane_force_;
   // Mesh walls: candidate triangles per particle (CSR) and per-feature histories (fixed slots).
-  static constexpr int kMeshSlots = 6;
-  struct MeshSlot {
-    int feature = -1;
-    ContactHistory history;
-  };
-  struct MeshParticleContact {  // per contact, for the serial reduction onto the mesh
-    int triangle;
-    Vec3 force_on_mesh_N;
-    double shear_work_J, normal_impulse_N_s, force_sliding_J;
-  };
-  struct MeshLists {
-    std::vector<std::uint32_t> start;
-    std::vector<int> triangles;
-    std::vector<MeshSlot> slots;  // kMeshSlots per particle
-    std::vector<std::vector<MeshParticleContact>> per_particle;
-    Vec3 offset_at_build;
-  };
   std::vector<MeshLists> mesh_lists_;
 
   std::vector<Vec3> position_at_build_;
