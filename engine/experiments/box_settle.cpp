@@ -13,6 +13,11 @@ namespace regocal {
 
 namespace {
 
+// The grains are inserted at rest, so the kinetic-energy criterion would hold at t = 0: it is first
+// tested after 50 ms, when a grain has fallen 12 mm and moves at 0.5 m/s (a 1 mm grain then
+// carries ~1.6e-7 J, 160 times the default threshold of 1e-9 J).
+constexpr double kSettleMinTime_s = 0.05;
+
 struct BoxSettleConfig {
   SimulationSetup setup;
   Vec3 size_m;
@@ -61,12 +66,8 @@ json run(const json& resolved, const RunContext& ctx) {
     sys.add_plane(w);
   }
   sys.validate_pairs();
-  StageSpec settle;
-  settle.name = "settle";
-  settle.min_time_s = 0.05;
-  settle.max_time_s = c.max_time_s;
-  settle.threshold = c.ke_threshold_J;
-  settle.value = [&] { return kinetic_energy_per_particle_J(sys); };
+  const StageSpec settle = settling_stage("settle", kSettleMinTime_s, c.max_time_s, c.ke_threshold_J,
+                                          [&sys] { return kinetic_energy_per_particle_J(sys); }, 0.0, 1.0);
   StageReport report = run_stage(sys, settle, ctx, c.setup.output.interval_s);
 
   double top = 0, mean_z = 0, solid = 0;

@@ -115,6 +115,11 @@ ReposeConfig read(const json& input, json* resolved) {
     const double v_particle = 4.0 / 3.0 * M_PI * s.particles.sizes.mean_cubed_radius_m3();
     c.setup = read_simulation_setup(root, std::max(1L, std::lround(c.fill_packing_fraction * v_column / v_particle)));
   }
+  // The heap forms on a horizontal plate and the fill's free-fall time is along z: gravity must
+  // point down (a config may set another magnitude, e.g. the Moon's 1.62 m/s^2).
+  if (!(c.setup.settings.gravity_m_s2.z < 0)) {
+    root.fail("gravity_m_s2", "must point down (z < 0) for the repose test, whose heap forms on a horizontal plate");
+  }
   c.cylinder_material = c.setup.materials.index(cyl_material, cyl.path_of("material"));
   c.plate_material = c.setup.materials.index(plate_material, plate.path_of("material"));
   // Every pair that meets in the run must have a law (the error names pairs.a-b).
@@ -141,6 +146,22 @@ ReposeConfig read(const json& input, json* resolved) {
   return c;
 }
 
+// Stage timing (named, with the reason):
+// The loose column is inserted at rest, so the kinetic-energy criterion would hold at once: it is
+// first tested when the top layer has fallen to the floor (free fall from the insertion top) plus
+// this margin, in which the first landing impacts run through the column.
+constexpr double kFillLandingMargin_s = 0.05;
+// The rim's clearance above the heap is tested every 2 ms: at the fastest lab lift (0.1 m/s,
+// Table 3.12) the rim rises 0.2 mm in that time, 10-15 % of the default clearance of 2 radii, so
+// the lift ends within that of the clearance asked for.
+constexpr double kLiftCheckInterval_s = 0.002;
+// The rest stage runs at least 50 ms (2.5 times a grain's free fall over one 2 mm diameter) before
+// its criterion is tested, so a heap the rim has only just cleared always has time to relax.
+constexpr double kRestMinTime_s = 0.05;
+// After the lift the tube is parked this many times (tube height + heap top) above the plate, out
+// of reach of any grain bouncing up during rest (a wall cannot be removed from a System).
+constexpr double kTubeParkFactor = 100.0;
+
 double round_to(double v, double q) { return std::round(v / q) * q; }
 
 double heap_top_m(const Particles& p) {
@@ -149,15 +170,34 @@ double heap_top_m(const Particles& p) {
   return top;
 }
 
-json run(const json& resolved, const RunContext& ctx) {
-  ReposeConfig c = read(resolved, nullptr);
-  SystemSettings settings = c.setup.settings;
-  settings.threads = ctx.threads;
-  System sys(c.setup.materials, settings);
+// One repose run: the system with its plate and tube, and what the stages measured on the way.
+struct ReposeRun {
+  ReposeRun(const MaterialTable& materials, const SystemSettings& settings) : sys(materials, settings) {}
+  System sys;
+  int tube = 0;
+  double insert_top_m = 0;  // top of the loose insertion region (the tube is that tall while filling)
+  std::size_t lost = 0;     // particles that left the plate (removed)
+  std::vector<StageReport> reports;
+  std::size_t struck = 0, column_particles = 0;  // fill: struck off at the levelling, left in the column
+  double column_top_m = 0, column_solid_m3 = 0;
+  double lift_height_m = 0;  // rim height where the lift ended
+};
+
+// Particles whose centre has gone below the plate surface have left the plate (it is finite).
+void remove_lost(ReposeRun& r) {
+  const Particles& p = r.sys.particles();
+  bool any = false;
+  for (std::size_t i = 0; i < p.size() && !any; ++i) any = p.position_m[i].z < 0.0;
+  if (any) r.lost += r.sys.remove_particles_if([&](std::size_t i) { return r.sys.particles().position_m[i].z < 0.0; });
+}
+
+// Setup: the plate, the loose particles in the tube's region up to the height that holds them at
+// insert_packing_fraction, and the tube, that tall while filling.
+void set_up(const ReposeConfig& c, ReposeRun& r) {
+  System& sys = r.sys;
   const double R = c.cylinder_radius_m;
   const double r_max = c.setup.particles.sizes.max_radius_m();
   const long count = c.setup.particles.count;
-
   PlaneWall plate;
   plate.name = "plate";
   plate.material = c.plate_material;
@@ -167,91 +207,80 @@ json run(const json& resolved, const RunContext& ctx) {
   plate.measure_force = true;
   sys.add_plane(plate);
 
-  // Loose insertion region: the tube's radius (less one largest radius) up to the height that
-  // holds the particles at insert_packing_fraction. The tube is that tall while filling.
+  // Loose insertion region: the tube's radius (less one largest radius).
   const double r_in = R - r_max;
   const double solid = count * 4.0 / 3.0 * M_PI * c.setup.particles.sizes.mean_cubed_radius_m3();
-  const double z_top = std::max(c.fill_height_m, solid / (c.insert_packing_fraction * M_PI * r_in * r_in)) + r_max;
-  insert_particles(sys.particles(), InsertionRegion::cylinder(0, 0, r_in, r_max, z_top), count, c.setup.particles.sizes,
-                   c.setup.particles.material, c.setup.particles.density_kg_m3, c.setup.seed, "particles.count");
+  r.insert_top_m = std::max(c.fill_height_m, solid / (c.insert_packing_fraction * M_PI * r_in * r_in)) + r_max;
+  insert_particles(sys.particles(), InsertionRegion::cylinder(0, 0, r_in, r_max, r.insert_top_m), count,
+                   c.setup.particles.sizes, c.setup.particles.material, c.setup.particles.density_kg_m3, c.setup.seed,
+                   "particles.count");
   CylinderWall tube;
   tube.name = "cylinder";
   tube.material = c.cylinder_material;
   tube.base_center_m = {0, 0, 0};
   tube.radius_m = R;
-  tube.height_m = z_top + 2 * r_max;
-  const int tube_index = sys.add_cylinder(tube);
+  tube.height_m = r.insert_top_m + 2 * r_max;
+  r.tube = sys.add_cylinder(tube);
   sys.validate_pairs();
+}
 
-  // Particles whose centre has gone below the plate surface have left the plate (it is finite).
-  std::size_t lost = 0;
-  auto remove_lost = [&] {
-    const Particles& p = sys.particles();
-    bool any = false;
-    for (std::size_t i = 0; i < p.size() && !any; ++i) any = p.position_m[i].z < 0.0;
-    if (any) lost += sys.remove_particles_if([&](std::size_t i) { return sys.particles().position_m[i].z < 0.0; });
-  };
-  auto ke = [&] { return kinetic_energy_per_particle_J(sys); };
-
-  std::vector<StageReport> reports;
-  StageSpec fill;
-  fill.name = "fill";
-  fill.min_time_s = std::sqrt(2 * z_top / 9.81) + 0.05;  // at least the free-fall time of the top layer
-  fill.max_time_s = c.fill_max_time_s;
-  fill.threshold = c.fill_ke_J;
-  fill.value = ke;
-  fill.every_step = remove_lost;
-  fill.progress_begin = 0.0;
-  fill.progress_end = 0.25;
-  reports.push_back(run_stage(sys, fill, ctx, c.setup.output.interval_s));
-  // Strike off: the column is levelled at fill height.
-  const std::size_t struck = sys.remove_particles_if([&](std::size_t i) {
+// Fill: settle under gravity, then strike off at fill height (the lab levels the top) and cut the
+// tube to its real height.
+void fill(const ReposeConfig& c, const RunContext& ctx, ReposeRun& r) {
+  System& sys = r.sys;
+  // Downward gravity only (read() refuses any other): the free-fall time of the top layer.
+  const double fall_s = std::sqrt(2 * r.insert_top_m / -c.setup.settings.gravity_m_s2.z);
+  StageSpec spec = settling_stage("fill", fall_s + kFillLandingMargin_s, c.fill_max_time_s, c.fill_ke_J,
+                                  [&sys] { return kinetic_energy_per_particle_J(sys); }, 0.0, 0.25);
+  spec.every_step = [&r] { remove_lost(r); };
+  r.reports.push_back(run_stage(sys, spec, ctx, c.setup.output.interval_s));
+  r.struck = sys.remove_particles_if([&](std::size_t i) {
     return sys.particles().position_m[i].z > c.fill_height_m - sys.particles().radius_m[i];
   });
-  const double column_top = heap_top_m(sys.particles());
-  const std::size_t column_particles = sys.particles().size();
-  double column_solid_m3 = 0;
-  for (std::size_t i = 0; i < column_particles; ++i) column_solid_m3 += 4.0 / 3.0 * M_PI * std::pow(sys.particles().radius_m[i], 3);
-  sys.cylinder(tube_index).height_m = c.cylinder_height_m;
+  r.column_top_m = heap_top_m(sys.particles());
+  r.column_particles = sys.particles().size();
+  r.column_solid_m3 = 0;
+  for (std::size_t i = 0; i < r.column_particles; ++i)
+    r.column_solid_m3 += 4.0 / 3.0 * M_PI * std::pow(sys.particles().radius_m[i], 3);
+  sys.cylinder(r.tube).height_m = c.cylinder_height_m;
+}
 
-  StageSpec lift;
-  lift.name = "lift";
-  lift.max_time_s = c.lift_max_time_s;
-  lift.check_every_s = 0.002;
+// Lift: the tube rises at lift speed until its rim clears the heap top by lift.clearance_m (else
+// the run stops), then is parked out of reach.
+void lift(const ReposeConfig& c, const RunContext& ctx, ReposeRun& r) {
+  System& sys = r.sys;
+  const int tube = r.tube;
   // Criterion: the rim's clearance above the heap top (done when it exceeds lift.clearance_m).
-  auto clearance = [&] { return sys.cylinder(tube_index).base_center_m.z - heap_top_m(sys.particles()); };
-  lift.done = [&] { return clearance() > c.lift_clearance_m; };
-  lift.every_step = remove_lost;
-  lift.progress_begin = 0.25;
-  lift.progress_end = 0.75;
-  sys.cylinder(tube_index).velocity_m_s = {0, 0, c.lift_speed_m_s};
-  StageReport lift_report = run_stage(sys, lift, ctx, c.setup.output.interval_s);
-  lift_report.criterion_value = clearance();
-  lift_report.criterion_threshold = c.lift_clearance_m;
-  reports.push_back(lift_report);
-  CylinderWall& cw = sys.cylinder(tube_index);
+  auto clearance = [&sys, tube] { return sys.cylinder(tube).base_center_m.z - heap_top_m(sys.particles()); };
+  StageSpec spec = until_stage("lift", c.lift_max_time_s, [&] { return clearance() > c.lift_clearance_m; },
+                               kLiftCheckInterval_s, 0.25, 0.75);
+  spec.every_step = [&r] { remove_lost(r); };
+  sys.cylinder(tube).velocity_m_s = {0, 0, c.lift_speed_m_s};
+  StageReport report = run_stage(sys, spec, ctx, c.setup.output.interval_s);
+  report.criterion_value = clearance();
+  report.criterion_threshold = c.lift_clearance_m;
+  r.reports.push_back(report);
+  CylinderWall& cw = sys.cylinder(tube);
   cw.velocity_m_s = {0, 0, 0};
-  const double lift_height = cw.base_center_m.z;
-  if (!lift_report.criterion_met) {
+  r.lift_height_m = cw.base_center_m.z;
+  if (!report.criterion_met) {
     throw SimulationError("lift: the cylinder did not clear the heap within lift.max_time_s = " +
                           std::to_string(c.lift_max_time_s) + " s (clearance " + std::to_string(clearance()) + " m)");
   }
-  // The tube is taken away (parked far above) so it cannot touch a grain bouncing up during rest.
-  cw.base_center_m.z += 100.0 * (c.cylinder_height_m + heap_top_m(sys.particles()));
+  cw.base_center_m.z += kTubeParkFactor * (c.cylinder_height_m + heap_top_m(sys.particles()));
+}
 
-  StageSpec rest;
-  rest.name = "rest";
-  rest.min_time_s = 0.05;
-  rest.max_time_s = c.rest_max_time_s;
-  rest.threshold = c.rest_ke_J;
-  rest.value = ke;
-  rest.every_step = remove_lost;
-  rest.progress_begin = 0.75;
-  rest.progress_end = 1.0;
-  reports.push_back(run_stage(sys, rest, ctx, c.setup.output.interval_s));
-  remove_lost();
+// Rest: the heap relaxes until the kinetic-energy criterion holds again.
+void rest(const ReposeConfig& c, const RunContext& ctx, ReposeRun& r) {
+  System& sys = r.sys;
+  StageSpec spec = settling_stage("rest", kRestMinTime_s, c.rest_max_time_s, c.rest_ke_J,
+                                  [&sys] { return kinetic_energy_per_particle_J(sys); }, 0.75, 1.0);
+  spec.every_step = [&r] { remove_lost(r); };
+  r.reports.push_back(run_stage(sys, spec, ctx, c.setup.output.interval_s));
+  remove_lost(r);
+}
 
-  const Particles& p = sys.particles();
+HeapParticles heap_of(const Particles& p) {
   HeapParticles heap;
   for (std::size_t i = 0; i < p.size(); ++i) {
     heap.x_m.push_back(p.position_m[i].x);
@@ -259,9 +288,14 @@ json run(const json& resolved, const RunContext& ctx) {
     heap.z_m.push_back(p.position_m[i].z);
     heap.radius_m.push_back(p.radius_m[i]);
   }
-  ReposeReadout ro = read_repose_angles(heap, c.readout);
-  json ro_json = to_json(ro);
+  return heap;
+}
 
+// Result: the read-out of the heap, the counts and heights of every stage, and the final heap.
+json result_json(const ReposeConfig& c, const ReposeRun& r, const HeapParticles& heap, const ReposeReadout& ro) {
+  const Particles& p = r.sys.particles();
+  const double R = c.cylinder_radius_m;
+  json ro_json = to_json(ro);
   json result;
   result["fidelity"] = c.fidelity;
   result["readout"] = ro_json;
@@ -271,23 +305,23 @@ json run(const json& resolved, const RunContext& ctx) {
   result["heap_height_m"] = ro.heap_height_m;
   result["base_radius_m"] = ro.base_radius_m;
   result["particles"] = p.size();
-  result["particles_inserted"] = count;
-  result["particles_struck_off"] = struck;
-  result["particles_in_column"] = column_particles;
+  result["particles_inserted"] = c.setup.particles.count;
+  result["particles_struck_off"] = r.struck;
+  result["particles_in_column"] = r.column_particles;
   result["particles_kept"] = p.size();
-  result["particles_lost"] = lost;
-  result["column_top_m"] = column_top;
+  result["particles_lost"] = r.lost;
+  result["column_top_m"] = r.column_top_m;
   // Solid fraction of the levelled column (wall layer included), below its top grain.
-  result["column_packing_fraction"] = column_solid_m3 / (M_PI * R * R * column_top);
-  result["lift_height_m"] = lift_height;
+  result["column_packing_fraction"] = r.column_solid_m3 / (M_PI * R * R * r.column_top_m);
+  result["lift_height_m"] = r.lift_height_m;
   json stages = json::array();
-  for (const auto& r : reports) stages.push_back(r.to_json());
+  for (const auto& s : r.reports) stages.push_back(s.to_json());
   result["stages"] = stages;
-  result["steps"] = sys.step_count();
-  result["simulated_s"] = sys.time_s();
-  result["time_step_s"] = settings.time_step_s;
+  result["steps"] = r.sys.step_count();
+  result["simulated_s"] = r.sys.time_s();
+  result["time_step_s"] = r.sys.settings().time_step_s;
   result["rayleigh_time_step_s"] = c.setup.rayleigh_step_s;
-  result["kinetic_energy_per_particle_J"] = kinetic_energy_per_particle_J(sys);
+  result["kinetic_energy_per_particle_J"] = kinetic_energy_per_particle_J(r.sys);
   // Final heap, compact: re-reading it with another operator needs no new DEM run.
   json hx = json::array(), hy = json::array(), hz = json::array(), hr = json::array();
   for (std::size_t i = 0; i < heap.size(); ++i) {
@@ -297,18 +331,36 @@ json run(const json& resolved, const RunContext& ctx) {
     hr.push_back(round_to(heap.radius_m[i], 1e-7));
   }
   result["heap"] = {{"x_m", hx}, {"y_m", hy}, {"z_m", hz}, {"radius_m", hr}};
+  return result;
+}
 
-  if (!ctx.output_dir.empty()) {
-    write_heap_profile_csv(ctx.output_dir + "/heap_profile.csv", ro);
-    write_heap_svg(ctx.output_dir + "/heap_profile.svg", heap, ro);
-    if (c.setup.output.csv) write_particles_csv(ctx.output_dir + "/particles.csv", p);
-    if (c.setup.output.vtk) {
-      write_particles_vtk(ctx.output_dir + "/particles.vtk", p);
-      std::vector<CylinderWall> cylinders = sys.cylinders();
-      cylinders[tube_index].base_center_m.z = lift_height;  // drawn where the lift ended
-      write_walls_vtk(ctx.output_dir + "/walls.vtk", sys.planes(), cylinders, c.plate_radius_m);
-    }
+void write_files(const ReposeConfig& c, const ReposeRun& r, const HeapParticles& heap, const ReposeReadout& ro,
+                 const std::string& dir) {
+  write_heap_profile_csv(dir + "/heap_profile.csv", ro);
+  write_heap_svg(dir + "/heap_profile.svg", heap, ro);
+  const Particles& p = r.sys.particles();
+  if (c.setup.output.csv) write_particles_csv(dir + "/particles.csv", p);
+  if (c.setup.output.vtk) {
+    write_particles_vtk(dir + "/particles.vtk", p);
+    std::vector<CylinderWall> cylinders = r.sys.cylinders();
+    cylinders[r.tube].base_center_m.z = r.lift_height_m;  // drawn where the lift ended
+    write_walls_vtk(dir + "/walls.vtk", r.sys.planes(), cylinders, c.plate_radius_m);
   }
+}
+
+json run(const json& resolved, const RunContext& ctx) {
+  ReposeConfig c = read(resolved, nullptr);
+  SystemSettings settings = c.setup.settings;
+  settings.threads = ctx.threads;
+  ReposeRun r(c.setup.materials, settings);
+  set_up(c, r);
+  fill(c, ctx, r);
+  lift(c, ctx, r);
+  rest(c, ctx, r);
+  const HeapParticles heap = heap_of(r.sys.particles());
+  const ReposeReadout ro = read_repose_angles(heap, c.readout);
+  json result = result_json(c, r, heap, ro);
+  if (!ctx.output_dir.empty()) write_files(c, r, heap, ro, ctx.output_dir);
   return result;
 }
 

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <stdexcept>
 
 #include "engine/io/particle_output.hpp"
 
@@ -22,7 +23,49 @@ double kinetic_energy_per_particle_J(const System& system) {
   return n ? kinetic_energy_J(system.particles()) / static_cast<double>(n) : 0.0;
 }
 
+bool StageSpec::is_valid(std::string* why) const {
+  auto fail = [&](const std::string& reason) {
+    if (why) *why = reason;
+    return false;
+  };
+  if (name.empty()) return fail("a stage needs a name (it is reported and logged)");
+  if (!(max_time_s > 0) || !std::isfinite(max_time_s)) return fail("max_time_s must be positive and finite");
+  if (!(min_time_s >= 0)) return fail("min_time_s must be >= 0");
+  if (!(check_every_s > 0) || !std::isfinite(check_every_s)) return fail("check_every_s must be positive and finite");
+  if (!(progress_begin >= 0 && progress_begin <= progress_end && progress_end <= 1)) {
+    return fail("the progress share must satisfy 0 <= progress_begin <= progress_end <= 1");
+  }
+  if (min_time_s > 0 && !value && !done) return fail("min_time_s is set but there is no criterion (value or done)");
+  return true;
+}
+
+StageSpec settling_stage(std::string name, double min_time_s, double max_time_s, double threshold,
+                         std::function<double()> value, double progress_begin, double progress_end) {
+  StageSpec s;
+  s.name = std::move(name);
+  s.min_time_s = min_time_s;
+  s.max_time_s = max_time_s;
+  s.threshold = threshold;
+  s.value = std::move(value);
+  s.progress_begin = progress_begin;
+  s.progress_end = progress_end;
+  return s;
+}
+
+StageSpec until_stage(std::string name, double max_time_s, std::function<bool()> done, double check_every_s,
+                      double progress_begin, double progress_end) {
+  StageSpec s;
+  s.name = std::move(name);
+  s.max_time_s = max_time_s;
+  s.done = std::move(done);
+  s.check_every_s = check_every_s;
+  s.progress_begin = progress_begin;
+  s.progress_end = progress_end;
+  return s;
+}
+
 StageReport run_stage(System& system, const StageSpec& spec, const RunContext& context, double output_interval_s) {
+  if (std::string why; !spec.is_valid(&why)) throw std::invalid_argument("stage '" + spec.name + "': " + why);
   const auto wall0 = std::chrono::steady_clock::now();
   StageReport r;
   r.name = spec.name;

@@ -38,7 +38,7 @@ SimulationSetup read_simulation_setup(const FieldReader& root, long default_coun
   FieldReader neighbor = root.object_or_empty("neighbor");
   s.settings.skin_m = neighbor.number("skin_fraction", closed(0.05, 2.0), 0.5) * s.particles.sizes.max_radius_m();
   neighbor.finish();
-  s.settings.gravity_m_s2 = root.vec3("gravity_m_s2", closed(-1000, 1000), Vec3{0, 0, -9.81});
+  s.settings.gravity_m_s2 = root.vec3("gravity_m_s2", closed(-1000, 1000), Vec3{0, 0, -kLabGravity_m_s2});
 
   FieldReader output = root.object_or_empty("output");
   s.output.interval_s = output.number("interval_s", positive(1e6), 0.1);

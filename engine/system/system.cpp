@@ -20,9 +20,35 @@ void apply_order(std::vector<T>& v, const std::vector<std::uint32_t>& order, std
 
 }  // namespace
 
+namespace {
+bool invalid(std::string* why, const std::string& reason) {
+  if (why) *why = reason;
+  return false;
+}
+}  // namespace
+
+bool SystemSettings::is_valid(std::string* why) const {
+  if (!is_finite(gravity_m_s2)) return invalid(why, "gravity_m_s2 must be finite");
+  if (!(time_step_s > 0) || !std::isfinite(time_step_s)) return invalid(why, "time step must be positive and finite");
+  if (!(skin_m >= 0) || !std::isfinite(skin_m)) return invalid(why, "skin_m must be >= 0 and finite (0: half the largest radius)");
+  if (!(max_overlap_fraction > 0 && max_overlap_fraction <= 1)) return invalid(why, "max_overlap_fraction must be in (0, 1]");
+  if (!(max_speed_m_s > 0)) return invalid(why, "max_speed_m_s must be positive");
+  if (threads < 1) return invalid(why, "threads must be at least 1");
+  return true;
+}
+
+bool MeshWall::is_valid(std::string* why) const {
+  if (!load_controlled) return true;
+  if (!(mass_kg > 0) || !std::isfinite(mass_kg)) return invalid(why, "a load-controlled mesh needs a positive, finite mass_kg");
+  if (!(dashpot_N_s_m >= 0) || !std::isfinite(dashpot_N_s_m)) {
+    return invalid(why, "a load-controlled mesh needs a dashpot_N_s_m >= 0 and finite");
+  }
+  return true;
+}
+
 System::System(MaterialTable materials, SystemSettings settings)
     : materials_(std::move(materials)), settings_(settings) {
-  if (!(settings_.time_step_s > 0)) throw ConfigError("time.step_s", "time step must be positive");
+  if (std::string why; !settings_.is_valid(&why)) throw ConfigError("", "system settings: " + why);
 }
 
 int System::add_plane(const PlaneWall& w) {
@@ -42,6 +68,7 @@ int System::add_cylinder(const CylinderWall& w) {
 }
 
 int System::add_mesh(MeshWall w) {
+  if (std::string why; !w.is_valid(&why)) throw ConfigError("", "mesh wall '" + w.mesh.name + "': " + why);
   if (w.mesh.edges.empty()) w.mesh.build_topology();
   if (w.wear_enabled && w.wear.shear_work_J.size() != w.mesh.triangles.size()) w.wear = WearState(w.mesh);
   meshes_.push_back(std::make_unique<MeshWall>(std::move(w)));

@@ -26,13 +26,23 @@
 
 namespace regocal {
 
+// Gravity when a config gives none: the Earth's, where the seed's lab tests were run (its value,
+// 9.81 m/s^2; a lunar run sets gravity_m_s2 to (0, 0, -1.62)).
+inline constexpr double kLabGravity_m_s2 = 9.81;
+
 struct SystemSettings {
-  Vec3 gravity_m_s2{0, 0, -9.81};
+  Vec3 gravity_m_s2{0, 0, -kLabGravity_m_s2};
   double time_step_s = 0;          // set from the Rayleigh criterion by the caller (time_step.hpp)
   double skin_m = 0;               // Verlet skin; 0 = half the largest radius
   double max_overlap_fraction = 0.5;  // of the smaller radius; beyond it the run stops
   double max_speed_m_s = 100.0;       // beyond it the run stops (a particle escaping at huge speed)
   int threads = 1;
+
+  // False, with the reason in `why` (may be null), for settings the integrator cannot run with:
+  // gravity not finite, time_step_s not positive and finite, skin_m negative or not finite,
+  // max_overlap_fraction outside (0, 1], max_speed_m_s not positive, threads < 1. (In the spirit
+  // of Ceres' Solver::Options::IsValid; System's constructor throws ConfigError with the reason.)
+  bool is_valid(std::string* why) const;
 };
 
 // A rigid triangle-mesh wall. It moves at `mesh.velocity_m_s`, or, when load controlled, vertically
@@ -54,6 +64,11 @@ struct MeshWall {
   Vec3 contact_force_N;
   double contact_count = 0;
   double displacement_z_m = 0;  // accumulated load-controlled motion
+
+  // False, with the reason in `why` (may be null), when load control is on without a positive,
+  // finite mass or with a negative or non-finite dashpot (the step divides by the mass).
+  // System::add_mesh throws ConfigError with the reason.
+  bool is_valid(std::string* why) const;
 };
 
 struct EnergyBreakdown {
