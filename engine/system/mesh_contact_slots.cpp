@@ -35,13 +35,10 @@ void System::rebuild_mesh_candidates(double reach_extra_m) {
 void System::add_mesh_forces(StepStats& tally) {
   if (meshes_.empty()) return;
   Particles& p = particles_;
-  const std::size_t n = p.size();
   const double dt = settings_.time_step_s;
   std::vector<MeshContact> mesh_contacts;  // per thread, reused across its particles
   std::vector<int> cand;
-#pragma omp for schedule(static) nowait
-  for (std::size_t i = 0; i < n; ++i) {
-    Vec3 f = p.force_N[i], t = p.torque_N_m[i];
+  for_each_particle_sum(p, [&](std::size_t i, Vec3& f, Vec3& t) {
     const double r_i = p.radius_m[i];
     for (std::size_t m = 0; m < meshes_.size(); ++m) {
       MeshWall& mw = *meshes_[m];
@@ -73,9 +70,7 @@ void System::add_mesh_forces(StepStats& tally) {
       for (int s = 0; s < kMeshSlots; ++s)
         if (!kept[s]) slots[s] = MeshSlot{};
     }
-    p.force_N[i] = f;
-    p.torque_N_m[i] = t;
-  }
+  });
 }
 
 void System::sum_mesh_contacts() {

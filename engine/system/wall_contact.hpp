@@ -51,4 +51,20 @@ struct WallContact {
   return true;
 }
 
+// The loop of every wall step of force pass 2: an orphaned `omp for schedule(static) nowait` over
+// the particles (System::compute_forces says why that keeps each particle's sum in order), with the
+// particle's force and torque summed in registers by `add(i, force_N, torque_N_m)` and stored
+// once. A template, so that `add` is inlined: no call per particle or contact.
+template <class AddContacts>
+[[gnu::always_inline]] inline void for_each_particle_sum(Particles& p, AddContacts&& add) {
+  const std::size_t n = p.size();
+#pragma omp for schedule(static) nowait
+  for (std::size_t i = 0; i < n; ++i) {
+    Vec3 f = p.force_N[i], t = p.torque_N_m[i];
+    add(i, f, t);
+    p.force_N[i] = f;
+    p.torque_N_m[i] = t;
+  }
+}
+
 }  // namespace regocal

@@ -118,6 +118,18 @@ void record_particles(Observations& obs, const std::string& at, const System& s)
     }
 }
 
+// Steps the system 8 times, recording after each step every particle's force and torque under
+// "<name>/step<k>/", and what `extra(at)` records there.
+template <class Extra>
+void step_and_record(System& s, Observations& obs, const std::string& name, Extra extra) {
+  for (int k = 0; k < 8; ++k) {
+    s.step();
+    const std::string at = name + "/step" + std::to_string(k) + "/";
+    record_particles(obs, at, s);
+    extra(at);
+  }
+}
+
 test::PairProps rough_rolling() {
   test::PairProps pp;
   pp.restitution = 0.5;
@@ -135,10 +147,7 @@ Observations pair_pass_observations() {
   add_particle(s, {0, 0, 5e-3}, {0.02, 0, -0.01}, {0, 30, 0});
   add_particle(s, {0.3e-3, 0.1e-3, 5e-3 + 1.95e-3}, {-0.01, 0.01, -0.03}, {5, -20, 2});
   add_particle(s, {1.995e-3, 0, 5e-3}, {-0.05, 0, 0}, {0, 0, 10});
-  for (int k = 0; k < 8; ++k) {
-    s.step();
-    record_particles(obs, "pairs/step" + std::to_string(k) + "/", s);
-  }
+  step_and_record(s, obs, "pairs", [](const std::string&) {});
   return obs;
 }
 
@@ -158,12 +167,7 @@ Observations plane_observations() {
   s.add_plane(tilted);
   add_particle(s, {0, 0, 0.99e-3}, {0.05, 0, -0.02}, {0, 10, 0});
   add_particle(s, {0.01 - 0.70e-3, 0.004, 0.005 + 0.70e-3}, {0.01, 0.02, -0.01}, {1, 0, -3});
-  for (int k = 0; k < 8; ++k) {
-    s.step();
-    const std::string at = "plane/step" + std::to_string(k) + "/";
-    record_particles(obs, at, s);
-    record(obs, at + "floor_force_N", s.plane_force_N(0));
-  }
+  step_and_record(s, obs, "plane", [&](const std::string& at) { record(obs, at + "floor_force_N", s.plane_force_N(0)); });
   return obs;
 }
 
@@ -178,16 +182,13 @@ Observations cylinder_observations() {
   s.add_cylinder(tube);
   add_particle(s, {4.01e-3, 0, 4e-3}, {0.01, 0.03, -0.01}, {0, 0, 20});  // inner face
   add_particle(s, {-4.4e-3, 0, -0.7e-3}, {0, 0.01, 0.02}, {0, 5, 0});    // under the bottom rim
-  for (int k = 0; k < 8; ++k) {
-    s.step();
-    record_particles(obs, "cylinder/step" + std::to_string(k) + "/", s);
-  }
+  step_and_record(s, obs, "cylinder", [](const std::string&) {});
   return obs;
 }
 
-// A moving plate mesh of 2 x 2 cells with wear on: one grain on a face, one crossing an interior
-// edge, one at the interior vertex, one over the boundary edge (features change between steps, so
-// the slot matching is exercised).
+// A moving plate mesh of 2 x 2 cells with wear on: one grain on a face, one crossing a cell's
+// diagonal edge from one face to the next, one leaving the interior vertex, one over the boundary
+// edge (features change between steps, so the slot matching is exercised).
 Observations mesh_observations() {
   Observations obs;
   System s = make_system(rough_rolling());
@@ -202,13 +203,10 @@ Observations mesh_observations() {
   add_particle(s, {1.5e-3, 1.5e-3 - 20e-6, 0.995e-3}, {0, 0.4, 0}, {0, 0, 0});
   add_particle(s, {1e-6, -1e-6, 0.98e-3}, {0.3, -0.3, 0}, {2, 2, 0});
   add_particle(s, {4.0e-3 + 0.2e-3, -2.5e-3, 0.9e-3}, {-0.02, 0, 0}, {0, 0, 0});
-  for (int k = 0; k < 8; ++k) {
-    s.step();
-    const std::string at = "mesh/step" + std::to_string(k) + "/";
-    record_particles(obs, at, s);
+  step_and_record(s, obs, "mesh", [&](const std::string& at) {
     record(obs, at + "mesh_force_N", s.mesh(0).contact_force_N);
     record(obs, at + "mesh_contacts", s.mesh(0).contact_count);
-  }
+  });
   const WearState& wear = s.mesh(0).wear;
   obs.push_back({"mesh/shear_work_J", wear.shear_work_J});
   obs.push_back({"mesh/normal_impulse_N_s", wear.normal_impulse_N_s});
