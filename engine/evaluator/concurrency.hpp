@@ -6,7 +6,7 @@
 #include <cstddef>
 #include <functional>
 
-#include "engine/experiments/experiment.hpp"
+#include "engine/evaluator/evaluator.hpp"
 
 namespace regocal {
 

@@ -5,6 +5,7 @@
 
 #include "engine/evaluator/concurrency.hpp"
 #include "engine/evaluator/replicates.hpp"
+#include "engine/experiments/experiment.hpp"
 #include "engine/system/simulation_setup.hpp"
 
 namespace regocal {

@@ -7,7 +7,9 @@
 // Forces are computed in two passes over particles (no atomics, no per-thread partial sums): pass 1
 // computes each listed pair once and adds it to its first particle, leaving the reaction in a per-pair
 // buffer; pass 2 gathers reactions, walls and gravity per particle in a fixed order. The result is
-// bitwise independent of the number of threads (tests/engine/determinism_test.cpp).
+// bitwise independent of the number of threads (tests/engine/system_test.cpp, "results are bitwise
+// identical ..."). The passes live in files named for what they hold: pair_forces.cpp,
+// wall_forces.cpp (planes, cylinders), mesh_contact_slots.cpp (meshes), safety_checks.cpp.
 #include <functional>
 #include <memory>
 #include <string>
@@ -16,6 +18,7 @@
 #include "engine/materials/material_table.hpp"
 #include "engine/neighbor/neighbor_list.hpp"
 #include "engine/particles/particles.hpp"
+#include "engine/system/mesh_contact_slots.hpp"
 #include "engine/walls/cylinder.hpp"
 #include "engine/walls/plane.hpp"
 #include "engine/walls/triangle_mesh.hpp"
@@ -23,13 +26,23 @@
 
 namespace regocal {
 
+// Gravity when a config gives none: the Earth's, where the seed's lab tests were run (its value,
+// 9.81 m/s^2; a lunar run sets gravity_m_s2 to (0, 0, -1.62)).
+inline constexpr double kLabGravity_m_s2 = 9.81;
+
 struct SystemSettings {
-  Vec3 gravity_m_s2{0, 0, -9.81};
+  Vec3 gravity_m_s2{0, 0, -kLabGravity_m_s2};
   double time_step_s = 0;          // set from the Rayleigh criterion by the caller (time_step.hpp)
   double skin_m = 0;               // Verlet skin; 0 = half the largest radius
   double max_overlap_fraction = 0.5;  // of the smaller radius; beyond it the run stops
   double max_speed_m_s = 100.0;       // beyond it the run stops (a particle escaping at huge speed)
   int threads = 1;
+
+  // False, with the reason in `why` (may be null), for settings the integrator cannot run with:
+  // gravity not finite, time_step_s not positive and finite, skin_m negative or not finite,
+  // max_overlap_fraction outside (0, 1], max_speed_m_s not positive, threads < 1. (In the spirit
+  // of Ceres' Solver::Options::IsValid; System's constructor throws ConfigError with the reason.)
+  bool is_valid(std::string* why) const;
 };
 
 // A rigid triangle-mesh wall. It moves at `mesh.velocity_m_s`, or, when load controlled, vertically
@@ -51,6 +64,11 @@ struct MeshWall {
   Vec3 contact_force_N;
   double contact_count = 0;
   double displacement_z_m = 0;  // accumulated load-controlled motion
+
+  // False, with the reason in `why` (may be null), when load control is on without a positive,
+  // finite mass or with a negative or non-finite dashpot (the step divides by the mass).
+  // System::add_mesh throws ConfigError with the reason.
+  bool is_valid(std::string* why) const;
 };
 
 struct EnergyBreakdown {
@@ -58,6 +76,7 @@ struct EnergyBreakdown {
   double total_J() const { return kinetic_J + rotational_J + gravitational_J + elastic_J; }
 };
 
+// Also the tally each thread keeps in the force passes (summed, and maxed, over threads).
 struct StepStats {
   std::size_t contacts = 0;       // particle-particle and particle-wall contacts in force
   double max_overlap_ratio = 0;   // max overlap / smaller radius
@@ -71,21 +90,18 @@ class System {
   const Particles& particles() const { return particles_; }
   const MaterialTable& materials() const { return materials_; }
   const SystemSettings& settings() const { return settings_; }
-  void set_threads(int threads) { settings_.threads = threads; }
 
   int add_plane(const PlaneWall& w);
   int add_cylinder(const CylinderWall& w);
   int add_mesh(MeshWall w);
   const std::vector<PlaneWall>& planes() const { return planes_; }
   const std::vector<CylinderWall>& cylinders() const { return cylinders_; }
-  std::size_t mesh_count() const { return meshes_.size(); }
   PlaneWall& plane(int i) { return planes_[i]; }
   CylinderWall& cylinder(int i) { return cylinders_[i]; }
   MeshWall& mesh(int i) { return *meshes_[i]; }
   const MeshWall& mesh(int i) const { return *meshes_[i]; }
-  // Total force of the particles on a plane/cylinder at the last step (measure_force must be set).
+  // Total force of the particles on a plane at the last step (measure_force must be set).
   Vec3 plane_force_N(int i) const { return plane_force_[i]; }
-  Vec3 cylinder_force_N(int i) const { return cylinder_force_[i]; }
 
   // Checks that every pair of materials that can meet has a law (ConfigError naming pairs.a-b).
   void validate_pairs() const;
@@ -107,7 +123,27 @@ class System {
 
  private:
   void rebuild_lists(const std::vector<char>* remove);
+  void rebuild_mesh_candidates(double reach_extra_m);  // mesh_contact_slots.cpp
+
+  // The force passes, in this order (compute_forces). Pass 1 is its own parallel loop over the
+  // pair list (pair_forces.cpp). Pass 2 runs in one parallel region: each step below is an
+  // orphaned `omp for schedule(static) nowait` over particles, and the same static schedule over
+  // the same count gives each thread the same particles in every step, so a particle's force is
+  // summed in one fixed order (reactions, planes, cylinders, meshes, gravity) whatever the
+  // thread count. The tally counts contacts and the deepest overlap of the calling thread.
   void compute_forces();
+  void add_pair_forces(StepStats& tally);       // pair_forces.cpp: pass 1
+  void gather_pair_reactions();                 // pair_forces.cpp
+  void add_plane_forces(StepStats& tally);      // wall_forces.cpp
+  void add_cylinder_forces(StepStats& tally);   // wall_forces.cpp
+  void add_mesh_forces(StepStats& tally);       // mesh_contact_slots.cpp
+  void add_gravity();
+  // Serial, ordered reductions after pass 2 (deterministic).
+  void sum_plane_forces();                      // wall_forces.cpp
+  void sum_mesh_contacts();                     // mesh_contact_slots.cpp: mesh force, wear records
+
+  // Safety (safety_checks.cpp).
+  void check_overlaps(double max_overlap_ratio) const;
   void check_state() const;
   [[noreturn]] void blow_up(std::size_t i, const std::string& what) const;
 
@@ -127,29 +163,11 @@ class System {
   };
   std::vector<Reaction> pair_reaction_;
   std::vector<std::uint8_t> pair_active_;
-  // Per particle and wall: contact histories (planes, cylinders) and measured forces.
+  // Per particle and wall: contact histories (planes, cylinders) and measured plane forces.
   std::vector<std::vector<ContactHistory>> plane_history_, cylinder_history_;
-  std::vector<std::vector<Vec3>> plane_particle_force_, cylinder_particle_force_;
-  std::vector<Vec3> plane_force_, cylinder_force_;
+  std::vector<std::vector<Vec3>> plane_particle_force_;
+  std::vector<Vec3> plane_force_;
   // Mesh walls: candidate triangles per particle (CSR) and per-feature histories (fixed slots).
-  static constexpr int kMeshSlots = 6;
-  struct MeshSlot {
-    int feature = -1;
-    ContactHistory history;
-  };
-  struct MeshParticleContact {  // per contact, for the serial reduction onto the mesh
-    int triangle;
-    Vec3 force_on_mesh_N;
-    double shear_work_J, normal_impulse_N_s, force_sliding_J;
-    double rolling_work_J;  // |M_r . omega_t| dt: the rolling-resistance work (archard.hpp)
-  };
-  struct MeshLists {
-    std::vector<std::uint32_t> start;
-    std::vector<int> triangles;
-    std::vector<MeshSlot> slots;  // kMeshSlots per particle
-    std::vector<std::vector<MeshParticleContact>> per_particle;
-    Vec3 offset_at_build;
-  };
   std::vector<MeshLists> mesh_lists_;
 
   std::vector<Vec3> position_at_build_;
