@@ -36,9 +36,12 @@ TEST_CASE("pin_on_disc: steady normal stress on the pin equals the applied press
   REQUIRE(r["wear_depth_max_m"].get<double>() > 0);
   REQUIRE(r["pin_mesh_non_inverted"].get<bool>());
   REQUIRE(r["pin_min_normal_alignment"].get<double>() > 0.99);
-  // The volume is k_run times the accumulated shear work (eq. 2.41).
+  // The volume is k_run times the accumulated wear work (eq. 2.41): sliding shear work plus the
+  // rolling-resistance work (wear.count_rolling_work, default on).
+  REQUIRE(r["wear_counts_rolling_work"].get<bool>());
   REQUIRE(r["wear_volume_m3"].get<double>() ==
-          Approx(r["wear_coefficient_m3_J"].get<double>() * r["shear_work_J"].get<double>()).epsilon(1e-9));
+          Approx(r["wear_coefficient_m3_J"].get<double>() * (r["shear_work_J"].get<double>() + r["rolling_work_J"].get<double>()))
+              .epsilon(1e-9));
   // Extrapolation: the mass change scales with the run distance and is a loss.
   const json& p = r["predicted_mass_change_g"];
   REQUIRE(p["R30"].get<double>() < 0);
