@@ -251,7 +251,7 @@ JobSpec parse_job_spec(const json& spec_json, const std::string& base_dir, const
   for (const auto& [id, base] : spec.experiments) {
     json merged = merged_config(spec, id);
     try {
-      canonical[id] = canonical_form(merged);
+      canonical[id] = canonical_run_form(merged);  // replicate configs too
     } catch (const ConfigError& e) {
       bool unknown = e.field() == "experiment";
       if (!unknown || options.require_known_experiments) {

@@ -89,6 +89,8 @@ json run(const json& resolved, const RunContext& ctx) {
   result["mean_height_m"] = mean_z;
   // Packing fraction of the bed: solid volume over the box cross-section times twice the mean height.
   result["packing_fraction"] = solid / (L.x * L.y * 2.0 * mean_z);
+  // Poured bulk density (Tables 3.3, 3.4 give 1300 / 1560 kg/m^3 for LHS-1 / LMS-1).
+  result["bulk_density_kg_m3"] = result["packing_fraction"].get<double>() * c.setup.particles.density_kg_m3;
   result["floor_force_N"] = sys.plane_force_N(4).z;
   double weight = 0;
   for (std::size_t i = 0; i < n; ++i) weight -= sys.particles().mass_kg(i) * settings.gravity_m_s2.z;

@@ -15,6 +15,11 @@ namespace regocal::pin_on_disc {
 
 namespace {
 
+// Steady state means the accumulated shear work grows linearly with the distance: R^2 of the
+// straight line through W(s) over the steady samples at least this (a run still in its start-up
+// transient bends the line; extrapolating it to 180 m would carry the transient along).
+constexpr double kSteadyWorkFitMinR2 = 0.99;
+
 struct Fit {
   double slope = 0, intercept = 0, r2 = 0;
 };
@@ -253,7 +258,7 @@ json read_out(System& sys, const PinCell& cell, const PinOnDiscConfig& c, const 
   result["measured_simulant"] = c.simulant;
   result["measured_source"] = c.lab_source;
   result["run_distances_m"] = distances;
-  const bool steady = st.drift <= c.max_cof_drift && st.shear_fit.r2 >= 0.99;
+  const bool steady = st.drift <= c.max_cof_drift && st.shear_fit.r2 >= kSteadyWorkFitMinR2;
   const bool small = depth_ratio <= c.max_depth_over_radius;
   result["extrapolation_validity"] = {
       {"steady_state_reached", steady},

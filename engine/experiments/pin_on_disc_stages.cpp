@@ -182,27 +182,16 @@ StagesOutcome run_stages(System& sys, const PinCell& cell, const PinOnDiscConfig
   const double interval_s = c.setup.output.interval_s;
 
   mw.load_controlled = false;
-  StageSpec fill;
-  fill.name = "fill";
-  fill.min_time_s = c.settle_min_s;
-  fill.max_time_s = c.settle_max_s;
-  fill.threshold = c.settle_ke_J;
-  fill.value = [&] { return kinetic_energy_per_particle_J(sys); };
-  fill.progress_begin = 0.0;
-  fill.progress_end = 0.1;
+  const StageSpec fill = settling_stage("fill", c.settle_min_s, c.settle_max_s, c.settle_ke_J,
+                                        [&] { return kinetic_energy_per_particle_J(sys); }, 0.0, 0.1);
   out.fill = run_stage(sys, fill, ctx, interval_s);
   lower_pin(sys, cell, c);
 
-  StageSpec settle;
-  settle.name = "settle";
-  settle.min_time_s = c.settle_min_s;
-  settle.max_time_s = c.settle_max_s;
-  settle.threshold = c.settle_pin_speed_m_s;
-  settle.value = [&] { return std::abs(mw.mesh.velocity_m_s.z); };
+  // Settled: the pin at rest (|v_z| below the threshold) and the grains too (kinetic energy).
+  StageSpec settle = settling_stage("settle", c.settle_min_s, c.settle_max_s, c.settle_pin_speed_m_s,
+                                    [&] { return std::abs(mw.mesh.velocity_m_s.z); }, 0.1, 0.25);
   settle.done = [&] { return kinetic_energy_per_particle_J(sys) < c.settle_ke_J; };
   settle.every_step = [&] { check_geometry(sys, cell); };
-  settle.progress_begin = 0.1;
-  settle.progress_end = 0.25;
   out.settle = run_stage(sys, settle, ctx, interval_s);
   out.settled_gap_m = cell.pin_bottom_z(sys);
 

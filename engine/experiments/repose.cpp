@@ -313,6 +313,8 @@ json result_json(const ReposeConfig& c, const ReposeRun& r, const HeapParticles&
   result["column_top_m"] = r.column_top_m;
   // Solid fraction of the levelled column (wall layer included), below its top grain.
   result["column_packing_fraction"] = r.column_solid_m3 / (M_PI * R * R * r.column_top_m);
+  // The poured column's bulk density: what the lab's 1.30 / 1.56 g/cm^3 (Tables 3.3, 3.4) measure.
+  result["column_bulk_density_kg_m3"] = result["column_packing_fraction"].get<double>() * c.setup.particles.density_kg_m3;
   result["lift_height_m"] = r.lift_height_m;
   json stages = json::array();
   for (const auto& s : r.reports) stages.push_back(s.to_json());

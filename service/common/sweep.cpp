@@ -60,7 +60,7 @@ std::vector<SweepPoint> plan_sweep(const SweepSpec& spec) {
       p.config = spec.base_config;
       apply_override(p.config, spec.param, v);
       p.config["seed"] = s;
-      canonical_form(p.config);  // throws ConfigError naming the field when a value is out of range
+      canonical_run_form(p.config);  // throws ConfigError naming the field when a value is out of range
       points.push_back(std::move(p));
     }
   }

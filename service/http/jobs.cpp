@@ -54,7 +54,7 @@ JobSpec validate_calibration_spec(const json& body, const RequestLimits& limits)
       }
       json canonical;
       try {
-        canonical = canonical_form(experiment_config(spec, id, values));
+        canonical = canonical_run_form(experiment_config(spec, id, values));
       } catch (const ConfigError& e) {
         // A parameter value at the end of its range breaks the config: anchor at the job's field.
         std::string msg = e.what();
@@ -71,7 +71,7 @@ JobSpec validate_calibration_spec(const json& body, const RequestLimits& limits)
 
 json validate_simulation_config(const json& config, const RequestLimits& limits) {
   if (!config.is_object()) throw ConfigError("", "the body must be an experiment config (a JSON object)");
-  json canonical = canonical_form(config);
+  json canonical = canonical_run_form(config);
   check_evaluation_limits(canonical, limits);
   return canonical;
 }

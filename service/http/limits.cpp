@@ -64,6 +64,9 @@ void check_evaluation_limits(const json& canonical, const RequestLimits& limits,
       largest = path;
     }
   }
+  // A replicate config runs every seed of its set: S times the simulated time of one.
+  if (canonical.contains("replicates") && canonical["replicates"].contains("seeds"))
+    total *= static_cast<double>(canonical["replicates"]["seeds"].size());
   if (total > limits.max_simulated_time_s) {
     // Name the stage that contributes most: lowering it is the obvious fix.
     throw ConfigError(prefix + (largest.empty() ? std::string("max_time_s") : largest),

@@ -98,7 +98,7 @@ json simulation_view(const Job& job) {
   v.erase("simulant");
   v["config"] = job.spec.at("simulation");
   try {
-    v["key"] = run_key(canonical_form(job.spec.at("simulation")));
+    v["key"] = run_key(canonical_run_form(job.spec.at("simulation")));
   } catch (const std::exception&) {
     v["key"] = nullptr;  // engine changed so that the stored config no longer resolves
   }

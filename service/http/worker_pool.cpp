@@ -21,7 +21,7 @@ class SimulatingEvaluator final : public Evaluator {
 
   Evaluation evaluate(const json& config, const RunContext& context) override {
     boundary_();
-    check_evaluation_limits(canonical_form(config), limits_);
+    check_evaluation_limits(canonical_run_form(config), limits_);
     auto t0 = Clock::now();
     try {
       Evaluation e = engine_.evaluate(config, context);

@@ -153,6 +153,8 @@ TEST_CASE("replicates: the engine runs the seeds side by side and aggregates exa
     CHECK(agg["seed_sd"][field].get<double>() == Approx(std::abs(a - b) / std::sqrt(2.0)).epsilon(1e-12));
   }
   CHECK(agg["replicates"]["seeds"] == json({4, 11}));
+  // The poured bed's bulk density (Tables 3.3, 3.4): packing fraction x grain density (2500 kg/m^3).
+  CHECK(r4["bulk_density_kg_m3"].get<double>() == Approx(r4["packing_fraction"].get<double>() * 2500.0).epsilon(1e-12));
   CHECK(canonical_run_form(rep)["replicates"]["seeds"] == json({4, 11}));
   CHECK_FALSE(canonical_run_form(rep).contains("seed"));
 }

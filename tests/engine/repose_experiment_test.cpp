@@ -19,6 +19,10 @@ namespace {
 // grains stay on a 50 mm plate), so the friction test keeps the seed-like mu_r = 0.1.
 json small_config(double mu, double mu_r, double plate_mu = 0.5) {
   json c = load_json_file(std::string(REGOCAL_SOURCE_DIR) + "/configs/experiments/repose_quick.json");
+  // 2 mm grains whatever the quick fidelity's size is (the tests' cost and tolerances assume it).
+  c["particles"]["size_distribution"] = {{"kind", "monodisperse"}, {"radius_m", 0.001}};
+  c["fill"]["kinetic_energy_per_particle_J"] = 1e-9;
+  c["rest"]["kinetic_energy_per_particle_J"] = 1e-9;
   c["cylinder"]["inner_diameter_m"] = 0.014;
   c["cylinder"]["height_m"] = 0.014;
   c["plate"]["radius_m"] = 0.035;
@@ -103,4 +107,16 @@ TEST_CASE("repose: the same seed gives the same result, another seed a different
   c["seed"] = 2;
   const json other = run(c);
   REQUIRE(other["heap"] != a["heap"]);
+  // Every lab read-out is a result field with its unit; the whole-surface cone beside them.
+  for (const char* op : {"h_over_r", "bottom", "top", "side_left", "side_right", "surface_cone"}) {
+    CAPTURE(op);
+    REQUIRE(a["angles_deg"].contains(op));
+    CHECK(std::isfinite(a["angles_deg"][op].get<double>()));
+  }
+  // The poured column's bulk density (Tables 3.3, 3.4): solid fraction x grain density, and a
+  // random packing of equal spheres against a wall lies between loose (0.50) and dense (0.64).
+  const double phi = a["column_packing_fraction"].get<double>();
+  CHECK(phi > 0.50);
+  CHECK(phi < 0.64);
+  CHECK(a["column_bulk_density_kg_m3"].get<double>() == Approx(phi * 2166.67).epsilon(1e-12));
 }
