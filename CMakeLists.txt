@@ -7,7 +7,11 @@ project(regocal VERSION 0.1.0 LANGUAGES CXX)
 # 0.2.0: `rolling_model` epsd / epsd2, stage wall times.
 # 0.3.0: read-out: slope bands of tall heaps re-selected by radius with a 1.5-diameter toe, side cuts
 #        half the base radius wide (docs/readout_accuracy.md).
-set(REGOCAL_ENGINE_VERSION "regocal-engine-0.3.0")
+# 0.4.0: the wear law counts the pin's rolling-resistance work (wear.count_rolling_work, default on);
+#        new read-outs (angles_deg.surface_cone, column bulk density, pin work fractions, cof peak,
+#        mass change between runs); gravity from the config in the fill; replicates; the repose
+#        fidelities are d 1.6 mm (quick) and 1.0 mm (standard) from the noise/cost table.
+set(REGOCAL_ENGINE_VERSION "regocal-engine-0.4.0")
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "build type" FORCE)

@@ -63,6 +63,8 @@ lab_d1.3_coh_gd  0.0013 lab    0.013
 lab_d1.3_coh_gd2 0.0013 lab    0.00845
 lab_d1.6_coh_gd  0.0016 lab    0.016
 lab_d1.0_coh_gd  0.0010 lab    0.01
+lab_d1.6_coh_gd2 0.0016 lab    0.0128
+lab_d1.0_coh_gd2 0.0010 lab    0.005
 scaled_d2.0_coh  0.0020 scaled 0.02
 lab_d2.0_dry_p10 0.0020 lab    1e-7 0.1
 lab_d2.0_dry_p25 0.0020 lab    1e-7 0.25

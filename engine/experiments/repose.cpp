@@ -13,9 +13,12 @@
 // The seed's model: frictionless steel tube, restitution 0.3; plate friction 0.5, restitution 0.5
 // (4.4.2). The heap is read with every operator of engine/readout/repose_angle.hpp.
 //
-// Fidelity levels share the geometry and differ in particle size (so in particle count):
-//   quick     d = 2.0 mm, ~1,300 particles in the full tube (the LIGGGHTS cross-check deck's size);
-//   standard  d = 1.3 mm, ~4,700 particles.
+// Fidelity levels share the geometry and differ in particle size (so in particle count), chosen
+// from the measured noise/cost table of docs/repose.md (engine 0.3.0, 8 seeds per cell):
+//   quick     d = 1.6 mm, ~2,800 inserted (D/d 12.5): one seed's sd 1.2 (h/r), 1.5 (cone) deg;
+//   standard  d = 1.0 mm, ~11,000 inserted (D/d 20): sd 0.8 (h/r), 0.45 (bottom), 0.34 (cone) deg.
+// Below D/d ~ 10 a single apex grain moves h/r by several degrees (d = 3 mm: sd 2.7 deg, and the
+// slope bands are not readable); the shipped jobs add seeds (config "replicates") on top.
 // Any field given explicitly overrides the fidelity's default (a size_distribution replaces the
 // default one as a whole).
 #include <algorithm>
@@ -50,7 +53,7 @@ struct ReposeConfig {
 // Fidelity defaults; the kinetic-energy thresholds scale with particle mass (r^3) so that "settled"
 // means the same rms speed (~1.5 cm/s at the threshold for 2 mm grains) at both sizes.
 json fidelity_defaults(const std::string& fidelity) {
-  const double r = fidelity == "standard" ? 0.65e-3 : 1.0e-3;
+  const double r = fidelity == "standard" ? 0.5e-3 : 0.8e-3;
   const double ke = 1e-9 * std::pow(r / 1e-3, 3);
   return {{"particles", {{"size_distribution", {{"kind", "monodisperse"}, {"radius_m", r}}}}},
           {"fill", {{"kinetic_energy_per_particle_J", ke}}},

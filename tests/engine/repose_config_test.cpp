@@ -23,21 +23,21 @@ std::string field_of_error(const json& config) {
 TEST_CASE("repose config: fidelity defaults, explicit overrides and the derived particle count", "[repose]") {
   json q = canonical_form(quick());
   REQUIRE(q["fidelity"] == "quick");
-  REQUIRE(q["particles"]["size_distribution"]["radius_m"].get<double>() == Approx(1e-3));
-  // 0.64 x (pi 10^2 x 30 mm^3) / (4/3 pi 1^3 mm^3) = 1440 inserted, <= 1500 for quick.
-  REQUIRE(q["particles"]["count"].get<long>() == 1440);
+  REQUIRE(q["particles"]["size_distribution"]["radius_m"].get<double>() == Approx(0.8e-3));
+  // 0.64 x (pi 10^2 x 30 mm^3) / (4/3 pi 0.8^3 mm^3) = 2812.5, rounded to 2813 inserted.
+  REQUIRE(q["particles"]["count"].get<long>() == 2813);
+  // KE threshold scaled with particle mass from 1e-9 J at 1 mm.
+  REQUIRE(q["rest"]["kinetic_energy_per_particle_J"].get<double>() == Approx(1e-9 * 0.8 * 0.8 * 0.8));
   REQUIRE(q["cylinder"]["fill_height_m"].get<double>() == Approx(0.030));
   REQUIRE(q["lift"]["speed_m_s"].get<double>() == Approx(0.01));
 
   json s = quick();
   s["fidelity"] = "standard";
   json sr = canonical_form(s);
-  REQUIRE(sr["particles"]["size_distribution"]["radius_m"].get<double>() == Approx(0.65e-3));
-  const long n = sr["particles"]["count"].get<long>();
-  REQUIRE(n >= 4000);
-  REQUIRE(n <= 6000);
-  // KE threshold scaled with particle mass.
-  REQUIRE(sr["rest"]["kinetic_energy_per_particle_J"].get<double>() == Approx(1e-9 * 0.65 * 0.65 * 0.65));
+  REQUIRE(sr["particles"]["size_distribution"]["radius_m"].get<double>() == Approx(0.5e-3));
+  // 1440 x (1 / 0.5)^3 = 11520: 20 grains across the 20 mm tube.
+  REQUIRE(sr["particles"]["count"].get<long>() == 11520);
+  REQUIRE(sr["rest"]["kinetic_energy_per_particle_J"].get<double>() == Approx(1e-9 * 0.5 * 0.5 * 0.5));
 
   json o = quick();
   o["fidelity"] = "standard";

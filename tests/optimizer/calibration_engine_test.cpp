@@ -70,19 +70,17 @@ json tiny_pin() {
 }
 
 // A repose heap of the twin: `diameter_m` tube of height 1.5 diameters, grains of `radius_m`
-// (monodisperse; KE thresholds of repose_quick scaled by r^3 from its 1 mm mean radius).
+// (monodisperse; KE thresholds scaled by r^3 from 1e-9 J at 1 mm, as the fidelity defaults).
 json twin_repose(double diameter_m, double radius_m) {
   json c = read_json(source("configs/experiments/repose_quick.json"));
   apply_override(c, "cylinder.inner_diameter_m", diameter_m);
   apply_override(c, "cylinder.height_m", 1.5 * diameter_m);
   apply_override(c, "plate.radius_m", 2.5 * diameter_m);
   apply_override(c, "lift.speed_m_s", 0.02);
-  if (radius_m > 0.0011) {
-    apply_override(c, "particles.size_distribution", json{{"kind", "monodisperse"}, {"radius_m", radius_m}});
-    const double ke = 1e-9 * std::pow(radius_m / 0.001, 3);
-    apply_override(c, "fill.kinetic_energy_per_particle_J", ke);
-    apply_override(c, "rest.kinetic_energy_per_particle_J", ke);
-  }
+  apply_override(c, "particles.size_distribution", json{{"kind", "monodisperse"}, {"radius_m", radius_m}});
+  const double ke = 1e-9 * std::pow(radius_m / 0.001, 3);
+  apply_override(c, "fill.kinetic_energy_per_particle_J", ke);
+  apply_override(c, "rest.kinetic_energy_per_particle_J", ke);
   return c;
 }
 
