@@ -5,15 +5,11 @@
 #include <fstream>
 #include <sstream>
 
+#include "engine/core/format_number.hpp"
+
 namespace regocal {
 
 namespace {
-std::string format_number(double v) {
-  std::ostringstream s;
-  s.precision(6);
-  s << v;
-  return s.str();
-}
 std::string type_name(const json& v) {
   if (v.is_number()) return "number";
   if (v.is_string()) return "string";

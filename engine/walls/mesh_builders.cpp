@@ -21,6 +21,17 @@ void require_cells(const std::string& field, int n) {
     throw ConfigError(field, "must be an integer in [1, 100000], got " + std::to_string(n));
   }
 }
+// Two triangles for the quad v00 v10 v11 v01 (in that order around it), wound counter-clockwise
+// about the quad's normal when `ccw`, clockwise otherwise (the normal is (v10 - v00) x (v01 - v00)).
+void push_quad(TriangleMesh& m, int v00, int v10, int v11, int v01, bool ccw) {
+  if (ccw) {
+    m.triangles.push_back({v00, v10, v11});
+    m.triangles.push_back({v00, v11, v01});
+  } else {
+    m.triangles.push_back({v00, v11, v10});
+    m.triangles.push_back({v00, v01, v11});
+  }
+}
 }  // namespace
 
 TriangleMesh make_plate(const Vec3& center, double lx_m, double ly_m, int nx, int ny,
@@ -38,14 +49,8 @@ TriangleMesh make_plate(const Vec3& center, double lx_m, double ly_m, int nx, in
   auto id = [nx](int i, int j) { return j * (nx + 1) + i; };
   for (int j = 0; j < ny; ++j)
     for (int i = 0; i < nx; ++i) {
-      const int v00 = id(i, j), v10 = id(i + 1, j), v11 = id(i + 1, j + 1), v01 = id(i, j + 1);
-      if (normal_up) {  // counter-clockwise seen from +z
-        m.triangles.push_back({v00, v10, v11});
-        m.triangles.push_back({v00, v11, v01});
-      } else {
-        m.triangles.push_back({v00, v11, v10});
-        m.triangles.push_back({v00, v01, v11});
-      }
+      // counter-clockwise seen from +z when the normal is up
+      push_quad(m, id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1), normal_up);
     }
   m.build_topology();
   return m;
@@ -88,13 +93,7 @@ TriangleMesh make_box(const Vec3& min_m, const Vec3& max_m, int n, bool inward_n
             return vertex(p);
           };
           const int v00 = g(0, 0), v10 = g(1, 0), v11 = g(1, 1), v01 = g(0, 1);
-          if (ccw) {
-            m.triangles.push_back({v00, v10, v11});
-            m.triangles.push_back({v00, v11, v01});
-          } else {
-            m.triangles.push_back({v00, v11, v10});
-            m.triangles.push_back({v00, v01, v11});
-          }
+          push_quad(m, v00, v10, v11, v01, ccw);
         }
     }
   }

@@ -5,15 +5,12 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "engine/core/format_number.hpp"
+
 namespace regocal {
 
 namespace {
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(6);
-  s << v;
-  return s.str();
-}
+std::string num(double v) { return format_number(v); }
 }  // namespace
 
 WearModel read_wear_model(const FieldReader& r) {

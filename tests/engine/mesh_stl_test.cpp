@@ -7,15 +7,16 @@
 #include "engine/config/config_reader.hpp"
 #include "engine/walls/mesh_builders.hpp"
 #include "engine/walls/stl.hpp"
+#include "tests/support/scratch_dir.hpp"
 
 using namespace regocal;
 namespace fs = std::filesystem;
 
 namespace {
+// One scratch directory for the file's tests, removed when the test binary exits.
 fs::path temp_file(const std::string& name) {
-  fs::path dir = fs::temp_directory_path() / "regocal_mesh_stl_test";
-  fs::create_directories(dir);
-  return dir / name;
+  static const test::ScratchDir dir("regocal-mesh-stl");
+  return dir.file(name);
 }
 double max_vertex_gap(const TriangleMesh& a, const TriangleMesh& b) {
   // Same vertex order is not guaranteed by the format; compare each vertex to its nearest.

@@ -8,15 +8,16 @@
 #include "engine/io/mesh_vtk.hpp"
 #include "engine/walls/mesh_builders.hpp"
 #include "engine/wear/wear_map_svg.hpp"
+#include "tests/support/scratch_dir.hpp"
 
 using namespace regocal;
 namespace fs = std::filesystem;
 
 namespace {
+// One scratch directory for the file's tests, removed when the test binary exits.
 fs::path temp_file(const std::string& name) {
-  fs::path dir = fs::temp_directory_path() / "regocal_wear_output_test";
-  fs::create_directories(dir);
-  return dir / name;
+  static const test::ScratchDir dir("regocal-wear-output");
+  return dir.file(name);
 }
 std::string slurp(const fs::path& p) {
   std::ifstream in(p);

@@ -258,6 +258,17 @@ TEST_CASE("shipped calibration jobs parse against the engine's experiments", "[c
     const bool lms1 = hr == Approx(28.92);
     CHECK(rep["materials"]["lhs1"]["density_kg_m3"].get<double>() == Approx(lms1 ? 2600.0 : 2166.67));
     CHECK(pin["materials"]["lhs1"]["density_kg_m3"].get<double>() == Approx(lms1 ? 1560.0 : 1300.0));
+    // The quick jobs' heap is the quick fidelity of docs/repose.md's noise/cost table: 1.6 mm grains
+    // at 4 common seeds; the standard jobs take the engine's standard default (1.0 mm, one seed).
+    if (std::string(name).find("quick") != std::string::npos) {
+      CHECK(rep["particles"]["size_distribution"]["radius_m"].get<double>() == Approx(0.8e-3));
+      CHECK(rep["replicates"]["count"].get<int>() == 4);
+      CHECK(spec.parameters[1].upper == Approx(0.045));  // Bond-scaled 0.1 mJ/m^2 at 1.6 mm
+    } else {
+      CHECK(rep["fidelity"] == "standard");
+      CHECK(!rep["particles"].contains("size_distribution"));
+      CHECK(spec.parameters[1].upper == Approx(0.018));  // Bond-scaled 0.1 mJ/m^2 at 1.0 mm
+    }
   }
 }
 
