@@ -1,9 +1,32 @@
 // to_json of a CalibrationResult: the result.json of `regocal calibrate` and the HTTP job result.
 #include "optimizer/calibration.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace regocal {
+
+namespace {
+
+// Whether the DEM check at the fitted optimum lands within the threshold, and the target furthest
+// off. The loop's "converged" means its best DEM point was within the threshold and the surrogates
+// confident there; the check runs the DEM again at the optimum Ceres moved to on the surrogates, so
+// with noisy read-outs the two can disagree, and the user must see which one holds.
+json check_verdict(const CalibrationResult& r) {
+  json c = {{"within_threshold", std::isfinite(r.misfit) && r.misfit <= r.misfit_threshold},
+            {"misfit", r.misfit},
+            {"threshold", r.misfit_threshold}};
+  double best = INFINITY;
+  for (double m : r.misfit_history) best = std::min(best, m);
+  c["best_loop_misfit"] = std::isfinite(best) ? json(best) : json(nullptr);
+  const TargetResidual* worst = nullptr;
+  for (const auto& t : r.residuals)
+    if (!worst || std::abs(t.residual) > std::abs(worst->residual)) worst = &t;
+  if (worst) c["largest_residual"] = {{"target", worst->name}, {"normalised_residual", worst->residual}};
+  return c;
+}
+
+}  // namespace
 
 json to_json(const CalibrationResult& r) {
   json j;
@@ -32,6 +55,7 @@ json to_json(const CalibrationResult& r) {
                               {"surrogate_sd", t.surrogate_sd}, {"normalised_residual", t.residual}};
   }
   j["stop_reason"] = r.stop_reason;
+  j["check"] = check_verdict(r);
   json corr = json::array();
   for (Eigen::Index i = 0; i < r.correlations.rows(); ++i) {
     json row = json::array();

@@ -42,6 +42,7 @@ struct ContactForce {
   Vec3 tangential_force_N;    // its tangential part (for torques, wear)
   Vec3 rolling_torque_Nm;     // on this particle (the other body gets the opposite)
   double normal_force_N = 0;  // signed: positive repulsive
+  double rolling_dissipated_J = 0;  // energy the rolling resistance dissipated this step (rolling_epsd.hpp)
 };
 
 // Largest separation at which a pair with this law can still be in contact (JKR tension).
@@ -95,13 +96,14 @@ inline double friction_normal_force_N(const PairLaw& law, const ContactGeometry&
 // Rolling sub-model (EPSD or EPSD2; zero torque without rolling friction).
 [[gnu::always_inline]] inline Vec3 rolling_torque_Nm(const PairLaw& law, const ContactGeometry& g, ContactHistory& h,
                                                      double dt_s, double contact_radius_m, double tangential_stiffness_N_m,
-                                                     double friction_normal_N) {
+                                                     double friction_normal_N, double& dissipated_J) {
+  dissipated_J = 0.0;
   if (law.rolling == RollingModel::None || !(law.rolling_friction > 0)) return Vec3{};
   const Vec3 roll = g.relative_spin_rad_s - dot(g.relative_spin_rad_s, g.normal) * g.normal;
   const double k_r = epsd_rolling_stiffness_Nm_rad(law.rolling, hertz_secant_stiffness_N_m(law.effective_youngs_Pa, contact_radius_m),
                                                    tangential_stiffness_N_m, g.radius_eff_m, law.rolling_friction);
   return epsd_rolling_torque_Nm(h.rolling_torque_Nm, g.normal, roll, dt_s, k_r, friction_normal_N, g.radius_eff_m,
-                                g.rolling_inertia_kg_m2, law.rolling_friction, law.rolling_damping_ratio);
+                                g.rolling_inertia_kg_m2, law.rolling_friction, law.rolling_damping_ratio, dissipated_J);
 }
 
 // The composer: normal (elastic + damping), tangential, rolling, in that order, each from its own
@@ -127,7 +129,7 @@ inline double friction_normal_force_N(const PairLaw& law, const ContactGeometry&
                                               friction_normal_N, law.static_friction, law.dynamic_friction);
   h.sliding = sliding ? 1 : 0;
 
-  out.rolling_torque_Nm = rolling_torque_Nm(law, g, h, dt_s, a, tangential_stiffness, friction_normal_N);
+  out.rolling_torque_Nm = rolling_torque_Nm(law, g, h, dt_s, a, tangential_stiffness, friction_normal_N, out.rolling_dissipated_J);
   out.normal_force_N = normal_N;
   out.tangential_force_N = f_t;
   out.force_N = normal_N * g.normal + f_t;

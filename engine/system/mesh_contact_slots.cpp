@@ -64,13 +64,10 @@ void System::add_mesh_forces(StepStats& tally) {
         const Vec3& vr = wc.relative_velocity_m_s;
         const Vec3 v_t = vr - dot(vr, c.normal) * c.normal;
         const double speed_t = norm(v_t);
-        // The mesh does not rotate: the relative rolling rotation is the grain's own spin about
-        // the contact's tangent plane (as contact_force() sees it).
-        const Vec3& w_i = p.angular_velocity_rad_s[i];
-        const Vec3 roll = w_i - dot(w_i, c.normal) * c.normal;
+        // Rolling work: what the contact's rolling resistance dissipated (rolling_epsd.hpp), not
+        // |M_r . w| dt, which also counts the elastic rolling spring's loading and unloading.
         records.push_back({c.triangle, -cf.force_N, std::abs(dot(cf.tangential_force_N, v_t)) * dt,
-                           std::abs(cf.normal_force_N) * dt, norm(cf.force_N) * speed_t * dt,
-                           std::abs(dot(cf.rolling_torque_Nm, roll)) * dt});
+                           std::abs(cf.normal_force_N) * dt, norm(cf.force_N) * speed_t * dt, cf.rolling_dissipated_J});
       }
       for (int s = 0; s < kMeshSlots; ++s)
         if (!kept[s]) slots[s] = MeshSlot{};

@@ -26,7 +26,7 @@ struct MeshParticleContact {  // per contact, for the serial reduction onto the 
   int triangle;
   Vec3 force_on_mesh_N;
   double shear_work_J, normal_impulse_N_s, force_sliding_J;
-  double rolling_work_J;  // |M_r . omega_t| dt: the rolling-resistance work (engine/wear/archard.hpp)
+  double rolling_work_J;  // energy the rolling resistance dissipated this step (engine/contact/rolling_epsd.hpp)
 };
 
 struct MeshLists {

@@ -5,8 +5,9 @@
 //   shear-work law (seed eq. 2.41, incremental Archard):  dV = C dW_t,       C = k/H in m^3/J
 //   force-velocity law (seed eq. 3.16):                    dV = k F v_R dt / H, k dimensionless
 // Rolling work (shear-work law): with count_rolling_work the Archard work also counts the energy
-// the contacts on the triangle spend in rolling resistance, |M_r . omega_t| dt (rolling torque
-// times relative rolling rotation). Spheres stand in for angular grains, and their rolling
+// the contacts on the triangle dissipate in rolling resistance: the limit torque times the rolling
+// rotation beyond the elastic spring, plus the rolling dashpot (engine/contact/rolling_epsd.hpp;
+// the spring's elastic energy is given back, so it is not counted). Spheres stand in for angular grains, and their rolling
 // resistance stands in for the grain shape (docs/pin_on_disc.md): an angular grain dragged across
 // the pin face spends that energy sliding and ploughing on it, which is what wears the pin. Without
 // it the spheres roll under the pin and the sliding shear work is 0.6 % of the pin's friction work
@@ -51,7 +52,7 @@ struct WearState {
 
   // Per triangle, cumulative since construction.
   std::vector<double> shear_work_J;        // sum of |F_t . ds| of contacts on the triangle
-  std::vector<double> rolling_work_J;      // sum of |M_r . omega_t| dt of contacts on the triangle
+  std::vector<double> rolling_work_J;      // rolling-resistance energy dissipated by contacts on the triangle
   std::vector<double> normal_impulse_N_s;  // sum of F_n dt
   std::vector<double> force_sliding_J;     // sum of F v_R dt (eq. 3.16 numerator without k/H)
   std::vector<double> wear_volume_m3;      // removed volume attributed to the triangle

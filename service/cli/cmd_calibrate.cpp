@@ -59,6 +59,14 @@ int calibrate_command(const Args& args) {
               << (prm.clipped ? " (clipped to bounds)" : "") << (prm.at_bound ? " (at bound)" : "") << "\n";
   }
   if (result.ridge.present) std::cout << "  ridge: " << result.ridge.breaker << "\n";
+  const json& check = j["check"];
+  if (!check["within_threshold"].get<bool>() && check.contains("largest_residual")) {
+    std::cout << "  check: the DEM at the fitted optimum gives misfit " << result.misfit << ", above the threshold "
+              << result.misfit_threshold << "; furthest off: " << check["largest_residual"]["target"].get<std::string>() << " ("
+              << check["largest_residual"]["normalised_residual"].get<double>() << " sigma)";
+    if (check["best_loop_misfit"].is_number()) std::cout << "; the loop's best DEM point had " << check["best_loop_misfit"].get<double>();
+    std::cout << "\n";
+  }
   std::cout << "result: " << result_path << "\n";
   return 0;
 }

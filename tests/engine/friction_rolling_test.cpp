@@ -182,6 +182,56 @@ TEST_CASE("EPSD rolling stiffness: epsd 2.25 k_n mu_r^2 R*^2, epsd2 k_t R*^2, bo
   // epsd2's spring is k_t / (2.25 k_n mu_r^2) = 6 G* / (2.25 E* mu_r^2) ~ 57x stiffer at mu_r 0.1, nu 0.25.
 }
 
+TEST_CASE("EPSD rolling dissipation: nothing while the spring loads, the limit torque times the rotation beyond it after",
+          "[contact][rolling][wear]") {
+  // Two spheres at a fixed overlap (constant F_n) counter-rotating at a constant rate w. The spring
+  // torque grows as k_r w t up to the cap M = mu_r R* F_n, reached at theta_e = M / k_r; an
+  // elastic-perfectly-plastic spring dissipates nothing before that and M (theta - theta_e) after
+  // it. The stored M^2 / (2 k_r) is not dissipated, and unloading gives it back (nothing counted).
+  const double R = 1e-3, d = 2e-6, mu_r = 0.1, dt = 1e-6, w = 2.0;
+  PairProps pp;
+  pp.restitution = 0.5;
+  pp.rolling = mu_r;
+  MaterialTable t = one_material_table(E, nu, rho, pp);
+  const PairLaw& law = t.pair(0, 0);
+  ContactGeometry g;
+  g.normal = {0, 0, 1};
+  g.overlap_m = d;
+  g.radius_eff_m = R / 2;
+  g.mass_eff_kg = rho * 4.0 / 3.0 * M_PI * R * R * R / 2;
+  g.relative_spin_rad_s = {w, 0, 0};
+  ContactHistory h;
+  ContactForce f;
+  REQUIRE(contact_force(law, g, h, dt, f));
+  const double k_r = std::abs(f.rolling_torque_Nm.x) / (w * dt);  // elastic first step (tested above)
+  const double cap = mu_r * g.radius_eff_m * std::abs(f.normal_force_N);
+  const double theta_e = cap / k_r;
+  const int steps_elastic = static_cast<int>(theta_e / (w * dt)) - 1, steps = 4 * steps_elastic;
+  REQUIRE(steps_elastic > 10);
+  double loading = f.rolling_dissipated_J;
+  for (int n = 1; n < steps_elastic; ++n) {
+    REQUIRE(contact_force(law, g, h, dt, f));
+    loading += f.rolling_dissipated_J;
+  }
+  CHECK(loading == 0.0);
+  double total = loading;
+  for (int n = steps_elastic; n < steps; ++n) {
+    REQUIRE(contact_force(law, g, h, dt, f));
+    CHECK(f.rolling_dissipated_J >= 0.0);
+    total += f.rolling_dissipated_J;
+  }
+  const double theta = steps * w * dt;
+  CHECK(total == Approx(cap * (theta - theta_e)).epsilon(1e-6));
+  // Turning back unloads the spring elastically: nothing is dissipated until it reaches -cap.
+  g.relative_spin_rad_s = {-w, 0, 0};
+  double unloading = 0;
+  for (int n = 0; n < steps_elastic; ++n) {
+    REQUIRE(contact_force(law, g, h, dt, f));
+    unloading += f.rolling_dissipated_J;
+  }
+  CHECK(unloading == 0.0);
+}
+
 TEST_CASE("rolling_model accepts epsd and epsd2 and names the field otherwise", "[contact][rolling][config]") {
   PairProps pp;
   pp.rolling = 0.1;

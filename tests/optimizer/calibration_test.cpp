@@ -106,6 +106,29 @@ TEST_CASE("calibration recovers the parameters of a noisy analytic twin within i
   for (const auto& t : r.residuals) CHECK(std::abs(t.simulated - t.surrogate) < 3.0 * t.sigma);
 }
 
+TEST_CASE("result.json says whether the DEM check lands within the threshold and which target is furthest off",
+          "[calibration]") {
+  CalibrationResult r;
+  r.misfit_threshold = 8.57;
+  r.misfit_history = {20.5, 0.09, 31.9};
+  TargetResidual h, cof;
+  h.name = "repose h/r";
+  h.residual = 0.57;
+  cof.name = "steady cof";
+  cof.residual = -4.14;
+  r.residuals = {h, cof};
+  r.misfit = 17.4;  // the loop converged on its best point (0.09), the check at the moved optimum did not
+  json c = to_json(r)["check"];
+  CHECK_FALSE(c["within_threshold"].get<bool>());
+  CHECK(c["best_loop_misfit"].get<double>() == 0.09);
+  CHECK(c["largest_residual"]["target"] == "steady cof");
+  CHECK(c["largest_residual"]["normalised_residual"].get<double>() == -4.14);
+  r.misfit = 6.9;
+  CHECK(to_json(r)["check"]["within_threshold"].get<bool>());
+  r.misfit = NAN;  // a failed check is never "within"
+  CHECK_FALSE(to_json(r)["check"]["within_threshold"].get<bool>());
+}
+
 TEST_CASE("the loop never requests the same config twice, with batches and noise seeds", "[calibration]") {
   json job = twin_job(0.3, 4.0, 0.8, 0.2);
   job["batch_size"] = 3;
