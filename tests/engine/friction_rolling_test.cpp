@@ -144,23 +144,37 @@ TEST_CASE("without rolling resistance a rolling sphere rolls on", "[contact][rol
   CHECK(d == Approx(v0 * 0.2).epsilon(0.02));
 }
 
+namespace {
+// Two equal spheres of radius R pressed to overlap d, counter-rotating at w about x, with rolling
+// friction mu_r of `model`: the contact the EPSD tests step by hand.
+struct RollingContact {
+  MaterialTable table;
+  ContactGeometry g;
+  const PairLaw& law() const { return table.pair(0, 0); }
+};
+RollingContact rolling_contact(const char* model, double R, double d, double mu_r, double w) {
+  PairProps pp;
+  pp.restitution = 0.5;
+  pp.rolling = mu_r;
+  pp.rolling_model = model;
+  RollingContact c{one_material_table(E, nu, rho, pp), {}};
+  c.g.normal = {0, 0, 1};
+  c.g.overlap_m = d;
+  c.g.radius_eff_m = R / 2;
+  c.g.mass_eff_kg = rho * 4.0 / 3.0 * M_PI * R * R * R / 2;
+  c.g.relative_spin_rad_s = {w, 0, 0};
+  return c;
+}
+}  // namespace
+
 TEST_CASE("EPSD rolling stiffness: epsd 2.25 k_n mu_r^2 R*^2, epsd2 k_t R*^2, both capped at mu_r R* F_n", "[contact][rolling]") {
   // Two equal spheres pressed to overlap d and counter-rotating at a small rate w for one step: the
   // spring torque is k_r w dt (elastic regime), and a large rotation saturates at mu_r R* F_n.
   const double R = 1e-3, d = 2e-6, mu_r = 0.1, dt = 1e-6, w = 1e-3;
   for (const char* model : {"epsd", "epsd2"}) {
-    PairProps pp;
-    pp.restitution = 0.5;
-    pp.rolling = mu_r;
-    pp.rolling_model = model;
-    MaterialTable t = one_material_table(E, nu, rho, pp);
-    const PairLaw& law = t.pair(0, 0);
-    ContactGeometry g;
-    g.normal = {0, 0, 1};
-    g.overlap_m = d;
-    g.radius_eff_m = R / 2;
-    g.mass_eff_kg = rho * 4.0 / 3.0 * M_PI * R * R * R / 2;
-    g.relative_spin_rad_s = {w, 0, 0};
+    RollingContact c = rolling_contact(model, R, d, mu_r, w);
+    const PairLaw& law = c.law();
+    ContactGeometry& g = c.g;
     ContactHistory h;
     ContactForce f;
     REQUIRE(contact_force(law, g, h, dt, f));
@@ -189,17 +203,9 @@ TEST_CASE("EPSD rolling dissipation: nothing while the spring loads, the limit t
   // elastic-perfectly-plastic spring dissipates nothing before that and M (theta - theta_e) after
   // it. The stored M^2 / (2 k_r) is not dissipated, and unloading gives it back (nothing counted).
   const double R = 1e-3, d = 2e-6, mu_r = 0.1, dt = 1e-6, w = 2.0;
-  PairProps pp;
-  pp.restitution = 0.5;
-  pp.rolling = mu_r;
-  MaterialTable t = one_material_table(E, nu, rho, pp);
-  const PairLaw& law = t.pair(0, 0);
-  ContactGeometry g;
-  g.normal = {0, 0, 1};
-  g.overlap_m = d;
-  g.radius_eff_m = R / 2;
-  g.mass_eff_kg = rho * 4.0 / 3.0 * M_PI * R * R * R / 2;
-  g.relative_spin_rad_s = {w, 0, 0};
+  RollingContact c = rolling_contact("epsd", R, d, mu_r, w);
+  const PairLaw& law = c.law();
+  ContactGeometry& g = c.g;
   ContactHistory h;
   ContactForce f;
   REQUIRE(contact_force(law, g, h, dt, f));

@@ -2,6 +2,7 @@
 // The tiny pin-on-disc slice the engine tests share: coarse particles d = 0.8 mm, a 3 mm pin, a thin
 // layer that reaches its steady monolayer after ~3 mm of the 8 mm of sliding.
 #include "engine/config/config_reader.hpp"
+#include "engine/experiments/experiment.hpp"
 
 namespace regocal::test {
 
@@ -34,6 +35,22 @@ inline json tiny_pin_on_disc_config() {
             "measured_mass_change_g": {"R2": 0.011, "R6": 0.009, "R15": -0.002, "R30": -0.016}},
     "output": {"interval_s": 1.0}
   })");
+}
+
+// The tiny slice slid 4 mm with its face rigid (wear.deform_mesh false): the trajectory, and with
+// it the work at the pin, does not depend on the wear coefficient.
+inline json rigid_tiny_pin_on_disc_config() {
+  json c = tiny_pin_on_disc_config();
+  c["slide"]["distance_m"] = 0.004;
+  c["wear"]["deform_mesh"] = false;
+  return c;
+}
+
+// One run on one thread (the engine tests' results do not depend on it; one thread keeps ctest -j2 fair).
+inline json run_on_one_thread(const json& config) {
+  RunContext ctx;
+  ctx.threads = 1;
+  return run_experiment(config, ctx);
 }
 
 }  // namespace regocal::test

@@ -15,18 +15,12 @@ namespace {
 
 // The tiny slice of pin_on_disc_experiment_test (d = 0.8 mm, 3 mm pin), slid 4 mm, face rigid.
 json rigid_pin_config(double k_m3_J) {
-  json c = test::tiny_pin_on_disc_config();
-  c["slide"]["distance_m"] = 0.004;
-  c["wear"]["deform_mesh"] = false;
+  json c = test::rigid_tiny_pin_on_disc_config();
   c["wear"]["volume_per_shear_work_m3_J"] = k_m3_J;
   return c;
 }
 
-json run(const json& config) {
-  RunContext ctx;
-  ctx.threads = 1;
-  return run_experiment(config, ctx);
-}
+json run(const json& config) { return test::run_on_one_thread(config); }
 
 }  // namespace
 

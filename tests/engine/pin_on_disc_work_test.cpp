@@ -15,18 +15,12 @@ using namespace regocal;
 namespace {
 
 json tiny(bool count_rolling) {
-  json c = test::tiny_pin_on_disc_config();
-  c["slide"]["distance_m"] = 0.004;
-  c["wear"]["deform_mesh"] = false;  // the same trajectory with and without counting rolling work
+  json c = test::rigid_tiny_pin_on_disc_config();  // the same trajectory with and without counting rolling work
   c["wear"]["count_rolling_work"] = count_rolling;
   return c;
 }
 
-json run(const json& config) {
-  RunContext ctx;
-  ctx.threads = 1;
-  return run_experiment(config, ctx);
-}
+json run(const json& config) { return test::run_on_one_thread(config); }
 
 }  // namespace
 

@@ -263,11 +263,11 @@ TEST_CASE("shipped calibration jobs parse against the engine's experiments", "[c
     if (std::string(name).find("quick") != std::string::npos) {
       CHECK(rep["particles"]["size_distribution"]["radius_m"].get<double>() == Approx(0.8e-3));
       CHECK(rep["replicates"]["count"].get<int>() == 4);
-      CHECK(spec.parameters[1].upper == Approx(0.09));  // 2 x the Bond-scaled 0.1 mJ/m^2 at 1.6 mm
+      CHECK(spec.parameters[1].upper == Approx(0.045));  // Bond-scaled 0.1 mJ/m^2 at 1.6 mm
     } else {
       CHECK(rep["fidelity"] == "standard");
       CHECK(!rep["particles"].contains("size_distribution"));
-      CHECK(spec.parameters[1].upper == Approx(0.036));  // 2 x the Bond-scaled 0.1 mJ/m^2 at 1.0 mm
+      CHECK(spec.parameters[1].upper == Approx(0.018));  // Bond-scaled 0.1 mJ/m^2 at 1.0 mm
     }
   }
 }
