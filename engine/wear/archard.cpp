@@ -2,16 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <sstream>
 #include <stdexcept>
 
 #include "engine/core/format_number.hpp"
 
 namespace regocal {
-
-namespace {
-std::string num(double v) { return format_number(v); }
-}  // namespace
 
 WearModel read_wear_model(const FieldReader& r) {
   WearModel m;
@@ -32,7 +27,7 @@ WearModel read_wear_model(const FieldReader& r) {
 void validate(const WearModel& m) {
   auto check = [](const char* field, double v, const Range& range) {
     if (!range.contains(v)) {
-      throw ConfigError(field, "must be in " + range.describe() + ", got " + num(v));
+      throw ConfigError(field, "must be in " + range.describe() + ", got " + format_number(v));
     }
   };
   if (m.law == WearLaw::ShearWork) {
@@ -68,8 +63,8 @@ void WearState::accumulate(int triangle, double shear_work, double normal_impuls
       !std::isfinite(shear_work + normal_impulse + force_sliding + rolling_work)) {
     throw std::invalid_argument("WearState::accumulate: triangle " + std::to_string(triangle) +
                                 ": shear_work_J, normal_impulse_N_s, force_sliding_J and rolling_work_J must be "
-                                "finite and >= 0, got " + num(shear_work) + ", " +
-                                num(normal_impulse) + ", " + num(force_sliding) + ", " + num(rolling_work));
+                                "finite and >= 0, got " + format_number(shear_work) + ", " +
+                                format_number(normal_impulse) + ", " + format_number(force_sliding) + ", " + format_number(rolling_work));
   }
   shear_work_J[triangle] += shear_work;
   normal_impulse_N_s[triangle] += normal_impulse;
@@ -127,8 +122,8 @@ double apply_wear(TriangleMesh& mesh, WearState& state, const WearModel& model, 
     if (depth[v] > model.max_step_fraction_of_edge * shortest) {
       throw std::runtime_error(
           "apply_wear: mesh '" + mesh.name + "' triangle " + std::to_string(worst) + " (vertex " +
-          std::to_string(v) + "): wear step " + num(depth[v]) + " m exceeds " +
-          num(model.max_step_fraction_of_edge) + " of the shortest edge " + num(shortest) +
+          std::to_string(v) + "): wear step " + format_number(depth[v]) + " m exceeds " +
+          format_number(model.max_step_fraction_of_edge) + " of the shortest edge " + format_number(shortest) +
           " m; wear too fast: lower the wear coefficient or apply wear more often");
     }
   }

@@ -117,7 +117,7 @@ TEST_CASE("repose: the same seed gives the same result, another seed a different
   // packing of equal spheres is at most 0.64 (dense); in a tube only 7 grains across the looser wall
   // layer takes it well below loose bulk packing (0.49 here; 0.55-0.57 at 10-15 grains across).
   const double phi = a["column_packing_fraction"].get<double>();
-  CHECK(phi > 0.40);
+  CHECK(phi > 0.45);
   CHECK(phi < 0.64);
   CHECK(a["column_bulk_density_kg_m3"].get<double>() == Approx(phi * 2166.67).epsilon(1e-12));
 }
