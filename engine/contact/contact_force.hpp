@@ -33,7 +33,7 @@ struct ContactGeometry {
   double radius_eff_m = 0;      // R* = r_i r_j / (r_i + r_j); r_i for a wall
   double mass_eff_kg = 0;       // m* = m_i m_j / (m_i + m_j); m_i for a wall
   // Equivalent rolling inertia about the contact, [1/(I_i + m_i r_i^2) + 1/(I_j + m_j r_j^2)]^-1
-  // (Ai et al. 2011); only the viscous part of EPSD rolling uses it.
+  // (Ai et al. 2011); only the viscous part of EPSD rolling uses it (uses_rolling_inertia).
   double rolling_inertia_kg_m2 = 0;
 };
 
@@ -44,6 +44,12 @@ struct ContactForce {
   double normal_force_N = 0;  // signed: positive repulsive
   double rolling_dissipated_J = 0;  // energy the rolling resistance dissipated this step (rolling_epsd.hpp)
 };
+
+// True when the law reads ContactGeometry::rolling_inertia_kg_m2 (only the viscous part of EPSD
+// rolling does, rolling_torque_Nm below): the contact loops compute it (a division) only then.
+inline bool uses_rolling_inertia(const PairLaw& law) {
+  return law.rolling != RollingModel::None && law.rolling_friction > 0 && law.rolling_damping_ratio > 0;
+}
 
 // Largest separation at which a pair with this law can still be in contact (JKR tension).
 inline double contact_range_m(const PairLaw& law, double radius_eff_m) {
@@ -76,10 +82,11 @@ struct ElasticNormal {
       h = ContactHistory{};
       return false;
     }
-    out.contact_radius_m = jkr_contact_radius_m(g.overlap_m, g.radius_eff_m, law.effective_youngs_Pa,
-                                                law.surface_energy_J_m2, h.touching ? h.jkr_contact_radius_m : 0.0);
+    out.contact_radius_m = jkr_contact_radius_from_coefficient_m(g.overlap_m, g.radius_eff_m, law.jkr_radius_coefficient_sqrt_m,
+                                                                 h.touching ? h.jkr_contact_radius_m : 0.0);
     h.jkr_contact_radius_m = out.contact_radius_m;
-    out.force_N = jkr_normal_force_N(out.contact_radius_m, g.radius_eff_m, law.effective_youngs_Pa, law.surface_energy_J_m2);
+    out.force_N = jkr_normal_force_from_coefficient_N(out.contact_radius_m, g.radius_eff_m, law.effective_youngs_Pa,
+                                                      law.jkr_adhesion_coefficient_N_m1_5);
   }
   h.touching = 1;
   return true;

@@ -22,10 +22,17 @@ namespace regocal {
 // changes little per step, so Newton started there needs one or two iterations instead of ~8 from
 // the cold start. A warm start on the stable branch can only leave it when the contact is about to
 // separate (f' -> 0); then the cold start is used.
-inline double jkr_contact_radius_m(double overlap_m, double radius_eff_m, double effective_youngs_Pa,
-                                   double surface_energy_J_m2, double previous_radius_m = 0.0) {
+//
+// The pair-law constants c and sqrt(pi gamma E*) have their own functions: make_pair_law stores them
+// in the PairLaw (pair_law.hpp), so the contact loop does not pay a division and two square roots per
+// contact and step for them; the *_from_* forms take them precomputed (the same bits either way).
+inline double jkr_radius_coefficient_sqrt_m(double effective_youngs_Pa, double surface_energy_J_m2) {
   const double w = 2.0 * surface_energy_J_m2;
-  const double c = std::sqrt(2.0 * M_PI * w / effective_youngs_Pa);
+  return std::sqrt(2.0 * M_PI * w / effective_youngs_Pa);
+}
+
+inline double jkr_contact_radius_from_coefficient_m(double overlap_m, double radius_eff_m, double c,
+                                                    double previous_radius_m) {
   auto newton = [&](double x, int max_iterations, bool& ok) {
     for (int it = 0; it < max_iterations; ++it) {
       const double x3 = x * x * x;
@@ -54,12 +61,28 @@ inline double jkr_contact_radius_m(double overlap_m, double radius_eff_m, double
   return x * x;
 }
 
+inline double jkr_contact_radius_m(double overlap_m, double radius_eff_m, double effective_youngs_Pa,
+                                   double surface_energy_J_m2, double previous_radius_m = 0.0) {
+  return jkr_contact_radius_from_coefficient_m(
+      overlap_m, radius_eff_m, jkr_radius_coefficient_sqrt_m(effective_youngs_Pa, surface_energy_J_m2), previous_radius_m);
+}
+
+// sqrt(pi gamma E*), the coefficient of the adhesive term of the force below [N / m^1.5].
+inline double jkr_adhesion_coefficient_N_m1_5(double effective_youngs_Pa, double surface_energy_J_m2) {
+  return std::sqrt(M_PI * surface_energy_J_m2 * effective_youngs_Pa);
+}
+
 // Total (elastic + adhesive) JKR normal force at contact radius a; positive = repulsive.
+inline double jkr_normal_force_from_coefficient_N(double contact_radius_m, double radius_eff_m,
+                                                  double effective_youngs_Pa, double adhesion_coefficient_N_m1_5) {
+  const double a = contact_radius_m;
+  return 4.0 * effective_youngs_Pa * a * a * a / (3.0 * radius_eff_m) - 4.0 * adhesion_coefficient_N_m1_5 * a * std::sqrt(a);
+}
+
 inline double jkr_normal_force_N(double contact_radius_m, double radius_eff_m, double effective_youngs_Pa,
                                  double surface_energy_J_m2) {
-  const double a = contact_radius_m;
-  return 4.0 * effective_youngs_Pa * a * a * a / (3.0 * radius_eff_m) -
-         4.0 * std::sqrt(M_PI * surface_energy_J_m2 * effective_youngs_Pa) * a * std::sqrt(a);
+  return jkr_normal_force_from_coefficient_N(contact_radius_m, radius_eff_m, effective_youngs_Pa,
+                                             jkr_adhesion_coefficient_N_m1_5(effective_youngs_Pa, surface_energy_J_m2));
 }
 
 // Magnitude of the force-controlled pull-off force 3 pi gamma R*.

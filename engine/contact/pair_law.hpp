@@ -35,6 +35,10 @@ struct PairLaw {
   // the work of adhesion is w = 2 gamma (engine/contact/jkr.hpp; docs/engine.md, "Contact law").
   AdhesionModel adhesion = AdhesionModel::None;
   double surface_energy_J_m2 = 0;
+  // Derived from E* and gamma by make_pair_law, once per pair instead of per contact and step
+  // (jkr.hpp: jkr_radius_coefficient_sqrt_m, jkr_adhesion_coefficient_N_m1_5).
+  double jkr_radius_coefficient_sqrt_m = 0;
+  double jkr_adhesion_coefficient_N_m1_5 = 0;
 };
 
 // True when the pair's normal law is JKR (gamma = 0 selects plain Hertz: bitwise the Hertz run).

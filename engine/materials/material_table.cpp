@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "engine/contact/jkr.hpp"
+
 namespace regocal {
 
 double damping_beta_from_restitution(double e) {
@@ -27,6 +29,8 @@ PairLaw make_pair_law(const Material& a, const Material& b, double restitution, 
   p.rolling = rolling_friction > 0 ? rolling_model : RollingModel::None;
   p.surface_energy_J_m2 = surface_energy_J_m2;
   p.adhesion = surface_energy_J_m2 > 0 ? AdhesionModel::Jkr : AdhesionModel::None;
+  p.jkr_radius_coefficient_sqrt_m = jkr_radius_coefficient_sqrt_m(p.effective_youngs_Pa, surface_energy_J_m2);
+  p.jkr_adhesion_coefficient_N_m1_5 = jkr_adhesion_coefficient_N_m1_5(p.effective_youngs_Pa, surface_energy_J_m2);
   return p;
 }
 

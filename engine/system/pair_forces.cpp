@@ -13,7 +13,7 @@ void System::add_pair_forces(StepStats& tally) {
   const std::size_t n = p.size();
   const double dt = settings_.time_step_s;
   const PairList& pl = neighbors_.pairs();
-  std::vector<ContactHistory>& hist = neighbors_.pairs().history;
+  auto& hist = neighbors_.pairs().history;
   std::size_t contacts = 0;
   double max_ratio = 0;
 #pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(+ : contacts) reduction(max : max_ratio)
@@ -41,10 +41,13 @@ void System::add_pair_forces(StepStats& tally) {
       g.radius_eff_m = r_i * r_j / (r_i + r_j);
       const double m_j = 1.0 / p.inv_mass_1_kg[j];
       g.mass_eff_kg = m_i * m_j / (m_i + m_j);
-      const double ri_i = solid_sphere_rolling_inertia_kg_m2(m_i, r_i), ri_j = solid_sphere_rolling_inertia_kg_m2(m_j, r_j);
-      g.rolling_inertia_kg_m2 = ri_i * ri_j / (ri_i + ri_j);
+      const PairLaw& law = materials_.pair(p.material[i], p.material[j]);
+      if (uses_rolling_inertia(law)) {
+        const double ri_i = solid_sphere_rolling_inertia_kg_m2(m_i, r_i), ri_j = solid_sphere_rolling_inertia_kg_m2(m_j, r_j);
+        g.rolling_inertia_kg_m2 = ri_i * ri_j / (ri_i + ri_j);
+      }
       ContactForce cf;
-      if (!contact_force(materials_.pair(p.material[i], p.material[j]), g, hist[k], dt, cf)) {
+      if (!contact_force(law, g, hist[k], dt, cf)) {
         pair_active_[k] = 0;
         continue;
       }

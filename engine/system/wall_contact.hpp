@@ -13,8 +13,9 @@ namespace regocal {
 
 // The particle-wall contact geometry for a wall point moving at `wall_velocity` (no wall rotation);
 // `arm_m` is the lever arm of the tangential force about the particle's centre.
-[[gnu::always_inline]] inline ContactGeometry wall_geometry(const Particles& p, std::size_t i, const Vec3& normal,
-                                                            double overlap, const Vec3& wall_velocity, double& arm_m) {
+[[gnu::always_inline]] inline ContactGeometry wall_geometry(const Particles& p, std::size_t i, const PairLaw& law,
+                                                            const Vec3& normal, double overlap, const Vec3& wall_velocity,
+                                                            double& arm_m) {
   ContactGeometry g;
   g.normal = normal;
   g.overlap_m = overlap;
@@ -23,7 +24,7 @@ namespace regocal {
   g.relative_spin_rad_s = p.angular_velocity_rad_s[i];
   g.radius_eff_m = p.radius_m[i];
   g.mass_eff_kg = 1.0 / p.inv_mass_1_kg[i];
-  g.rolling_inertia_kg_m2 = solid_sphere_rolling_inertia_kg_m2(g.mass_eff_kg, p.radius_m[i]);
+  if (uses_rolling_inertia(law)) g.rolling_inertia_kg_m2 = solid_sphere_rolling_inertia_kg_m2(g.mass_eff_kg, p.radius_m[i]);
   return g;
 }
 
@@ -41,7 +42,7 @@ struct WallContact {
                                                     double dt_s, Vec3& force_N, Vec3& torque_N_m, StepStats& tally,
                                                     WallContact& out) {
   double arm_m;
-  const ContactGeometry geo = wall_geometry(p, i, normal, overlap_m, wall_velocity_m_s, arm_m);
+  const ContactGeometry geo = wall_geometry(p, i, law, normal, overlap_m, wall_velocity_m_s, arm_m);
   if (!contact_force(law, geo, h, dt_s, out.force)) return false;
   ++tally.contacts;
   tally.max_overlap_ratio = std::max(tally.max_overlap_ratio, overlap_m / p.radius_m[i]);
