@@ -5,6 +5,7 @@
 // triangle (engine/wear/archard.hpp).
 #include <algorithm>
 #include <cmath>
+#include <span>
 
 #include "engine/system/mesh_contact_slots.hpp"
 #include "engine/system/system.hpp"
@@ -37,7 +38,6 @@ void System::add_mesh_forces(StepStats& tally) {
   Particles& p = particles_;
   const double dt = settings_.time_step_s;
   std::vector<MeshContact> mesh_contacts;  // per thread, reused across its particles
-  std::vector<int> cand;
   for_each_particle_sum(p, [&](std::size_t i, Vec3& f, Vec3& t) {
     const double r_i = p.radius_m[i];
     for (std::size_t m = 0; m < meshes_.size(); ++m) {
@@ -47,10 +47,10 @@ void System::add_mesh_forces(StepStats& tally) {
       records.clear();
       MeshSlot* slots = &l.slots[i * kMeshSlots];
       if (l.start[i] == l.start[i + 1]) {
-        for (int s = 0; s < kMeshSlots; ++s) slots[s] = MeshSlot{};
+        free_unkept_slots(slots, nullptr);
         continue;
       }
-      cand.assign(l.triangles.begin() + l.start[i], l.triangles.begin() + l.start[i + 1]);
+      const std::span<const int> cand(l.triangles.data() + l.start[i], l.start[i + 1] - l.start[i]);
       sphere_mesh_contacts(mw.mesh, cand, p.position_m[i], r_i, range_m_, mesh_contacts, mw.one_sided);
       bool kept[kMeshSlots] = {false, false, false, false, false, false};
       const PairLaw& law = materials_.pair(p.material[i], mw.material);
@@ -69,8 +69,7 @@ void System::add_mesh_forces(StepStats& tally) {
         records.push_back({c.triangle, -cf.force_N, std::abs(dot(cf.tangential_force_N, v_t)) * dt,
                            std::abs(cf.normal_force_N) * dt, norm(cf.force_N) * speed_t * dt, cf.rolling_dissipated_J});
       }
-      for (int s = 0; s < kMeshSlots; ++s)
-        if (!kept[s]) slots[s] = MeshSlot{};
+      free_unkept_slots(slots, kept);
     }
   });
 }

@@ -315,7 +315,7 @@ Vec3 inward_edge_normal(const TriangleMesh& m, int t, int e) {
 
 }  // namespace
 
-void sphere_mesh_contacts(const TriangleMesh& mesh, const std::vector<int>& candidate_triangles,
+void sphere_mesh_contacts(const TriangleMesh& mesh, std::span<const int> candidate_triangles,
                           const Vec3& center, double radius_m, double extra_range_m,
                           std::vector<MeshContact>& out, bool one_sided) {
   out.clear();

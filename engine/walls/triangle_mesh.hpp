@@ -110,7 +110,7 @@ struct MeshContact {
 // for closed meshes and thick walls so a sphere near a thin part never feels the far side; it
 // requires that a sphere centre never crosses a face within one step (overlap < radius).
 // Thread-safe: reads the mesh only.
-void sphere_mesh_contacts(const TriangleMesh& mesh, const std::vector<int>& candidate_triangles,
+void sphere_mesh_contacts(const TriangleMesh& mesh, std::span<const int> candidate_triangles,
                           const Vec3& center, double radius_m, double extra_range_m,
                           std::vector<MeshContact>& out, bool one_sided = false);
 
