@@ -2,9 +2,11 @@
 // bench/liggghts/ (Hertz-Mindlin + tangential history + EPSD rolling, same material and step):
 //   cylinder_5000: 5,000 spheres (d = 1 mm) settling in a 20 mm tube, 20,000 steps
 //   box_20000:     20,000 spheres settling in a 20 x 20 mm box, 10,000 steps
+//   box_100000:    100,000 spheres settling in a 50 x 40 mm box (the same column height), 1,000 steps:
+//                  with box_20000, shows whether the cost and the memory grow linearly in N
 // Prints particle-steps per second at each thread count (median of the repeats) and bytes per
 // particle, as a Markdown table for docs/benchmarks.md. Usage:
-//   regocal_bench [--case cylinder_5000|box_20000|all] [--threads 1,2] [--repeats 3] [--steps N]
+//   regocal_bench [--case cylinder_5000|box_20000|box_100000|all] [--threads 1,2] [--repeats 3] [--steps N]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -46,10 +48,13 @@ System make_case(const std::string& name, int threads) {
     c.height_m = 0.045;
     sys.add_cylinder(c);
   } else {
-    insert_particles(sys.particles(), InsertionRegion::box({0, 0, 0}, {0.02, 0.02, 0.16}), 20000,
+    // box_20000 or box_100000: the same column height over a 5x larger base.
+    const bool large = name == "box_100000";
+    const double x_m = large ? 0.05 : 0.02, y_m = large ? 0.04 : 0.02;
+    insert_particles(sys.particles(), InsertionRegion::box({0, 0, 0}, {x_m, y_m, 0.16}), large ? 100000 : 20000,
                      SizeDistribution::monodisperse(kRadius), 0, kDensity, 32452843, "count");
     const Vec3 normals[4] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}};
-    const Vec3 points[4] = {{0, 0, 0}, {0.02, 0, 0}, {0, 0, 0}, {0, 0.02, 0}};
+    const Vec3 points[4] = {{0, 0, 0}, {x_m, 0, 0}, {0, 0, 0}, {0, y_m, 0}};
     for (int k = 0; k < 4; ++k) {
       PlaneWall w;
       w.normal = normals[k];
@@ -78,7 +83,8 @@ Sample run_case(const std::string& name, int threads, long steps) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::vector<std::string> cases = {"cylinder_5000", "box_20000"};
+  const std::vector<std::string> known = {"cylinder_5000", "box_20000", "box_100000"};
+  std::vector<std::string> cases = known;
   std::vector<int> threads = {1, 2};
   int repeats = 3;
   long steps_override = 0;
@@ -107,18 +113,18 @@ int main(int argc, char** argv) {
     } else if (a == "--steps") {
       steps_override = std::stol(next());
     } else {
-      std::fprintf(stderr, "usage: regocal_bench [--case cylinder_5000|box_20000|all] [--threads 1,2] [--repeats 3] [--steps N]\n");
+      std::fprintf(stderr, "usage: regocal_bench [--case cylinder_5000|box_20000|box_100000|all] [--threads 1,2] [--repeats 3] [--steps N]\n");
       return 2;
     }
   }
   std::printf("| case | threads | particle-steps/s (median of %d) | per thread | bytes/particle | contacts at end |\n", repeats);
   std::printf("|---|---|---|---|---|---|\n");
   for (const auto& c : cases) {
-    if (c != "cylinder_5000" && c != "box_20000") {
+    if (std::find(known.begin(), known.end(), c) == known.end()) {
       std::fprintf(stderr, "regocal_bench: unknown case '%s'\n", c.c_str());
       return 2;
     }
-    const long steps = steps_override > 0 ? steps_override : (c == "cylinder_5000" ? 20000 : 10000);
+    const long steps = steps_override > 0 ? steps_override : (c == "cylinder_5000" ? 20000 : c == "box_20000" ? 10000 : 1000);
     for (int t : threads) {
       std::vector<Sample> s;
       for (int r = 0; r < repeats; ++r) s.push_back(run_case(c, t, steps));
