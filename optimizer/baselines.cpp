@@ -1,5 +1,6 @@
 #include "optimizer/baselines.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "optimizer/calibration_misfit.hpp"
@@ -29,8 +30,16 @@ struct BaselineRun {
     if (runner.searched.empty()) throw ConfigError("parameters", "the " + what + " baseline needs at least one searched parameter");
   }
   int dimension() const { return static_cast<int>(runner.searched.size()); }
+  double worst_so_far() const {
+    double worst = 1.0;
+    for (double m : result.misfit_history) worst = std::max(worst, m);
+    return worst;
+  }
   double at(const Eigen::VectorXd& u) {
-    double f = misfit(runner.run({u}, {0}, "baseline")[0]);
+    // A failed run goes on as the worst point so far, doubled: a finite value, since BOBYQA's
+    // quadratic model cannot take an infinite one.
+    const Observation obs = runner.run({u}, {0}, "baseline")[0];
+    double f = obs.failure.empty() ? misfit(obs.y) : 2.0 * worst_so_far();
     result.misfit_history.push_back(f);
     result.evaluations = runner.requested;
     if (result.misfit_history.size() == 1 || f < result.best_misfit) {

@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "engine/config/config_reader.hpp"
+#include "engine/core/errors.hpp"
 #include "optimizer/design.hpp"
 #include "optimizer/nlopt_search.hpp"
 #include "optimizer/option_check.hpp"
@@ -48,8 +49,10 @@ constexpr uint64_t kMonteCarloSeedOffset = 17;
 constexpr uint64_t kOutputSeedStride = 7919;
 constexpr uint64_t kIterationSeedStride = 104729;
 
+// The successful evaluations (the failed ones are kept apart: they never reach a surrogate).
 struct Data {
   std::vector<Eigen::VectorXd> x, y;
+  std::vector<Eigen::VectorXd> noise;  // the observation's own variance per output, NaN = unknown
   std::vector<double> misfit;
   std::vector<bool> replicate;
 };
@@ -175,28 +178,31 @@ class BayesLoop {
         options_(options),
         d_(problem.dimension),
         m_(problem.outputs),
-        replicates_(problem.replicate ? options.noise_replicates : 0),
+        noise_replicates_(problem.replicate ? options.noise_replicates : 0),
         rng_(options.seed ^ kExplorationSeedSalt),
         mc_(m_, options.mc_samples, options.seed + kMonteCarloSeedOffset) {
     result_.noise_variance = options.noise_variance.size() ? options.noise_variance : Eigen::VectorXd::Zero(m_);
+    given_noise_ = result_.noise_variance;
   }
 
   LoopResult run() {
     space_filling_start();
+    // Observations that carry their own noise for every output (S-seed means) need no noise sites.
+    if (observations_carry_noise()) noise_replicates_ = 0;
     first_noise_floor();
     stall_reference_ = best_;
     if (!report()) result_.stop_reason = "cancelled";
     while (result_.stop_reason.empty()) {
       if (confident_converged()) {
         // Convergence only at an incumbent whose own scatter is in the pooled floor.
-        if (replicates_ > 0 && nearest_site(incumbent_point()).second >= kMinSeparation && remeasure(iteration_)) {
+        if (noise_replicates_ > 0 && nearest_site(incumbent_point()).second >= kMinSeparation && remeasure(iteration_)) {
           if (!report()) result_.stop_reason = "cancelled";
           continue;
         }
         result_.stop_reason = "converged";
         break;
       }
-      const int remaining = options_.budget - static_cast<int>(data_.x.size());
+      const int remaining = options_.budget - evaluations_done();
       if (remaining <= 0) {
         result_.stop_reason = "budget";
         break;
@@ -210,22 +216,50 @@ class BayesLoop {
  private:
   const Eigen::VectorXd& incumbent_point() const { return data_.x[static_cast<size_t>(incumbent_)]; }
 
-  void add(const std::vector<Eigen::VectorXd>& pts, const std::vector<Eigen::VectorXd>& ys, bool rep) {
-    if (ys.size() != pts.size()) {
-      throw std::runtime_error("forward model returned " + std::to_string(ys.size()) + " results for " + std::to_string(pts.size()) + " points");
+  // Evaluations spent so far, the failed ones included (they cost a run too).
+  int evaluations_done() const { return static_cast<int>(data_.x.size() + failed_x_.size()); }
+
+  // Every point requested so far, failed ones included: none is requested again.
+  std::vector<Eigen::VectorXd> tried_points() const {
+    std::vector<Eigen::VectorXd> tried = data_.x;
+    tried.insert(tried.end(), failed_x_.begin(), failed_x_.end());
+    return tried;
+  }
+
+  void add(const std::vector<Eigen::VectorXd>& pts, const std::vector<Observation>& obs, bool rep) {
+    if (obs.size() != pts.size()) {
+      throw std::runtime_error("forward model returned " + std::to_string(obs.size()) + " results for " + std::to_string(pts.size()) + " points");
     }
     for (size_t i = 0; i < pts.size(); ++i) {
-      if (ys[i].size() != m_) throw std::runtime_error("forward model returned the wrong number of outputs");
+      if (!obs[i].failure.empty()) {
+        failed_x_.push_back(pts[i]);
+        result_.failures.push_back(obs[i].failure);
+        continue;
+      }
+      if (obs[i].y.size() != m_) throw std::runtime_error("forward model returned the wrong number of outputs");
+      if (obs[i].noise_variance.size() != 0 && obs[i].noise_variance.size() != m_) {
+        throw std::runtime_error("forward model returned a noise variance of the wrong size");
+      }
       data_.x.push_back(pts[i]);
-      data_.y.push_back(ys[i]);
-      data_.misfit.push_back(misfit_of(problem_, ys[i]));
+      data_.y.push_back(obs[i].y);
+      data_.noise.push_back(obs[i].noise_variance.size() ? obs[i].noise_variance : Eigen::VectorXd::Constant(m_, std::nan("")));
+      data_.misfit.push_back(misfit_of(problem_, obs[i].y));
       data_.replicate.push_back(rep);
     }
+  }
+
+  // True when every successful observation so far carries its own noise for every output.
+  bool observations_carry_noise() const {
+    for (const auto& v : data_.noise) {
+      if (!v.allFinite()) return false;
+    }
+    return !data_.noise.empty();
   }
 
   // Refits the surrogates and moves the incumbent to the point of smallest surrogate misfit, whose
   // value it returns.
   double refit(int iteration) {
+    result_.noise_variance = pooled_floor();
     GpFitOptions o = options_.gp;
     o.seed = options_.gp.seed + kIterationSeedStride * static_cast<uint64_t>(iteration);
     gps_ = fit_surrogates(rows(data_.x, d_), rows(data_.y, m_), result_.noise_variance, o);
@@ -254,20 +288,26 @@ class BayesLoop {
     std::vector<Eigen::VectorXd> pts;
     for (int i = 0; i < n0; ++i) pts.push_back(design.row(i).transpose());
     add(pts, problem_.evaluate(pts), false);
+    if (data_.x.size() < 2) {
+      throw SimulationError(std::to_string(failed_x_.size()) + " of the " + std::to_string(n0) +
+                               " start points failed, fewer than 2 left to fit a surrogate on; the first failure: " +
+                               (result_.failures.empty() ? std::string("none") : result_.failures.front()));
+    }
     best_ = refit(0);
     record_history(0);
   }
 
-  // 2. Noise floor measured at the incumbent (replicates with other seeds). One measurement has
+  // 2. Noise floor. Observations that carry their own variance (S-seed means) give it directly:
+  // the floor is the mean of those variances, and no point is re-run for it. Otherwise it is
+  // measured at the incumbent (replicates with other seeds). One measurement has
   // r degrees of freedom (r replicates + the point itself), so it can be off by a factor 3 either
   // way; the floor in use pools every site measured so far (mean of the site variances). A site is
   // added when the incumbent moves farther than noise_remeasure_distance from every site, and
   // before the loop declares convergence at an unmeasured incumbent (a first floor measured where
   // the heap barely formed made the old loop stop early). A site is never measured twice.
   void first_noise_floor() {
-    given_noise_ = result_.noise_variance;
+    const size_t from = data_.x.size();
     if (measure_noise()) {
-      size_t from = data_.x.size() - static_cast<size_t>(replicates_);
       best_ = refit(0);
       record_history(from);
     }
@@ -283,29 +323,50 @@ class BayesLoop {
     return std::make_pair(best_site, best_distance);
   }
 
-  Eigen::VectorXd pooled_floor() const {
-    if (noise_at_site_.empty()) return given_noise_;
-    Eigen::VectorXd sum = Eigen::VectorXd::Zero(m_);
-    for (const auto& v : noise_at_site_) sum += v;
-    return given_noise_.cwiseMax(sum / static_cast<double>(noise_at_site_.size()));
+  // Per output: the mean of every measured variance (noise sites and the observations' own), or
+  // the given floor where that is larger or nothing was measured.
+  Eigen::VectorXd pooled_floor() {
+    Eigen::VectorXd sum = Eigen::VectorXd::Zero(m_), count = Eigen::VectorXd::Zero(m_);
+    bool from_sites = false, from_observations = false;
+    auto pool = [&](const Eigen::VectorXd& v, bool& source) {
+      for (int i = 0; i < m_; ++i) {
+        if (!std::isfinite(v(i))) continue;
+        sum(i) += v(i), count(i) += 1.0;
+        source = true;
+      }
+    };
+    for (const auto& v : noise_at_site_) pool(v, from_sites);
+    for (const auto& v : data_.noise) pool(v, from_observations);
+    result_.noise_source = from_observations ? (from_sites ? "replicates and noise sites" : "replicates") : (from_sites ? "noise sites" : "given");
+    Eigen::VectorXd floor = given_noise_;
+    for (int i = 0; i < m_; ++i) {
+      if (count(i) > 0) floor(i) = std::max(floor(i), sum(i) / count(i));
+    }
+    return floor;
   }
 
   // Measures the floor at the incumbent; false when the budget has no room or it was measured there.
+  // A site whose replicates all failed is still a site (it is not tried again) but measures nothing.
   bool measure_noise() {
-    if (replicates_ == 0 || options_.budget - static_cast<int>(data_.x.size()) < replicates_) return false;
+    if (noise_replicates_ == 0 || options_.budget - evaluations_done() < noise_replicates_) return false;
     Eigen::VectorXd x0 = incumbent_point();
     if (nearest_site(x0).second < kMinSeparation) return false;
-    std::vector<Eigen::VectorXd> reps = problem_.replicate(x0, replicates_);
-    std::vector<Eigen::VectorXd> all = reps;
+    std::vector<Observation> reps = problem_.replicate(x0, noise_replicates_);
+    // The replicates first, then the incumbent's own run (the order of the sums is part of the
+    // result: the loop's path depends on the floor's last bits).
+    std::vector<Eigen::VectorXd> all;
+    for (const auto& r : reps) {
+      if (r.failure.empty()) all.push_back(r.y);
+    }
     all.push_back(data_.y[static_cast<size_t>(incumbent_)]);
-    Eigen::MatrixXd Y = rows(all, m_);
-    Eigen::VectorXd mean = Y.colwise().mean().transpose();
-    Eigen::VectorXd var = ((Y.rowwise() - mean.transpose()).array().square().colwise().sum() /
-                           static_cast<double>(std::max<Eigen::Index>(1, Y.rows() - 1))).transpose();
     noise_sites_.push_back(x0);
-    noise_at_site_.push_back(var);
-    result_.noise_variance = pooled_floor();
+    if (all.size() > 1) {
+      Eigen::MatrixXd Y = rows(all, m_);
+      Eigen::VectorXd mean = Y.colwise().mean().transpose();
+      noise_at_site_.push_back(((Y.rowwise() - mean.transpose()).array().square().colwise().sum() / static_cast<double>(Y.rows() - 1)).transpose());
+    }
     add(std::vector<Eigen::VectorXd>(reps.size(), x0), reps, true);
+    result_.noise_variance = pooled_floor();
     return true;
   }
 
@@ -352,14 +413,15 @@ class BayesLoop {
   std::vector<Eigen::VectorXd> believer_batch(int count) {
     std::vector<Eigen::VectorXd> batch;
     std::vector<GaussianProcess> believer = gps_;
-    std::vector<Eigen::VectorXd> bx = data_.x, by = data_.y;
+    std::vector<Eigen::VectorXd> bx = data_.x, by = data_.y, tried = tried_points();
     for (int j = 0; j < count; ++j) {
       const Acquisition acquisition{problem_, believer, mc_, best_};
       auto [u, value] = maximise_acquisition(acquisition, d_, incumbent_point());
-      if (!(value > kNegligibleImprovement * std::max(1.0, std::abs(best_))) || distance_to(bx, u) < kMinSeparation) {
-        u = exploration_point(problem_, believer, bx, rng_);
+      if (!(value > kNegligibleImprovement * std::max(1.0, std::abs(best_))) || distance_to(tried, u) < kMinSeparation) {
+        u = exploration_point(problem_, believer, tried, rng_);
       }
       batch.push_back(u);
+      tried.push_back(u);
       Eigen::VectorXd mean, sd;
       predict_all(believer, u, mean, sd);
       bx.push_back(u);
@@ -384,7 +446,7 @@ class BayesLoop {
     best_ = refit(iteration_);
     record_history(from);
     // The incumbent moved away from every site whose floor is known: measure it there.
-    if (replicates_ > 0 && nearest_site(incumbent_point()).second > options_.noise_remeasure_distance) remeasure(iteration_);
+    if (noise_replicates_ > 0 && nearest_site(incumbent_point()).second > options_.noise_remeasure_distance) remeasure(iteration_);
     double tolerance = options_.stall_tolerance * std::abs(stall_reference_) + noise_scatter();
     if (best_ < stall_reference_ - tolerance) {
       stall_reference_ = best_;
@@ -397,7 +459,8 @@ class BayesLoop {
   bool report() const {
     if (!options_.progress) return true;
     LoopState st;
-    st.evaluations = static_cast<int>(data_.x.size());
+    st.evaluations = evaluations_done();
+    st.failed = static_cast<int>(failed_x_.size());
     st.budget = options_.budget;
     st.iteration = iteration_;
     st.best_misfit = data_.misfit[static_cast<size_t>(incumbent_)];
@@ -409,6 +472,7 @@ class BayesLoop {
     result_.outputs = rows(data_.y, m_);
     result_.misfits = Eigen::Map<Eigen::VectorXd>(data_.misfit.data(), static_cast<Eigen::Index>(data_.misfit.size()));
     result_.replicate = data_.replicate;
+    result_.failed_points = rows(failed_x_, d_);
     result_.incumbent = incumbent_;
     result_.surrogates = std::move(gps_);
     result_.iterations = iteration_;
@@ -418,10 +482,11 @@ class BayesLoop {
   const LoopProblem& problem_;
   const LoopOptions& options_;
   const int d_, m_;
-  const int replicates_;  // noise replicates per site (0: the problem cannot replicate)
+  int noise_replicates_;  // re-runs per noise site (0: the problem cannot replicate, or needs not)
   SeededRandom rng_;      // exploration candidates
   MonteCarloImprovement mc_;
   Data data_;
+  std::vector<Eigen::VectorXd> failed_x_;  // failed evaluations (messages in result_.failures)
   LoopResult result_;
   std::vector<GaussianProcess> gps_;
   int incumbent_ = 0;

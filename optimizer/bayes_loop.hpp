@@ -1,14 +1,20 @@
 #pragma once
 // Bayesian optimisation of an expensive, possibly noisy forward model on the unit box:
 //  1. a seeded maximin Latin hypercube of max(2d+1, 5) points;
-//  2. optionally, the incumbent re-evaluated with other seeds to measure the noise floor
-//     (seed-to-seed scatter) of every output, which then enters the GP noise and the stopping rule;
-//     measured again when the incumbent moves far and before converging at an unmeasured incumbent;
+//  2. the noise floor (seed-to-seed scatter) of every output, which enters the GP noise and the
+//     stopping rule: read off the observations themselves when they carry it (an S-seed mean with
+//     its seed sd, Observation::noise_variance), otherwise measured by re-evaluating the incumbent
+//     with other seeds (again when the incumbent moves far and before converging at an
+//     unmeasured incumbent);
 //  3. per iteration: one GP per output (refitted), the misfit's expected improvement maximised by
 //     NLopt (GN_DIRECT_L globally, LN_BOBYQA polish), q points per batch by the kriging believer
 //     (each chosen point is added to the surrogates at its predicted mean before the next is chosen);
 //  4. stop when the incumbent's misfit is within the measurement uncertainty and the surrogates are
 //     confident there, when the budget is spent, or when improvement stalls.
+// A failed evaluation (Observation::failure) is recorded and counted against the budget, kept out
+// of the surrogates and never requested again; the loop goes on. Only a start in which fewer than
+// two points succeed ends it (SimulationError naming the first failure: the runs, not the loop,
+// cannot go on).
 // The incumbent is the evaluated point with the smallest misfit of the surrogate means (with noise
 // the observed minimum is biased low; without noise the two agree).
 #include <Eigen/Dense>
@@ -23,13 +29,27 @@
 
 namespace regocal {
 
+// One evaluation of the forward model as the loop sees it.
+struct Observation {
+  Eigen::VectorXd y;  // one value per output
+  // Optional, per output: the variance of y measured with the observation itself (for the mean of
+  // S common seeds, seed_sd^2 / S); empty, or NaN for an output, where it was not measured.
+  Eigen::VectorXd noise_variance;
+  // Non-empty: the evaluation failed (e.g. a numerical blow-up that survived the retries) and y is
+  // not used. The message goes into LoopResult::failures.
+  std::string failure;
+
+  Observation() = default;
+  Observation(Eigen::VectorXd values) : y(std::move(values)) {}  // NOLINT: a plain value is an observation
+};
+
 struct LoopProblem {
   int dimension = 0;  // the search space is [0, 1]^dimension
   int outputs = 1;
-  // Evaluates the forward model at new points (never a point requested before); one output vector each.
-  std::function<std::vector<Eigen::VectorXd>(const std::vector<Eigen::VectorXd>&)> evaluate;
+  // Evaluates the forward model at new points (never a point requested before); one observation each.
+  std::function<std::vector<Observation>(const std::vector<Eigen::VectorXd>&)> evaluate;
   // Optional: evaluates `point` again with `replicates` other random seeds.
-  std::function<std::vector<Eigen::VectorXd>(const Eigen::VectorXd& point, int replicates)> replicate;
+  std::function<std::vector<Observation>(const Eigen::VectorXd& point, int replicates)> replicate;
   // Misfit of an output vector. Empty: minimise output 0 itself (closed-form EI).
   MisfitFunction misfit;
   // Measurement uncertainty of every output (the scale of "the surrogate is confident"); may be empty.
@@ -45,7 +65,8 @@ struct LoopProblem {
 };
 
 struct LoopState {
-  int evaluations = 0;
+  int evaluations = 0;  // failed ones included
+  int failed = 0;
   int budget = 0;
   int iteration = 0;
   double best_misfit = 0.0;
@@ -58,7 +79,9 @@ struct LoopOptions {
   uint64_t seed = 1;
   int stall_iterations = 8;       // stop after this many iterations without real improvement
   double stall_tolerance = 1e-3;  // relative; the misfit's noise scatter is added to it
-  int noise_replicates = 0;       // re-evaluations of the incumbent with other seeds (0 = none)
+  // Re-evaluations of the incumbent with other seeds (0 = none). Not used when the first
+  // observations carry the noise of every output themselves (Observation::noise_variance).
+  int noise_replicates = 0;
   // The floor is measured again (noise_replicates more evaluations) when the incumbent is farther
   // than this (unit box) from every point measured so far, and before "converged" at an unmeasured
   // incumbent; the floor in use pools all the points measured (mean of their variances).
@@ -78,15 +101,20 @@ struct LoopOptions {
 };
 
 struct LoopResult {
-  Eigen::MatrixXd points;       // evaluations x dimension (unit box)
-  Eigen::MatrixXd outputs;      // evaluations x outputs
-  Eigen::VectorXd misfits;      // observed misfit per evaluation
+  Eigen::MatrixXd points;       // successful evaluations x dimension (unit box)
+  Eigen::MatrixXd outputs;      // successful evaluations x outputs
+  Eigen::VectorXd misfits;      // observed misfit per successful evaluation
   std::vector<bool> replicate;  // true for the noise-measuring re-evaluations
   std::vector<double> best_history;  // observed misfit of the incumbent after each evaluation
   int incumbent = -1;
   std::string stop_reason;      // "converged", "budget", "stalled", "cancelled"
   std::vector<GaussianProcess> surrogates;  // fitted on all evaluations, one per output
-  Eigen::VectorXd noise_variance;           // the floor used (pooled over the measured points, or given)
+  // The floor used: the given one, or the mean of the measured variances where larger (noise sites
+  // and the observations' own, pooled).
+  Eigen::VectorXd noise_variance;
+  std::string noise_source;        // "given", "replicates" (observations' own) or "noise sites"
+  Eigen::MatrixXd failed_points;   // failed evaluations x dimension (unit box)
+  std::vector<std::string> failures;  // the message of each failed evaluation
   int iterations = 0;
 };
 

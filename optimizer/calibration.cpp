@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <thread>
 
 #include "optimizer/bayes_loop.hpp"
 #include "optimizer/calibration_misfit.hpp"
@@ -95,9 +96,9 @@ LoopProblem loop_problem(const CalibrationProblem& pb, Runner& runner, std::stri
     problem.noise_limit(j) = alone ? std::numeric_limits<double>::infinity() : 4.0 * pb.sigma(j) * pb.sigma(j);
   }
   problem.evaluate = [&runner, &stage](const std::vector<Eigen::VectorXd>& pts) {
-    auto ys = runner.run(pts, std::vector<int>(pts.size(), 0), stage);
+    auto observations = runner.run(pts, std::vector<int>(pts.size(), 0), stage);
     stage = "search";
-    return ys;
+    return observations;
   };
   problem.replicate = [&runner](const Eigen::VectorXd& u, int r) {
     std::vector<int> offsets;
@@ -107,10 +108,18 @@ LoopProblem loop_problem(const CalibrationProblem& pb, Runner& runner, std::stri
   return problem;
 }
 
+// The job's batch size, or by default one point per thread the job may use: the batch's runs go
+// to evaluate_batch together, which runs them side by side.
+int batch_size_of(const JobSpec& spec, const CalibrationOptions& options) {
+  if (spec.batch_size > 0) return spec.batch_size;
+  if (options.threads > 0) return options.threads;
+  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+}
+
 LoopOptions loop_options(const JobSpec& spec, const CalibrationProblem& pb, const CalibrationOptions& options, int point_budget) {
   LoopOptions lo;
   lo.budget = point_budget;
-  lo.batch_size = spec.batch_size;
+  lo.batch_size = batch_size_of(spec, options);
   lo.seed = spec.seed;
   lo.gp.seed = spec.seed + 1;
   // Length scales of at least a tenth of the box: a DEM result does not vary on a finer scale over
@@ -138,8 +147,11 @@ SurrogateOptimum run_search(const JobSpec& spec, const CalibrationProblem& pb, R
                                     std::to_string(pb.E) + " experiment runs each (plus the check evaluation)");
   }
   std::string stage = "design";
-  LoopResult loop = run_bayes_loop(loop_problem(pb, runner, stage), loop_options(spec, pb, options, point_budget));
+  const LoopOptions lo = loop_options(spec, pb, options, point_budget);
+  LoopResult loop = run_bayes_loop(loop_problem(pb, runner, stage), lo);
   out.stop_reason = loop.stop_reason;
+  out.batch_size = lo.batch_size;
+  out.noise_source = loop.noise_source;
   SurrogateOptimum opt;
   opt.noise_variance = loop.noise_variance;
   opt.gps = loop.surrogates;
@@ -248,7 +260,7 @@ void estimate_parameters(const JobSpec& spec, const CalibrationProblem& pb, cons
   if (d > 0) cov_phys = scale.asDiagonal() * opt.covariance_unit * scale.asDiagonal();
   for (size_t i = 0; i < spec.parameters.size(); ++i) {
     const auto& p = spec.parameters[i];
-    ParameterEstimate e{.name = p.name, .unit = p.unit, .lower = p.lower, .upper = p.upper, .linear = p.linear};
+    ParameterEstimate e{.name = p.name, .unit = p.unit, .lower = p.lower, .upper = p.upper, .linear = p.linear, .log_scale = p.log_scale};
     if (p.linear) {
       size_t k = static_cast<size_t>(std::find(linear_params.begin(), linear_params.end(), static_cast<int>(i)) - linear_params.begin());
       e.value = linear_solutions[k].value;
@@ -260,6 +272,7 @@ void estimate_parameters(const JobSpec& spec, const CalibrationProblem& pb, cons
       e.stderr_ = std::sqrt(std::max(0.0, cov_phys(k, k)));
       e.at_bound = opt.u_opt(k) <= 1e-9 || opt.u_opt(k) >= 1.0 - 1e-9;
     }
+    e.determined = parameter_determined(e);
     out.parameters.push_back(e);
   }
   out.covariance_note = d > 0 ? opt.covariance_note : "only linear parameters: standard errors from the weighted least-squares fit";
@@ -325,6 +338,14 @@ void compare_residuals(const JobSpec& spec, const CalibrationProblem& pb, const 
 
 }  // namespace
 
+bool parameter_determined(const ParameterEstimate& p) {
+  if (!std::isfinite(p.stderr_) || !std::isfinite(p.value)) return false;
+  constexpr double kSearchedShare = 0.15, kLinearRelative = 0.2;
+  if (p.linear) return p.value != 0.0 && p.stderr_ <= kLinearRelative * std::abs(p.value);
+  if (p.log_scale) return p.value > 0.0 && p.stderr_ / p.value <= kSearchedShare * std::log(p.upper / p.lower);
+  return p.stderr_ <= kSearchedShare * (p.upper - p.lower);
+}
+
 CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const CalibrationOptions& options) {
   Runner runner(spec, evaluator, options);
   CalibrationResult out;
@@ -354,21 +375,35 @@ CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const Cal
   bool have_check = false;
   if (options.check_evaluation || pb.d == 0) {
     std::map<std::string, json> raw;
-    y_check = runner.run({opt.u_opt}, {0}, "check", &raw)[0];
-    have_check = true;
+    Observation check = runner.run({opt.u_opt}, {0}, "check", &raw)[0];
     out.check_evaluation = json::object();
     for (const auto& [id, r] : raw) out.check_evaluation[id] = r;
+    if (check.failure.empty()) {
+      y_check = check.y;
+      have_check = true;
+    } else if (pb.d == 0) {
+      throw SimulationError("the only evaluation (linear parameters only) failed: " + check.failure);
+    } else {
+      out.check_failure = check.failure;
+    }
   }
 
   const std::vector<LinearSolution> linear_solutions = solve_linear_parameters(spec, pb, opt, have_check ? &y_check : nullptr);
   estimate_parameters(spec, pb, runner, opt, linear_solutions, out);
   describe_ridge(spec, pb, runner, opt, out);
   compare_residuals(spec, pb, opt, linear_solutions, y_check, have_check, out);
+  if (!out.check_failure.empty()) {
+    // No DEM value at the optimum: the surrogate's stays beside a NaN, never in its place.
+    for (auto& r : out.residuals) r.simulated = r.residual = std::nan("");
+    out.misfit = std::nan("");
+  }
   out.misfit_threshold = pb.threshold(opt.noise_variance);
   if (have_check) out.misfit_history.push_back(out.misfit);
   out.surrogates = std::move(opt.gps);
   out.evaluations_simulated = runner.simulated;
   out.evaluations_cached = runner.cached;
+  out.evaluations_failed = runner.failed;
+  out.failures = json(runner.failures);
   runner.best_misfit = std::min(runner.best_misfit, out.misfit);
   runner.report("done");
   return out;

@@ -24,6 +24,8 @@ struct CalibrationProgress {
   int evaluations = 0;  // DEM evaluations requested so far (cached ones included)
   int budget = 0;
   int cached = 0;
+  int failed = 0;     // evaluations whose run failed (their points are left out, the job goes on)
+  int in_flight = 0;  // DEM runs going on now: the batch's points x experiments x replicate seeds
   double best_misfit = 0.0;
   double seconds_left = -1.0;  // estimate from the mean time per evaluation; < 0 = unknown
   std::string stage;           // "design", "noise", "search", "check"
@@ -41,9 +43,19 @@ struct ParameterEstimate {
   double value = 0.0, stderr_ = 0.0;
   double lower = 0.0, upper = 0.0;
   bool linear = false;
+  bool log_scale = false;
   bool clipped = false;   // linear parameter: least-squares value lay outside the bounds
   bool at_bound = false;  // searched parameter: the estimate sits on a bound
+  // Whether the targets determine it (parameter_determined below).
+  bool determined = false;
 };
+
+// The rule "the targets determine this parameter": a finite standard error no wider than 15 % of
+// the search range (searched on a log scale: stderr / value no wider than 15 % of ln(upper /
+// lower)), or for a linear parameter, solved in closed form over a range of decades, within 20 %
+// of its value. 15 % of the range is the efficiency benchmark's bar (docs/calibration.md), 20 % the
+// wear coefficient's in the calibration issue. A parameter on a ridge fails it.
+bool parameter_determined(const ParameterEstimate& p);
 
 struct TargetResidual {
   std::string name, experiment, field, unit;
@@ -77,7 +89,12 @@ struct CalibrationResult {
   std::string covariance_note;
   Ridge ridge;
   json check_evaluation;  // experiment id -> {result, cached}
+  std::string check_failure;  // the check evaluation's failure message (its misfit is then NaN)
   json fidelity;
+  int batch_size = 0;        // points per iteration the loop used (the job's, or the cores)
+  std::string noise_source;  // where the noise floor came from: "replicates", "noise sites", "given"
+  int evaluations_failed = 0;
+  json failures = json::array();  // {stage, experiment, parameters, seed_offset, message} per failed run
 
   // Data for plots: the loop's points (physical values of the searched parameters), its misfit
   // history, the per-target outputs (linear parameters at their reference) and the surrogates.
@@ -90,7 +107,9 @@ struct CalibrationResult {
 };
 
 // Throws ConfigError for a spec/result mismatch (e.g. a target field missing from the result:
-// field "targets[i].field"), SimulationError when the DEM fails.
+// field "targets[i].field", naming the experiment and its numeric fields). A DEM run that fails
+// (SimulationError) fails its point only: the point is recorded in `failures` and left out, and
+// the job goes on; only a cancel, or a start in which fewer than two points succeed, ends it.
 CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const CalibrationOptions& options = {});
 
 json to_json(const CalibrationResult& result);

@@ -38,10 +38,15 @@ json to_json(const CalibrationResult& r) {
               {"solve", p.linear ? "linear" : "search"}};
     if (p.linear) e["clipped_to_bounds"] = p.clipped;
     else e["at_bound"] = p.at_bound;
+    e["determined"] = p.determined;
     j["parameters"][p.name] = e;
   }
   j["evaluations_simulated"] = r.evaluations_simulated;
   j["evaluations_cached"] = r.evaluations_cached;
+  j["evaluations_failed"] = r.evaluations_failed;
+  j["failures"] = r.failures;
+  j["batch_size"] = r.batch_size;
+  j["noise_source"] = r.noise_source;
   j["misfit"] = r.misfit;
   j["misfit_surrogate"] = r.surrogate_misfit;
   j["misfit_threshold"] = r.misfit_threshold;
@@ -55,6 +60,12 @@ json to_json(const CalibrationResult& r) {
                               {"surrogate_sd", t.surrogate_sd}, {"normalised_residual", t.residual}};
   }
   j["stop_reason"] = r.stop_reason;
+  json undetermined = json::array();
+  for (const auto& p : r.parameters)
+    if (!p.determined) undetermined.push_back(p.name);
+  j["undetermined_parameters"] = undetermined;
+  j["determined_note"] = "a parameter is determined when its stderr is at most 15 % of its search range (log range for a log-scale "
+                         "parameter) or, solved in closed form, 20 % of its value; the ridge report names what would determine the rest";
   j["check"] = check_verdict(r);
   json corr = json::array();
   for (Eigen::Index i = 0; i < r.correlations.rows(); ++i) {
@@ -74,6 +85,7 @@ json to_json(const CalibrationResult& r) {
     j["ridge"] = nullptr;
   }
   j["check_evaluation"] = r.check_evaluation;
+  if (!r.check_failure.empty()) j["check_failure"] = r.check_failure;
   j["fidelity"] = r.fidelity;
   j["misfit_history"] = r.misfit_history;
   return j;

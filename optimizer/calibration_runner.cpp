@@ -1,6 +1,7 @@
 #include "optimizer/calibration_runner.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 namespace regocal::detail {
@@ -10,6 +11,24 @@ namespace {
 // A noise replicate runs the job's seed key at base + stride * offset: a large prime, so replicate
 // seeds of neighbouring job seeds never coincide.
 constexpr long kNoiseSeedStride = 1000003L;
+
+// The DEM runs one config stands for: its replicate seeds (engine/evaluator/replicates.hpp), or 1.
+int dem_runs_of(const json& config) {
+  if (!config.contains("replicates") || !config.at("replicates").is_object()) return 1;
+  const json& r = config.at("replicates");
+  if (r.contains("seeds") && r.at("seeds").is_array()) return std::max<int>(1, static_cast<int>(r.at("seeds").size()));
+  if (r.contains("count") && r.at("count").is_number_integer()) return std::max(1, r.at("count").get<int>());
+  return 1;
+}
+
+// Noise variance of a replicate result's field: the variance of the mean of S seeds, seed_sd^2 / S
+// (engine/evaluator/replicates.hpp); NaN for a single-seed result.
+double replicate_noise_variance(const json& result, const std::string& field) {
+  const json* count = find_result_field(result, "replicates.count");
+  const json* sd = result.contains("seed_sd") ? find_result_field(result.at("seed_sd"), field) : nullptr;
+  if (!count || !count->is_number() || !sd || !sd->is_number() || count->get<double>() < 2) return std::nan("");
+  return sd->get<double>() * sd->get<double>() / count->get<double>();
+}
 
 }  // namespace
 
@@ -49,7 +68,21 @@ std::vector<json> Runner::configs_at(const std::vector<Eigen::VectorXd>& points,
   return configs;
 }
 
-std::vector<Evaluation> Runner::evaluate_new(const std::vector<json>& configs) {
+std::vector<Evaluation> Runner::evaluate_one_by_one(const std::vector<json>& configs) {
+  std::vector<Evaluation> evals;
+  for (const auto& c : configs) {
+    try {
+      evals.push_back(ev_.evaluate(c, context_));
+    } catch (const SimulationError& e) {
+      if (options_.cancel && options_.cancel->load()) throw;
+      evals.push_back(Evaluation{});
+      failure_of_[c.dump()] = e.what();
+    }
+  }
+  return evals;
+}
+
+std::vector<Evaluation> Runner::evaluate_new(const std::vector<json>& configs, const std::string& stage) {
   // A config already run (the check point can coincide with a loop point) is not requested again.
   std::vector<json> fresh;
   std::vector<std::string> dumps;
@@ -57,15 +90,32 @@ std::vector<Evaluation> Runner::evaluate_new(const std::vector<json>& configs) {
     dumps.push_back(c.dump());
     if (!memo_.count(dumps.back()) && std::find(fresh.begin(), fresh.end(), c) == fresh.end()) fresh.push_back(c);
   }
-  std::vector<Evaluation> fresh_evals = fresh.empty() ? std::vector<Evaluation>{} : ev_.evaluate_batch(fresh, context_);
+  in_flight_ = 0;
+  for (const auto& c : fresh) in_flight_ += dem_runs_of(c);
+  if (!fresh.empty()) report(stage);
+  std::vector<Evaluation> fresh_evals;
+  try {
+    if (!fresh.empty()) fresh_evals = ev_.evaluate_batch(fresh, context_);
+  } catch (const SimulationError&) {
+    // One run of the batch failed and took the batch's results with it. The runs that finished
+    // are in the run cache when there is one; run each config again on its own.
+    if (options_.cancel && options_.cancel->load()) throw;
+    fresh_evals = evaluate_one_by_one(fresh);
+  }
+  in_flight_ = 0;
   if (fresh_evals.size() != fresh.size()) {
     throw std::runtime_error("evaluator returned " + std::to_string(fresh_evals.size()) + " results for " + std::to_string(fresh.size()) +
                              " configs");
   }
   for (size_t i = 0; i < fresh.size(); ++i) {
     ++requested;
-    if (fresh_evals[i].cached) ++cached;
-    else ++simulated;
+    if (failure_of_.count(fresh[i].dump())) {
+      ++failed;
+    } else if (fresh_evals[i].cached) {
+      ++cached;
+    } else {
+      ++simulated;
+    }
     memo_[fresh[i].dump()] = fresh_evals[i];
   }
   std::vector<Evaluation> evals;
@@ -73,8 +123,11 @@ std::vector<Evaluation> Runner::evaluate_new(const std::vector<json>& configs) {
   return evals;
 }
 
-Eigen::VectorXd Runner::target_outputs(const std::map<std::string, const json*>& by_experiment) const {
-  Eigen::VectorXd y(static_cast<Eigen::Index>(spec_.targets.size()));
+Observation Runner::target_outputs(const std::map<std::string, const json*>& by_experiment) const {
+  Observation obs;
+  Eigen::VectorXd& y = obs.y;
+  y.resize(static_cast<Eigen::Index>(spec_.targets.size()));
+  obs.noise_variance.resize(y.size());
   for (size_t j = 0; j < spec_.targets.size(); ++j) {
     const auto& t = spec_.targets[j];
     const json* v = find_result_field(*by_experiment.at(t.experiment), t.field);
@@ -85,25 +138,55 @@ Eigen::VectorXd Runner::target_outputs(const std::map<std::string, const json*>&
                         "result of experiment '" + t.experiment + "' has no numeric field '" + t.field + "'; numeric fields are: " + fields);
     }
     y(static_cast<Eigen::Index>(j)) = v->get<double>();
+    obs.noise_variance(static_cast<Eigen::Index>(j)) = replicate_noise_variance(*by_experiment.at(t.experiment), t.field);
   }
-  return y;
+  if (!obs.noise_variance.allFinite()) {
+    // Known only for some targets: the loop pools what is known, the rest comes from noise sites.
+    bool any = false;
+    for (Eigen::Index j = 0; j < y.size(); ++j) any = any || std::isfinite(obs.noise_variance(j));
+    if (!any) obs.noise_variance.resize(0);
+  }
+  return obs;
 }
 
-std::vector<Eigen::VectorXd> Runner::run(const std::vector<Eigen::VectorXd>& points, const std::vector<int>& seed_offsets,
-                                         const std::string& stage, std::map<std::string, json>* raw) {
-  const std::vector<Evaluation> evals = evaluate_new(configs_at(points, seed_offsets));
-  std::vector<Eigen::VectorXd> out;
+void Runner::record_failure(const Eigen::VectorXd& u, int seed_offset, const std::string& experiment, const std::string& stage,
+                            const std::string& message) {
+  json values = json::object();
+  const std::vector<double> v = values_at(u);
+  for (size_t i = 0; i < spec_.parameters.size(); ++i) values[spec_.parameters[i].name] = v[i];
+  failures.push_back(json{{"stage", stage}, {"experiment", experiment}, {"parameters", values}, {"seed_offset", seed_offset}, {"message", message}});
+}
+
+std::vector<Observation> Runner::run(const std::vector<Eigen::VectorXd>& points, const std::vector<int>& seed_offsets,
+                                     const std::string& stage, std::map<std::string, json>* raw) {
+  const std::vector<json> configs = configs_at(points, seed_offsets);
+  const std::vector<Evaluation> evals = evaluate_new(configs, stage);
+  std::vector<Observation> out;
   for (size_t p = 0; p < points.size(); ++p) {
     std::map<std::string, const json*> by_experiment;
+    std::string failure;
     for (size_t e = 0; e < experiments_.size(); ++e) {
-      const Evaluation& ev = evals[p * experiments_.size() + e];
+      const size_t i = p * experiments_.size() + e;
+      const Evaluation& ev = evals[i];
+      auto f = failure_of_.find(configs[i].dump());
+      if (f != failure_of_.end()) {
+        failure += (failure.empty() ? "" : "; ") + experiments_[e] + ": " + f->second;
+        if (reported_failures_.insert(f->first).second) record_failure(points[p], seed_offsets[p], experiments_[e], stage, f->second);
+        continue;
+      }
       by_experiment[experiments_[e]] = &ev.result;
       if (seed_offsets[p] == 0) results[experiments_[e]].push_back({points[p], ev.result});
       if (raw) (*raw)[experiments_[e]] = json{{"result", ev.result}, {"cached", ev.cached}, {"key", ev.key}};
     }
-    Eigen::VectorXd y = target_outputs(by_experiment);
-    if (misfit_fn && seed_offsets[p] == 0) best_misfit = std::min(best_misfit, misfit_fn(y));
-    out.push_back(y);
+    if (!failure.empty()) {
+      Observation failed_point;
+      failed_point.failure = failure;
+      out.push_back(std::move(failed_point));
+      continue;
+    }
+    Observation obs = target_outputs(by_experiment);
+    if (misfit_fn && seed_offsets[p] == 0) best_misfit = std::min(best_misfit, misfit_fn(obs.y));
+    out.push_back(std::move(obs));
   }
   report(stage);
   return out;
@@ -115,6 +198,8 @@ void Runner::report(const std::string& stage) {
   pr.evaluations = requested;
   pr.budget = spec_.budget;
   pr.cached = cached;
+  pr.failed = failed;
+  pr.in_flight = in_flight_;
   pr.best_misfit = best_misfit;
   double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   pr.seconds_left = requested > 0 ? elapsed / requested * std::max(0, spec_.budget - requested) : -1.0;

@@ -227,6 +227,13 @@ void GaussianProcess::fit(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, co
   factorise();
 }
 
+double GaussianProcess::log_marginal_likelihood() const {
+  if (X_.rows() == 0) throw std::logic_error("GaussianProcess: log_marginal_likelihood before fit");
+  const double n = static_cast<double>(z_.size());
+  const double logdet = 2.0 * chol_.matrixL().toDenseMatrix().diagonal().array().log().sum();
+  return -0.5 * z_.dot(alpha_) - 0.5 * logdet - 0.5 * n * std::log(2.0 * M_PI) - n * std::log(y_sd_);
+}
+
 GpPrediction GaussianProcess::predict(const Eigen::VectorXd& x) const {
   if (X_.rows() == 0) throw std::logic_error("GaussianProcess: predict before fit");
   Eigen::VectorXd u = to_unit(x);

@@ -62,6 +62,9 @@ class GaussianProcess {
   Eigen::VectorXd mean_gradient(const Eigen::VectorXd& x) const;
 
   const GpHyperparameters& hyperparameters() const { return hyper_; }
+  // log p(y | X, hyperparameters) in the caller's output units (the standardisation's Jacobian,
+  // -n log sd, included), so that GPs fitted on differently scaled data can be compared.
+  double log_marginal_likelihood() const;
   // Length scales in the caller's input units (unit-box length times box width).
   Eigen::VectorXd input_length_scales() const;
   Eigen::Index size() const { return X_.rows(); }

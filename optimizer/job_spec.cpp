@@ -199,7 +199,7 @@ void read_run_settings(const FieldReader& root, JobSpec& spec, const std::map<st
   spec.seed = static_cast<unsigned long>(root.integer("seed", 0, 2147483647, 1));
   spec.noise_seeds = static_cast<int>(root.integer("noise_seeds", 0, 100, 0));
   if (root.has("noise_seed_key")) spec.noise_seed_key = root.text("noise_seed_key");
-  spec.batch_size = static_cast<int>(root.integer("batch_size", 1, 256, 1));
+  if (root.has("batch_size")) spec.batch_size = static_cast<int>(root.integer("batch_size", 1, 256));
   if (spec.noise_seeds == 0) return;
   for (const auto& id : target_experiments(spec)) {
     const json merged = merged_config(spec, id);

@@ -16,6 +16,8 @@
 //                "value": 38.0, "sigma": 1.0, "unit": "deg", "noise_sd": 0.3,
 //                "depends_linearly_on": "k_wear"}],
 //   "budget": 30, "seed": 1, "noise_seeds": 2, "noise_seed_key": "seed", "batch_size": 2
+//   (batch_size: default the number of cores; noise_seeds: default 0, and not needed when the
+//   experiments run replicates, whose seed sds give the noise floor)
 // }
 #include <map>
 #include <string>
@@ -57,7 +59,11 @@ struct JobSpec {
   unsigned long seed = 1;
   int noise_seeds = 0;
   std::string noise_seed_key = "seed";
-  int batch_size = 1;
+  // Points per iteration of the loop, evaluated concurrently (evaluate_batch). 0 (the default, no
+  // "batch_size" in the job) = the threads the job runs on, i.e. the machine's cores unless the
+  // caller limits them: the loop's points then depend on the machine, the results of each point
+  // do not (the cache serves them to any machine).
+  int batch_size = 0;
 };
 
 struct JobSpecOptions {

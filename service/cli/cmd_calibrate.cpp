@@ -38,7 +38,9 @@ int calibrate_command(const Args& args) {
   CalibrationOptions options;
   options.threads = a.threads;
   options.progress = [](const CalibrationProgress& pr) {
-    std::cerr << "\reval " << pr.evaluations << "/" << pr.budget << " (" << pr.cached << " cached), best misfit "
+    std::cerr << "\reval " << pr.evaluations << "/" << pr.budget << " (" << pr.cached << " cached"
+              << (pr.failed > 0 ? ", " + std::to_string(pr.failed) + " failed" : std::string()) << "), "
+              << (pr.in_flight > 0 ? std::to_string(pr.in_flight) + " runs in flight, " : std::string()) << "best misfit "
               << (std::isfinite(pr.best_misfit) ? std::to_string(pr.best_misfit) : std::string("-")) << ", est. time left "
               << duration_text(pr.seconds_left) << " [" << pr.stage << "]   " << std::flush;
   };
@@ -56,7 +58,8 @@ int calibrate_command(const Args& args) {
             << " cached\n";
   for (const auto& prm : result.parameters) {
     std::cout << "  " << prm.name << " = " << prm.value << " +- " << prm.stderr_ << " " << prm.unit << (prm.linear ? " (linear)" : "")
-              << (prm.clipped ? " (clipped to bounds)" : "") << (prm.at_bound ? " (at bound)" : "") << "\n";
+              << (prm.clipped ? " (clipped to bounds)" : "") << (prm.at_bound ? " (at bound)" : "")
+              << (prm.determined ? "" : " (not determined by the targets)") << "\n";
   }
   if (result.ridge.present) std::cout << "  ridge: " << result.ridge.breaker << "\n";
   const json& check = j["check"];
@@ -67,6 +70,11 @@ int calibrate_command(const Args& args) {
     if (check["best_loop_misfit"].is_number()) std::cout << "; the loop's best DEM point had " << check["best_loop_misfit"].get<double>();
     std::cout << "\n";
   }
+  if (result.evaluations_failed > 0) {
+    std::cout << "  " << result.evaluations_failed << " evaluation(s) failed and were left out (result.json \"failures\"): "
+              << result.failures.front()["experiment"].get<std::string>() << ": " << result.failures.front()["message"].get<std::string>() << "\n";
+  }
+  if (!result.check_failure.empty()) std::cout << "  check: the DEM run at the fitted optimum failed: " << result.check_failure << "\n";
   std::cout << "result: " << result_path << "\n";
   return 0;
 }

@@ -113,7 +113,9 @@ json run_calibration_job(const Job& job, JobContext& context) {
                     {"evaluations_done", p.evaluations},
                     {"evaluations_budget", p.budget},
                     {"evaluations_cached", p.cached},
-                    {"evaluations_simulated", p.evaluations - p.cached},
+                    {"evaluations_simulated", p.evaluations - p.cached - p.failed},
+                    {"evaluations_failed", p.failed},
+                    {"evaluations_in_flight", p.in_flight},
                     {"best_misfit", finite_or_null(p.best_misfit)},
                     {"time_left_s", p.seconds_left >= 0 ? json(p.seconds_left) : json(nullptr)},
                     {"attempt", job.attempts}});

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <set>
 
+#include "engine/core/errors.hpp"
 #include "optimizer/bayes_loop.hpp"
 
 using namespace regocal;
@@ -23,11 +24,11 @@ TEST_CASE("Bayesian loop finds the Branin minimum within 40 evaluations", "[loop
   std::set<std::pair<double, double>> seen;
   bool repeated = false;
   p.evaluate = [&](const std::vector<Eigen::VectorXd>& pts) {
-    std::vector<Eigen::VectorXd> out;
+    std::vector<Observation> out;
     for (const auto& u : pts) {
       ++calls;
       repeated = repeated || !seen.insert({u(0), u(1)}).second;
-      out.push_back(Eigen::VectorXd::Constant(1, branin(-5.0 + 15.0 * u(0), 15.0 * u(1))));
+      out.push_back(Observation(Eigen::VectorXd::Constant(1, branin(-5.0 + 15.0 * u(0), 15.0 * u(1)))));
     }
     return out;
   };
@@ -50,4 +51,107 @@ TEST_CASE("Bayesian loop finds the Branin minimum within 40 evaluations", "[loop
   CHECK(best == Approx(0.397887).margin(0.01));
   CHECK(needed > 0);
   CHECK_FALSE(repeated);
+}
+
+namespace {
+// A smooth bowl with its minimum 0 at (0.6, 0.4); every point with u0 < 0.25 "blows up".
+Observation bowl_or_failure(const Eigen::VectorXd& u) {
+  if (u(0) < 0.25) {
+    Observation failed;
+    failed.failure = "speed 80 m/s exceeds max_speed_m_s = 50 at step 1200 (test)";
+    return failed;
+  }
+  return Observation(Eigen::VectorXd::Constant(1, std::pow(u(0) - 0.6, 2) + std::pow(u(1) - 0.4, 2)));
+}
+}  // namespace
+
+TEST_CASE("a failed evaluation is recorded and left out; the loop goes on to the minimum", "[loop][failure]") {
+  LoopProblem p;
+  p.dimension = 2;
+  p.outputs = 1;
+  int calls = 0;
+  p.evaluate = [&](const std::vector<Eigen::VectorXd>& pts) {
+    std::vector<Observation> out;
+    for (const auto& u : pts) ++calls, out.push_back(bowl_or_failure(u));
+    return out;
+  };
+  LoopOptions o;
+  o.budget = 25;
+  o.seed = 4;
+  o.stall_iterations = 25;
+  LoopResult r = run_bayes_loop(p, o);
+  // The Latin hypercube's 5 points put one in every fifth of u0, so one start point fails.
+  REQUIRE(r.failures.size() >= 1);
+  CHECK(r.failures.front().find("max_speed_m_s") != std::string::npos);
+  CHECK(r.failed_points.rows() == static_cast<Eigen::Index>(r.failures.size()));
+  for (Eigen::Index i = 0; i < r.failed_points.rows(); ++i) CHECK(r.failed_points(i, 0) < 0.25);
+  // Only successful points reach the data and the surrogate; every request counted in the budget.
+  CHECK(r.points.rows() + r.failed_points.rows() == calls);
+  CHECK(calls <= 25);
+  for (Eigen::Index i = 0; i < r.points.rows(); ++i) CHECK(r.points(i, 0) >= 0.25);
+  CHECK(r.misfits.allFinite());
+  CHECK(r.misfits.minCoeff() < 0.01);
+}
+
+TEST_CASE("a start with fewer than two successful points ends the loop naming the failure", "[loop][failure]") {
+  LoopProblem p;
+  p.dimension = 1;
+  p.outputs = 1;
+  p.evaluate = [](const std::vector<Eigen::VectorXd>& pts) {
+    std::vector<Observation> out(pts.size());
+    for (auto& o : out) o.failure = "non-finite position of particle 17 at step 40 (test)";
+    return out;
+  };
+  LoopOptions o;
+  o.budget = 10;
+  try {
+    run_bayes_loop(p, o);
+    FAIL("no error");
+  } catch (const SimulationError& e) {
+    CHECK(std::string(e.what()).find("5 of the 5 start points failed") != std::string::npos);
+    CHECK(std::string(e.what()).find("particle 17") != std::string::npos);
+  }
+}
+
+TEST_CASE("observations that carry their own noise set the floor; no point is re-run for it", "[loop][noise]") {
+  // Output 0 is a bowl in u with the noise of an S-seed mean: variance 0.04 at half the points,
+  // 0.08 at the other half; the floor is their mean, 0.06, and the replicate phase never runs.
+  LoopProblem p;
+  p.dimension = 1;
+  p.outputs = 1;
+  int calls = 0;
+  p.evaluate = [&](const std::vector<Eigen::VectorXd>& pts) {
+    std::vector<Observation> out;
+    for (const auto& u : pts) {
+      Observation obs(Eigen::VectorXd::Constant(1, 10.0 * std::pow(u(0) - 0.3, 2)));
+      obs.noise_variance = Eigen::VectorXd::Constant(1, (calls++ % 2 == 0) ? 0.04 : 0.08);
+      out.push_back(obs);
+    }
+    return out;
+  };
+  int replicate_calls = 0;
+  p.replicate = [&](const Eigen::VectorXd& u, int r) {
+    replicate_calls += r;
+    return std::vector<Observation>(static_cast<size_t>(r), Observation(Eigen::VectorXd::Constant(1, u(0))));
+  };
+  LoopOptions o;
+  o.budget = 12;
+  o.noise_replicates = 2;
+  o.stall_iterations = 12;
+  LoopResult r = run_bayes_loop(p, o);
+  CHECK(replicate_calls == 0);
+  CHECK(r.noise_source == "replicates");
+  const int n = static_cast<int>(r.points.rows());
+  const double expected = (0.04 * ((n + 1) / 2) + 0.08 * (n / 2)) / n;
+  CHECK(r.noise_variance(0) == Approx(expected).epsilon(1e-12));
+  // Without their own noise the same problem measures it at noise sites.
+  int k = 0;
+  p.evaluate = [&](const std::vector<Eigen::VectorXd>& pts) {
+    std::vector<Observation> out;
+    for (const auto& u : pts) out.push_back(Observation(Eigen::VectorXd::Constant(1, 10.0 * std::pow(u(0) - 0.3, 2) + 0.1 * (k++ % 3))));
+    return out;
+  };
+  LoopResult sites = run_bayes_loop(p, o);
+  CHECK(replicate_calls >= 2);
+  CHECK(sites.noise_source == "noise sites");
 }

@@ -244,10 +244,23 @@ TEST_CASE("shipped calibration jobs parse against the engine's experiments", "[c
     CHECK(spec.parameters[0].keys.size() == 2);
     CHECK(spec.parameters[2].linear);
     CHECK(spec.parameters[2].reference == Approx(1.3e-12));
-    CHECK(spec.targets.size() == 3);
-    CHECK(target_experiments(spec).size() == 2);
     double hr = spec.targets[0].value;
     CHECK((hr == Approx(34.03) || hr == Approx(28.92)));
+    const bool lms1 = hr == Approx(28.92);
+    // h/r, the bottom slope where the seed has it (LHS-1, Table 3.9), the R15 -> R30 mass change
+    // (wear after the early gain has saturated; k solved from it) and the steady cof.
+    CHECK(spec.targets.size() == (lms1 ? 3u : 4u));
+    CHECK(target_experiments(spec).size() == 2);
+    std::map<std::string, const TargetSpec*> by_field;
+    for (const auto& t : spec.targets) by_field[t.field] = &t;
+    CHECK(by_field.count("angles_deg.bottom") == (lms1 ? 0u : 1u));
+    REQUIRE(by_field.count("predicted_mass_change_between_runs_g.R15_R30") == 1);
+    const TargetSpec& wear = *by_field.at("predicted_mass_change_between_runs_g.R15_R30");
+    CHECK(wear.value == Approx(lms1 ? -0.031 : -0.014));
+    CHECK(wear.depends_linearly_on == "wear_coefficient_m3_J");
+    CHECK(by_field.count("cof_steady") == 1);
+    // No job fixes the batch size: it is the job's threads.
+    CHECK(spec.batch_size == 0);
     // The friction parameter reaches the config of both experiments.
     json rep = experiment_config(spec, "repose", {0.61, spec.parameters[1].lower, spec.parameters[2].reference});
     json pin = experiment_config(spec, "pin", {0.61, spec.parameters[1].lower, spec.parameters[2].reference});
@@ -255,7 +268,6 @@ TEST_CASE("shipped calibration jobs parse against the engine's experiments", "[c
     CHECK(pin["pairs"]["lhs1-lhs1"]["sliding_friction"].get<double>() == Approx(0.61));
     // The grain densities are the simulant's: LMS-1 jobs override LHS-1's 2166.67 / 1300 kg/m^3
     // (configs/simulants/lms1.json: 2600 assumed grain density, 1560 bulk).
-    const bool lms1 = hr == Approx(28.92);
     CHECK(rep["materials"]["lhs1"]["density_kg_m3"].get<double>() == Approx(lms1 ? 2600.0 : 2166.67));
     CHECK(pin["materials"]["lhs1"]["density_kg_m3"].get<double>() == Approx(lms1 ? 1560.0 : 1300.0));
     // The quick jobs' heap is the quick fidelity of docs/repose.md's noise/cost table: 1.6 mm grains
@@ -263,6 +275,10 @@ TEST_CASE("shipped calibration jobs parse against the engine's experiments", "[c
     if (std::string(name).find("quick") != std::string::npos) {
       CHECK(rep["particles"]["size_distribution"]["radius_m"].get<double>() == Approx(0.8e-3));
       CHECK(rep["replicates"]["count"].get<int>() == 4);
+      // The pin at 2 common seeds: every target then carries its seed sd, the noise floor comes
+      // from the replicates and no noise seed set is run.
+      CHECK(pin["replicates"]["count"].get<int>() == 2);
+      CHECK(spec.noise_seeds == 0);
       CHECK(spec.parameters[1].upper == Approx(0.045));  // Bond-scaled 0.1 mJ/m^2 at 1.6 mm
     } else {
       CHECK(rep["fidelity"] == "standard");

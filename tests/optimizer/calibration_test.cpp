@@ -100,6 +100,7 @@ TEST_CASE("calibration recovers the parameters of a noisy analytic twin within i
   CHECK(ev.calls <= 40);
   CHECK(r.misfit <= r.misfit_threshold * 2.0);
   CHECK_FALSE(r.ridge.present);
+  for (const auto& p : r.parameters) CHECK(p.determined);
   CHECK(r.evaluations_simulated == ev.calls);
   // The check evaluation is reported beside the surrogate.
   CHECK(r.check_evaluation.contains("twin"));
@@ -241,8 +242,10 @@ TEST_CASE("a ridge y = f(a + b) is reported with its direction and a breaking ta
   CHECK(r.ridge.direction[0] * r.ridge.direction[1] < 0.0);
   CHECK((r.ridge.condition_number > 1e5 || r.ridge.max_abs_correlation > 0.95));
   CHECK(r.ridge.breaker.find("'cof'") != std::string::npos);
-  // Along the ridge the sum is still determined.
+  // Along the ridge the sum is still determined; neither parameter is.
   CHECK(r.parameters[0].value + r.parameters[1].value == Approx(0.7).margin(0.01));
+  CHECK_FALSE(r.parameters[0].determined);
+  CHECK_FALSE(r.parameters[1].determined);
 }
 
 TEST_CASE("job-spec validation names the offending field", "[jobspec]") {
@@ -313,4 +316,150 @@ TEST_CASE("baselines run on the same evaluator and misfit", "[baselines]") {
   // Smooth noise-free problem: BOBYQA reaches the misfit threshold.
   CHECK(bob.best_misfit <= 4.0);
   CHECK(bob.evaluations_to_threshold > 0);
+}
+
+namespace {
+
+// The twin, with every run at a < 0.25 ending in a blow-up that survived the evaluator's retries.
+class BlowingUpEvaluator final : public Evaluator {
+ public:
+  Evaluation evaluate(const json& config, const RunContext&) override {
+    ++calls;
+    if (config.at("params").at("a").get<double>() < 0.25) throw BlowUpError("speed 61 m/s exceeds max_speed_m_s = 50 (test)");
+    return Evaluation{twin_result(config.at("params")), false, ""};
+  }
+  int calls = 0;
+};
+
+// The twin as an S-seed replicate result: the means at the usual paths, `seed_sd` beside them and
+// the replicates record (engine/evaluator/replicates.hpp).
+class ReplicateEvaluator final : public Evaluator {
+ public:
+  explicit ReplicateEvaluator(int seeds) : seeds_(seeds) {}
+  Evaluation evaluate(const json& config, const RunContext&) override {
+    seeds_seen.push_back(config.at("seed").get<long>());
+    json r = twin_result(config.at("params"));
+    r["seed_sd"] = {{"y1", 0.2}, {"y2", 0.4}, {"y3", 0.2}, {"y4", 0.2}};
+    r["replicates"] = {{"count", seeds_}};
+    return Evaluation{r, false, ""};
+  }
+  std::vector<long> seeds_seen;
+
+ private:
+  int seeds_;
+};
+
+}  // namespace
+
+TEST_CASE("a run that fails fails its point, not the job: recorded, left out, the job goes on", "[calibration][failure]") {
+  JobSpec spec = parse_job_spec(twin_job(0.62, 2.4, 1.3, 0.2), ".", analytic());
+  BlowingUpEvaluator ev;
+  CalibrationResult r = calibrate(spec, ev);
+  REQUIRE(r.evaluations_failed >= 1);
+  REQUIRE(r.failures.size() == static_cast<size_t>(r.evaluations_failed));
+  const json& f = r.failures.front();
+  CHECK(f["experiment"] == "twin");
+  CHECK(f["parameters"]["a"].get<double>() < 0.25);
+  CHECK(f["message"].get<std::string>().find("max_speed_m_s") != std::string::npos);
+  CHECK(f["stage"] == "design");
+  // The fit goes on over the rest and still finds the twin's parameters.
+  CHECK(r.parameters[0].value == Approx(0.62).margin(0.05));
+  CHECK(std::isfinite(r.misfit));
+  CHECK(r.evaluations_simulated + r.evaluations_failed + r.evaluations_cached <= spec.budget);
+  json j = to_json(r);
+  CHECK(j["evaluations_failed"] == r.evaluations_failed);
+  CHECK(j["failures"].size() == r.failures.size());
+}
+
+TEST_CASE("a target field missing from the result names the experiment, the field and the fields there are", "[calibration]") {
+  json job = twin_job(0.62, 2.4, 1.3, 0.2);
+  job["targets"][1]["field"] = "angles_deg.bottom";
+  JobSpec spec = parse_job_spec(job, ".", analytic());
+  AnalyticEvaluator ev(twin_result, 0.0);
+  try {
+    calibrate(spec, ev);
+    FAIL("no error");
+  } catch (const ConfigError& e) {
+    CHECK(e.field() == "targets[1].field");
+    const std::string msg = e.what();
+    CHECK(msg.find("experiment 'twin'") != std::string::npos);
+    CHECK(msg.find("'angles_deg.bottom'") != std::string::npos);
+    CHECK(msg.find("y1, y2, y3, y4") != std::string::npos);
+  }
+}
+
+TEST_CASE("replicate results give the noise floor: seed_sd^2 / S per target, no noise seeds run", "[calibration][noise]") {
+  json job = twin_job(0.62, 2.4, 1.3, 0.2);
+  job["noise_seeds"] = 2;  // asked for, but the replicates already measure the floor
+  job["budget"] = 16;
+  JobSpec spec = parse_job_spec(job, ".", analytic());
+  ReplicateEvaluator ev(4);
+  CalibrationResult r = calibrate(spec, ev);
+  CHECK(r.noise_source == "replicates");
+  // Every run at the job's own seed: no noise replicate was requested.
+  for (long s : ev.seeds_seen) CHECK(s == 1);
+  REQUIRE(r.residuals.size() == 4);
+  CHECK(r.residuals[0].noise_sd == Approx(0.2 / 2.0).epsilon(1e-9));
+  CHECK(r.residuals[1].noise_sd == Approx(0.4 / 2.0).epsilon(1e-9));
+  CHECK(to_json(r)["noise_source"] == "replicates");
+}
+
+TEST_CASE("batch size defaults to the job's threads; the progress shows the evaluations in flight", "[calibration][batch]") {
+  json job = twin_job(0.62, 2.4, 1.3, 0.2);
+  job.erase("batch_size");
+  job["budget"] = 16;
+  JobSpec spec = parse_job_spec(job, ".", analytic());
+  CHECK(spec.batch_size == 0);
+  AnalyticEvaluator ev(twin_result, 0.0);
+  CalibrationOptions options;
+  options.threads = 3;
+  std::map<std::string, int> most_in_flight;
+  options.progress = [&](const CalibrationProgress& p) { most_in_flight[p.stage] = std::max(most_in_flight[p.stage], p.in_flight); };
+  CalibrationResult r = calibrate(spec, ev, options);
+  CHECK(r.batch_size == 3);
+  CHECK(to_json(r)["batch_size"] == 3);
+  CHECK(most_in_flight["design"] == 7);  // the start design: max(2d + 1, 5) points of one experiment
+  CHECK(most_in_flight["search"] == 3);
+  CHECK(most_in_flight["done"] == 0);
+  // A replicate config counts its seeds: 3 points x 4 seeds in flight.
+  job["experiments"]["twin"]["replicates"] = {{"count", 4}};
+  AnalyticEvaluator ev4(twin_result, 0.0);
+  most_in_flight.clear();
+  calibrate(parse_job_spec(job, ".", analytic()), ev4, options);
+  CHECK(most_in_flight["search"] == 12);
+  json bad = job;
+  bad["batch_size"] = 0;
+  CHECK(error_field(bad) == "batch_size");
+}
+
+TEST_CASE("a parameter is determined when its stderr is within 15 % of its range, 20 % of a linear one's value", "[calibration]") {
+  ParameterEstimate mu{.name = "sliding_friction", .unit = "1", .value = 0.5, .stderr_ = 0.1, .lower = 0.2, .upper = 0.998};
+  CHECK(parameter_determined(mu));  // 0.1 <= 0.15 x 0.798 = 0.12
+  mu.stderr_ = 0.13;
+  CHECK_FALSE(parameter_determined(mu));
+  mu.stderr_ = 884.0;  // the main command's friction of engine 0.4.0 (a ridge)
+  CHECK_FALSE(parameter_determined(mu));
+  mu.stderr_ = NAN;
+  CHECK_FALSE(parameter_determined(mu));
+  // Log scale: stderr / value against 15 % of ln(upper / lower) = 0.15 ln 10 = 0.345.
+  ParameterEstimate gamma{.name = "surface_energy_J_m2", .unit = "J/m^2", .value = 0.02, .stderr_ = 0.0068, .lower = 0.0045, .upper = 0.045,
+                          .log_scale = true};
+  CHECK(parameter_determined(gamma));  // 0.34
+  gamma.stderr_ = 0.0071;              // 0.355
+  CHECK_FALSE(parameter_determined(gamma));
+  // Linear (closed form over four decades): within 20 % of the value.
+  ParameterEstimate k{.name = "wear_coefficient_m3_J", .unit = "m^3/J", .value = 6.5e-11, .stderr_ = 1.2e-11, .lower = 1e-13, .upper = 1e-9,
+                      .linear = true};
+  CHECK(parameter_determined(k));
+  k.stderr_ = 2.7e-11;  // the main command's k of engine 0.4.0: 42 %
+  CHECK_FALSE(parameter_determined(k));
+  // result.json lists what is not determined.
+  CalibrationResult r;
+  k.determined = parameter_determined(k);
+  mu.determined = false;
+  gamma.determined = true;
+  r.parameters = {mu, gamma, k};
+  json j = to_json(r);
+  CHECK(j["undetermined_parameters"] == json::array({"sliding_friction", "wear_coefficient_m3_J"}));
+  CHECK(j["parameters"]["surface_energy_J_m2"]["determined"].get<bool>());
 }

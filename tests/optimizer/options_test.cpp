@@ -65,7 +65,7 @@ LoopProblem never_evaluated() {
   LoopProblem p;
   p.dimension = 1;
   p.outputs = 1;
-  p.evaluate = [](const std::vector<Eigen::VectorXd>&) -> std::vector<Eigen::VectorXd> {
+  p.evaluate = [](const std::vector<Eigen::VectorXd>&) -> std::vector<Observation> {
     FAIL("evaluated despite invalid options");
     return {};
   };

@@ -1,0 +1,70 @@
+#pragma once
+// A two-fidelity surrogate of one output: the autoregressive model of Kennedy & O'Hagan (2000),
+//
+//     f_expensive(x) = rho * f_cheap(x) + delta(x),
+//
+// with f_cheap and the discrepancy delta independent Gaussian processes, fitted in the recursive
+// way of Le Gratiet & Garnier (2014): the cheap GP on the cheap runs alone; then rho and the delta
+// GP on the expensive runs, with the cheap GP's posterior in place of f_cheap at those points. The
+// designs need not be nested: where an expensive point has no cheap run, the cheap GP's posterior
+// variance there (times rho^2) is added to that point's noise, so delta is not asked to explain
+// what the cheap surrogate does not know.
+//
+// rho maximises the marginal likelihood of the delta GP (in output units, so values of rho are
+// compared on one scale): a grid over [rho_min, rho_max], then a golden-section refinement around
+// the best grid value. Prediction of the expensive fidelity:
+//     mean = rho m_cheap(x) + m_delta(x),   variance = rho^2 v_cheap(x) + v_delta(x).
+// Use: a cheap DEM fidelity (a small heap) teaches the shape of the response; a few expensive runs
+// (the standard heap) correct its level and tilt. rho near 1 and a small delta mean the cheap
+// fidelity is a good stand-in; a large delta says where it is not.
+#include <Eigen/Dense>
+#include <string>
+
+#include "optimizer/gp.hpp"
+
+namespace regocal {
+
+struct CoKrigingOptions {
+  double rho_min = -1.0;  // search range of rho (1: output units of the expensive per cheap unit)
+  double rho_max = 3.0;
+  int rho_grid = 41;      // grid values, ends included, before the golden-section refinement
+  GpFitOptions gp;        // for both GPs (the delta GP's seed is gp.seed + 1)
+
+  // True when rho_min < rho_max (both finite), rho_grid >= 3 and gp is valid; otherwise false with
+  // the first bad field in *error and *field. CoKriging::fit throws ConfigError(field, error).
+  bool IsValid(std::string* error, std::string* field = nullptr) const;
+};
+
+class CoKriging {
+ public:
+  CoKriging() = default;
+  // The box both fidelities' inputs live in (as GaussianProcess).
+  CoKriging(Eigen::VectorXd lower, Eigen::VectorXd upper);
+
+  // Cheap runs (Xc, yc, their noise variances, may be empty) and expensive runs (Xe, ye, noise).
+  // Needs at least 2 runs of each fidelity.
+  void fit(const Eigen::MatrixXd& Xc, const Eigen::VectorXd& yc, const Eigen::VectorXd& noise_cheap, const Eigen::MatrixXd& Xe,
+           const Eigen::VectorXd& ye, const Eigen::VectorXd& noise_expensive, const CoKrigingOptions& options);
+
+  GpPrediction predict(const Eigen::VectorXd& x) const;        // the expensive fidelity
+  GpPrediction predict_cheap(const Eigen::VectorXd& x) const;  // the cheap one
+  GpPrediction predict_delta(const Eigen::VectorXd& x) const;  // the discrepancy alone
+
+  double rho() const { return rho_; }
+  const GaussianProcess& cheap() const { return cheap_; }
+  const GaussianProcess& delta() const { return delta_; }
+
+ private:
+  // The delta GP's data at a given rho, and its log marginal likelihood after fitting.
+  double fit_delta(double rho, const CoKrigingOptions& options);
+
+  Eigen::VectorXd lower_, upper_;
+  GaussianProcess cheap_, delta_;
+  double rho_ = 1.0;
+  Eigen::MatrixXd Xe_;
+  Eigen::VectorXd ye_, noise_e_;   // expensive runs and their own noise
+  Eigen::VectorXd cheap_mean_e_;   // cheap GP mean at the expensive points
+  Eigen::VectorXd cheap_var_e_;    // and its variance there
+};
+
+}  // namespace regocal
