@@ -176,6 +176,9 @@ TEST_CASE("cancel stops a queued job at once and a running job at its next evalu
   CHECK(runs >= 1);
   CHECK(runs < 40);
   CHECK(runs >= static_cast<std::size_t>(ended["progress"]["evaluations_simulated"].get<int>()));
+  // The progress also counts failed runs and the DEM runs of the batch in flight.
+  CHECK(ended["progress"]["evaluations_failed"] == 0);
+  CHECK(ended["progress"]["evaluations_in_flight"].is_number_integer());
   CHECK(s.get_json(url_b)["state"] == "cancelled");
   CHECK(stored_runs(db) == runs);  // nothing ran after the cancel
 
