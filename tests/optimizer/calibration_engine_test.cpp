@@ -275,9 +275,10 @@ TEST_CASE("shipped calibration jobs parse against the engine's experiments", "[c
     if (std::string(name).find("quick") != std::string::npos) {
       CHECK(rep["particles"]["size_distribution"]["radius_m"].get<double>() == Approx(0.8e-3));
       CHECK(rep["replicates"]["count"].get<int>() == 4);
-      // The pin at 2 common seeds: every target then carries its seed sd, the noise floor comes
-      // from the replicates and no noise seed set is run.
-      CHECK(pin["replicates"]["count"].get<int>() == 2);
+      // The pin at 16 common seeds (its cof scatters 0.055 between seeds at 4 and 8 mm of sliding
+      // alike; the mean of 16 has 0.014, half the lab's sigma, at ~4 s CPU per seed): every target
+      // then carries its seed sd, the noise floor comes from the replicates, no noise seed set runs.
+      CHECK(pin["replicates"]["count"].get<int>() == 16);
       CHECK(spec.noise_seeds == 0);
       CHECK(spec.parameters[1].upper == Approx(0.045));  // Bond-scaled 0.1 mJ/m^2 at 1.6 mm
     } else {
