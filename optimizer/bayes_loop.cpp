@@ -460,7 +460,6 @@ class BayesLoop {
     if (!options_.progress) return true;
     LoopState st;
     st.evaluations = evaluations_done();
-    st.failed = static_cast<int>(failed_x_.size());
     st.budget = options_.budget;
     st.iteration = iteration_;
     st.best_misfit = data_.misfit[static_cast<size_t>(incumbent_)];

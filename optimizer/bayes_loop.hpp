@@ -66,7 +66,6 @@ struct LoopProblem {
 
 struct LoopState {
   int evaluations = 0;  // failed ones included
-  int failed = 0;
   int budget = 0;
   int iteration = 0;
   double best_misfit = 0.0;

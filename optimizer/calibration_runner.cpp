@@ -138,13 +138,9 @@ Observation Runner::target_outputs(const std::map<std::string, const json*>& by_
                         "result of experiment '" + t.experiment + "' has no numeric field '" + t.field + "'; numeric fields are: " + fields);
     }
     y(static_cast<Eigen::Index>(j)) = v->get<double>();
+    // NaN where the experiment ran one seed: the loop pools what is known, the rest comes from
+    // noise sites.
     obs.noise_variance(static_cast<Eigen::Index>(j)) = replicate_noise_variance(*by_experiment.at(t.experiment), t.field);
-  }
-  if (!obs.noise_variance.allFinite()) {
-    // Known only for some targets: the loop pools what is known, the rest comes from noise sites.
-    bool any = false;
-    for (Eigen::Index j = 0; j < y.size(); ++j) any = any || std::isfinite(obs.noise_variance(j));
-    if (!any) obs.noise_variance.resize(0);
   }
   return obs;
 }
