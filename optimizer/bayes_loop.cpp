@@ -7,7 +7,8 @@
 #include "engine/config/config_reader.hpp"
 #include "engine/core/errors.hpp"
 #include "optimizer/design.hpp"
-#include "optimizer/nlopt_search.hpp"
+#include "optimizer/loop_search.hpp"
+#include "optimizer/multifidelity_loop.hpp"
 #include "optimizer/option_check.hpp"
 #include "optimizer/random.hpp"
 
@@ -15,39 +16,16 @@ namespace regocal {
 
 namespace {
 
-// Two points closer than this (unit box) count as the same request: the model would learn nothing.
-const double kMinSeparation = 1e-6;
+using detail::distance_to;
+using detail::kMinSeparation;
+using detail::kNegligibleImprovement;
+using detail::misfit_of;
+using detail::rows;
 
-// The space-filling start has max(2d + 1, 5) points: 2d + 1 resolves a slope and a curvature per
-// coordinate; 5 keeps a one- or two-parameter GP from being fitted on 3 points.
-constexpr int kInitialPointsPerDimension = 2, kMinInitialPoints = 5;
-
-// Objective calls of the acquisition search per unit-box dimension, plus a base: DIRECT-L divides
-// the box into hyper-rectangles and needs a few hundred calls per dimension to resolve a basin of
-// ~0.1 of the box; the BOBYQA polish from its best point converges in a few dozen. The acquisition
-// is a surrogate (no DEM run), so these cost milliseconds.
-constexpr int kDirectEvaluationsPerDimension = 250, kDirectEvaluationsBase = 150;
-constexpr int kBobyqaEvaluationsPerDimension = 60, kBobyqaEvaluationsBase = 40;
-
-// Exploration (when EI offers nothing): this many random candidates per dimension, none closer
-// than kExplorationMinDistance to a known point (a point that close teaches the GP nothing new).
-constexpr int kExplorationCandidatesPerDimension = 500;
-constexpr double kExplorationMinDistance = 1e-3;
-
-// EI below this fraction of the incumbent's misfit (at least of 1) counts as nothing to offer.
-constexpr double kNegligibleImprovement = 1e-12;
-
-// Seed salts: every random stream of the loop derives from options.seed (and gp.seed), so a run is
-// reproducible; the salts keep the streams apart. The Latin hypercube uses the seed itself.
-//  - exploration candidates: XOR with 2^64 / golden ratio (the splitmix64 increment), which flips
-//    about half the bits, so the stream does not start in step with the design's;
-//  - Monte Carlo draws of EI: seed + 17, any fixed offset off the design's seed;
-//  - GP restarts: + 7919 (the 1000th prime) per output and + 104729 (the 10000th prime) per
-//    iteration, so no two GPs of one run draw the same restart points.
-constexpr uint64_t kExplorationSeedSalt = 0x9e3779b97f4a7c15ULL;
-constexpr uint64_t kMonteCarloSeedOffset = 17;
-constexpr uint64_t kOutputSeedStride = 7919;
-constexpr uint64_t kIterationSeedStride = 104729;
+using detail::kExplorationSeedSalt;
+using detail::kIterationSeedStride;
+using detail::kMonteCarloSeedOffset;
+using detail::kOutputSeedStride;
 
 // The successful evaluations (the failed ones are kept apart: they never reach a surrogate).
 struct Data {
@@ -56,12 +34,6 @@ struct Data {
   std::vector<double> misfit;
   std::vector<bool> replicate;
 };
-
-Eigen::MatrixXd rows(const std::vector<Eigen::VectorXd>& v, Eigen::Index cols) {
-  Eigen::MatrixXd m(static_cast<Eigen::Index>(v.size()), cols);
-  for (size_t i = 0; i < v.size(); ++i) m.row(static_cast<Eigen::Index>(i)) = v[i].transpose();
-  return m;
-}
 
 // Mean and sd of every output's GP at u.
 void predict_all(const std::vector<GaussianProcess>& gps, const Eigen::VectorXd& u, Eigen::VectorXd& mean, Eigen::VectorXd& sd) {
@@ -75,97 +47,24 @@ void predict_all(const std::vector<GaussianProcess>& gps, const Eigen::VectorXd&
   }
 }
 
-double misfit_of(const LoopProblem& problem, const Eigen::VectorXd& y) {
-  return problem.misfit ? problem.misfit(y) : y(0);
-}
-
-// The expected improvement of the misfit over `best` under the surrogates `gps`.
-struct Acquisition {
-  const LoopProblem& problem;
-  const std::vector<GaussianProcess>& gps;
-  const MonteCarloImprovement& mc;
-  double best;
-
-  double operator()(const std::vector<double>& u, std::vector<double>& grad) const {
-    if (!grad.empty()) std::fill(grad.begin(), grad.end(), 0.0);
-    Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(u.data(), static_cast<Eigen::Index>(u.size()));
-    Eigen::VectorXd mean, sd;
-    predict_all(gps, x, mean, sd);
-    if (!problem.misfit) return expected_improvement(mean(0), sd(0), best);
-    return mc.expected_improvement(mean, sd, best, problem.misfit);
-  }
-};
-
-double distance_to(const std::vector<Eigen::VectorXd>& pts, const Eigen::VectorXd& u) {
-  double d = std::numeric_limits<double>::infinity();
-  for (const auto& p : pts) d = std::min(d, (p - u).norm());
-  return d;
-}
-
-// Maximises the acquisition over the unit box: DIRECT-L for the global picture, then BOBYQA from
-// DIRECT's best point and from the incumbent. Returns the best point and its value.
-std::pair<Eigen::VectorXd, double> maximise_acquisition(const Acquisition& acquisition, int d, const Eigen::VectorXd& incumbent) {
-  const NloptObjective objective = [&acquisition](const std::vector<double>& u, std::vector<double>& grad) {
-    return acquisition(u, grad);
-  };
-  std::vector<Eigen::VectorXd> starts;
-  double best_value = -1.0;
-  Eigen::VectorXd best_u = incumbent;
-  {
-    NloptSearch global = unit_box_search(nlopt::GN_DIRECT_L, static_cast<size_t>(d));
-    global.maximise = true;
-    global.max_evaluations = kDirectEvaluationsPerDimension * d + kDirectEvaluationsBase;
-    std::vector<double> u(static_cast<size_t>(d), 0.5);
-    run_nlopt(global, objective, u);  // an early stop leaves DIRECT's best point in u
-    starts.push_back(Eigen::Map<Eigen::VectorXd>(u.data(), d));
-  }
-  starts.push_back(incumbent);
-  NloptSearch local = unit_box_search(nlopt::LN_BOBYQA, static_cast<size_t>(d));
-  local.maximise = true;
-  local.max_evaluations = kBobyqaEvaluationsPerDimension * d + kBobyqaEvaluationsBase;
-  local.xtol_abs = 1e-7;
-  local.initial_step = 0.05;
-  local.reevaluate_after_stop = true;
-  for (const auto& s : starts) {
-    std::vector<double> u(s.data(), s.data() + d);
-    for (double& v : u) v = std::min(1.0, std::max(0.0, v));
-    const double value = run_nlopt(local, objective, u).value;
-    if (value > best_value) {
-      best_value = value;
-      best_u = Eigen::Map<Eigen::VectorXd>(u.data(), d);
-    }
-  }
-  return {best_u, best_value};
-}
-
-// Pure exploration when EI has nothing to offer or repeats a point: among seeded random candidates,
-// the one where the surrogates are least certain (sum of sd / sigma), away from every known point.
-Eigen::VectorXd exploration_point(const LoopProblem& problem, const std::vector<GaussianProcess>& gps,
-                                  const std::vector<Eigen::VectorXd>& known, SeededRandom& rng) {
-  const int d = problem.dimension;
-  Eigen::VectorXd best(d), u(d), mean, sd;
-  double best_score = -1.0;
-  for (int c = 0; c < kExplorationCandidatesPerDimension * d; ++c) {
-    for (int k = 0; k < d; ++k) u(k) = rng.uniform();
-    if (distance_to(known, u) < kExplorationMinDistance) continue;
-    predict_all(gps, u, mean, sd);
-    double score = 0.0;
-    for (Eigen::Index i = 0; i < sd.size(); ++i) {
-      double scale = problem.output_sigma.size() ? problem.output_sigma(i) : 1.0;
-      score += sd(i) / scale;
-    }
-    if (score > best_score) {
-      best_score = score;
-      best = u;
-    }
-  }
-  return best;
-}
-
 void check_problem(const LoopProblem& problem) {
   if (problem.dimension < 1) throw std::invalid_argument("run_bayes_loop: dimension must be at least 1");
   if (problem.outputs < 1) throw std::invalid_argument("run_bayes_loop: need at least one output");
-  if (!problem.evaluate) throw std::invalid_argument("run_bayes_loop: no evaluate function");
+  if (!problem.evaluate && !problem.cheap.enabled()) throw std::invalid_argument("run_bayes_loop: no evaluate function");
+  if (problem.cheap.enabled()) {
+    const CheapFidelity& c = problem.cheap;
+    if (c.measures.size() != static_cast<size_t>(problem.outputs)) {
+      throw std::invalid_argument("run_bayes_loop: cheap.measures must have one entry per output");
+    }
+    if (std::find(c.measures.begin(), c.measures.end(), true) == c.measures.end()) {
+      throw std::invalid_argument("run_bayes_loop: the cheap fidelity measures no output");
+    }
+    if (!(c.relative_cost > 0.0 && c.relative_cost < 1.0)) {
+      throw ConfigError("cheap.relative_cost", "cheap.relative_cost must be in (0, 1) (cost of a cheap evaluation over an expensive one), got " +
+                                                   std::to_string(c.relative_cost));
+    }
+    if (c.initial_points < 0) throw ConfigError("cheap.initial_points", "cheap.initial_points must be >= 0 (0 = 2 max(2d + 1, 5))");
+  }
   if (!problem.misfit && problem.outputs != 1) throw std::invalid_argument("run_bayes_loop: without a misfit there must be one output");
 }
 
@@ -282,7 +181,7 @@ class BayesLoop {
 
   // 1. Space-filling start.
   void space_filling_start() {
-    int n0 = options_.initial_points > 0 ? options_.initial_points : std::max(kInitialPointsPerDimension * d_ + 1, kMinInitialPoints);
+    int n0 = options_.initial_points > 0 ? options_.initial_points : detail::default_initial_points(d_);
     n0 = std::min(n0, options_.budget);
     Eigen::MatrixXd design = latin_hypercube(n0, d_, options_.seed);
     std::vector<Eigen::VectorXd> pts;
@@ -390,22 +289,9 @@ class BayesLoop {
 
   // 4. The incumbent's misfit is within the threshold and the surrogates are confident there.
   bool confident_converged() const {
-    double threshold = problem_.misfit_threshold_for ? problem_.misfit_threshold_for(result_.noise_variance) : problem_.misfit_threshold;
-    if (!problem_.misfit || !std::isfinite(threshold)) return false;
-    if (data_.misfit[static_cast<size_t>(incumbent_)] > threshold) return false;
-    // Where one run scatters by more than the limit, a match within the threshold is luck.
-    if (problem_.noise_limit.size()) {
-      for (int i = 0; i < m_; ++i) {
-        if (result_.noise_variance(i) > problem_.noise_limit(i)) return false;
-      }
-    }
     Eigen::VectorXd mean, sd;
     predict_all(gps_, incumbent_point(), mean, sd);
-    for (int i = 0; i < m_; ++i) {
-      double sigma = problem_.output_sigma.size() ? problem_.output_sigma(i) : 0.0;
-      if (sd(i) > options_.confidence * std::sqrt(sigma * sigma + result_.noise_variance(i))) return false;
-    }
-    return true;
+    return detail::confident_converged(problem_, options_, result_.noise_variance, data_.misfit[static_cast<size_t>(incumbent_)], sd);
   }
 
   // 3. A batch of up to `count` points by the kriging believer: each chosen point is added to the
@@ -415,10 +301,12 @@ class BayesLoop {
     std::vector<GaussianProcess> believer = gps_;
     std::vector<Eigen::VectorXd> bx = data_.x, by = data_.y, tried = tried_points();
     for (int j = 0; j < count; ++j) {
-      const Acquisition acquisition{problem_, believer, mc_, best_};
-      auto [u, value] = maximise_acquisition(acquisition, d_, incumbent_point());
+      const detail::Predictor predict = [&believer](const Eigen::VectorXd& x, Eigen::VectorXd& mean, Eigen::VectorXd& sd) {
+        predict_all(believer, x, mean, sd);
+      };
+      auto [u, value] = detail::maximise_expected_improvement(problem_, predict, mc_, best_, incumbent_point());
       if (!(value > kNegligibleImprovement * std::max(1.0, std::abs(best_))) || distance_to(tried, u) < kMinSeparation) {
-        u = exploration_point(problem_, believer, tried, rng_);
+        u = detail::exploration_point(problem_, predict, tried, rng_);
       }
       batch.push_back(u);
       tried.push_back(u);
@@ -473,7 +361,7 @@ class BayesLoop {
     result_.replicate = data_.replicate;
     result_.failed_points = rows(failed_x_, d_);
     result_.incumbent = incumbent_;
-    result_.surrogates = std::move(gps_);
+    for (auto& gp : gps_) result_.surrogates.emplace_back(std::move(gp));
     result_.iterations = iteration_;
     return std::move(result_);
   }
@@ -539,6 +427,7 @@ LoopResult run_bayes_loop(const LoopProblem& problem, const LoopOptions& options
   check_problem(problem);
   std::string error, field;
   if (!options.IsValid(&error, &field)) throw ConfigError(field, error);
+  if (problem.cheap.enabled()) return detail::run_two_fidelity_loop(problem, options);
   return BayesLoop(problem, options).run();
 }
 

@@ -26,6 +26,7 @@
 
 #include "optimizer/acquisition.hpp"
 #include "optimizer/gp.hpp"
+#include "optimizer/surrogate.hpp"
 
 namespace regocal {
 
@@ -41,6 +42,24 @@ struct Observation {
 
   Observation() = default;
   Observation(Eigen::VectorXd values) : y(std::move(values)) {}  // NOLINT: a plain value is an observation
+};
+
+// Which fidelity of the forward model a point is evaluated at.
+enum class Fidelity { expensive, cheap };
+
+// An optional cheap fidelity of the same forward model (e.g. a smaller heap). With one, the loop
+// is the two-fidelity one (optimizer/multifidelity_loop.cpp): one co-kriging surrogate per output
+// the cheap fidelity measures, the expensive runs spent where a cost-weighted acquisition says the
+// cheap ones cannot stand in, and the incumbent always an expensive run.
+struct CheapFidelity {
+  // Evaluates each point at its fidelity, all in one batch (they run side by side). A cheap
+  // observation's y is NaN for the outputs the cheap fidelity does not measure.
+  std::function<std::vector<Observation>(const std::vector<Eigen::VectorXd>&, const std::vector<Fidelity>&)> evaluate;
+  std::vector<bool> measures;  // per output: whether a cheap run measures it
+  double relative_cost = 0.0;  // cost of a cheap evaluation over an expensive one, in (0, 1)
+  int initial_points = 0;      // cheap start points; 0 = 2 max(2d + 1, 5)
+
+  bool enabled() const { return static_cast<bool>(evaluate); }
 };
 
 struct LoopProblem {
@@ -62,6 +81,9 @@ struct LoopProblem {
   // Optional, per output: largest noise variance at the incumbent under which "converged" may be
   // declared (where one run scatters by several sigma, a misfit under the threshold is luck).
   Eigen::VectorXd noise_limit;
+  // Optional: a cheap fidelity (then `evaluate` and `replicate` are not used: cheap.evaluate runs
+  // both fidelities, and the noise floors come from the observations or the given floor).
+  CheapFidelity cheap;
 };
 
 struct LoopState {
@@ -72,7 +94,9 @@ struct LoopState {
 };
 
 struct LoopOptions {
-  int budget = 40;          // forward-model evaluations (points), replicates included
+  // Forward-model evaluations (points), replicates included; with a cheap fidelity, in expensive
+  // evaluations (a cheap one counts its relative cost).
+  int budget = 40;
   int initial_points = 0;   // 0 = max(2d + 1, 5)
   int batch_size = 1;       // q points per iteration (= parallel evaluations)
   uint64_t seed = 1;
@@ -107,7 +131,8 @@ struct LoopResult {
   std::vector<double> best_history;  // observed misfit of the incumbent after each evaluation
   int incumbent = -1;
   std::string stop_reason;      // "converged", "budget", "stalled", "cancelled"
-  std::vector<GaussianProcess> surrogates;  // fitted on all evaluations, one per output
+  // Fitted on all evaluations, one per output, predicting the expensive fidelity.
+  std::vector<OutputSurrogate> surrogates;
   // The floor used: the given one, or the mean of the measured variances where larger (noise sites
   // and the observations' own, pooled).
   Eigen::VectorXd noise_variance;
@@ -115,6 +140,13 @@ struct LoopResult {
   Eigen::MatrixXd failed_points;   // failed evaluations x dimension (unit box)
   std::vector<std::string> failures;  // the message of each failed evaluation
   int iterations = 0;
+  // Two-fidelity loops only (empty otherwise): the cheap evaluations (y NaN where not measured),
+  // their noise floor per output, and the cost spent in expensive evaluations (failed ones
+  // included). points/outputs/misfits above are the expensive evaluations.
+  Eigen::MatrixXd cheap_points, cheap_outputs;
+  Eigen::VectorXd cheap_noise_variance;
+  int cheap_failed = 0;
+  double cost_spent = 0.0;
 };
 
 // Throws std::invalid_argument for an inconsistent problem and ConfigError for options that are

@@ -69,7 +69,7 @@ CalibrationProblem problem_of(const JobSpec& spec, const Runner& runner) {
 struct SurrogateOptimum {
   Eigen::VectorXd u_opt;           // unit box of the searched parameters
   Eigen::VectorXd noise_variance;  // the floor in use, per target
-  std::vector<GaussianProcess> gps;
+  std::vector<OutputSurrogate> gps;
   std::vector<double> alpha;        // k / k0 per linear parameter
   Eigen::MatrixXd covariance_unit;  // over [searched u..., linear alpha...]
   Eigen::MatrixXd jacobian_scaled;  // whitened residuals over the same, alpha scaled to its range
@@ -105,6 +105,16 @@ LoopProblem loop_problem(const CalibrationProblem& pb, Runner& runner, std::stri
     for (int i = 1; i <= r; ++i) offsets.push_back(i);
     return runner.run(std::vector<Eigen::VectorXd>(static_cast<size_t>(r), u), offsets, "noise");
   };
+  if (const CheapFidelitySpec& cheap = runner.spec().cheap_fidelity; cheap.enabled()) {
+    problem.cheap.relative_cost = cheap.relative_cost;
+    problem.cheap.initial_points = cheap.initial_points;
+    for (const auto& t : runner.spec().targets) problem.cheap.measures.push_back(cheap.experiments.count(t.experiment) > 0);
+    problem.cheap.evaluate = [&runner, &stage](const std::vector<Eigen::VectorXd>& pts, const std::vector<Fidelity>& fidelities) {
+      auto observations = runner.run(pts, std::vector<int>(pts.size(), 0), stage, nullptr, &fidelities);
+      stage = "search";
+      return observations;
+    };
+  }
   return problem;
 }
 
@@ -163,7 +173,44 @@ SurrogateOptimum run_search(const JobSpec& spec, const CalibrationProblem& pb, R
     for (int k = 0; k < pb.d; ++k) out.points(i, k) = from_unit(spec.parameters[static_cast<size_t>(runner.searched[static_cast<size_t>(k)])], loop.points(i, k));
   }
   out.outputs = loop.outputs;
+  if (spec.cheap_fidelity.enabled()) {
+    json noise_sd = json::object();
+    for (int j = 0; j < pb.m; ++j) {
+      if (spec.cheap_fidelity.experiments.count(spec.targets[static_cast<size_t>(j)].experiment)) {
+        noise_sd[spec.targets[static_cast<size_t>(j)].name] = std::sqrt(loop.cheap_noise_variance(j));
+      }
+    }
+    out.fidelities = json{{"cheap", {{"experiments", spec.cheap_fidelity.experiments},
+                                     {"relative_cost", spec.cheap_fidelity.relative_cost},
+                                     {"points", loop.cheap_points.rows()},
+                                     {"failed", loop.cheap_failed},
+                                     {"noise_sd", noise_sd}}},
+                          {"expensive", {{"points", loop.points.rows()}, {"failed", static_cast<int>(loop.failures.size()) - loop.cheap_failed}}},
+                          {"cost_spent_points", loop.cost_spent}};
+  }
   return opt;
+}
+
+// Jobs with a cheap fidelity: per target, rho and the discrepancy at the optimum (after Ceres).
+void describe_discrepancy(const JobSpec& spec, const SurrogateOptimum& opt, CalibrationResult& out) {
+  if (out.fidelities.is_null()) return;
+  json targets = json::array();
+  for (size_t j = 0; j < spec.targets.size(); ++j) {
+    const TargetSpec& t = spec.targets[j];
+    json row = {{"name", t.name}, {"unit", t.unit}};
+    if (const CoKriging* ck = opt.gps[j].cokriging()) {
+      const GpPrediction d = ck->predict_delta(opt.u_opt);
+      row["cokriged"] = true;
+      row["rho"] = ck->rho();
+      row["delta_at_optimum"] = d.mean;
+      row["delta_sd_at_optimum"] = std::sqrt(d.variance);
+      row["cheap_at_optimum"] = ck->predict_cheap(opt.u_opt).mean;
+    } else {
+      row["cokriged"] = false;  // its experiment has no cheap fidelity: a GP on the expensive runs
+    }
+    targets.push_back(row);
+  }
+  out.fidelities["targets"] = targets;
 }
 
 // Step 2: Ceres on the surrogate means over [u (searched), alpha = k / k0 (linear)], from the
@@ -171,7 +218,7 @@ SurrogateOptimum run_search(const JobSpec& spec, const CalibrationProblem& pb, R
 void fit_on_surrogates(const CalibrationProblem& pb, SurrogateOptimum& opt) {
   const int m = pb.m, d = pb.d, nl = pb.linear();
   const Misfit& misfit = pb.misfit;
-  const std::vector<GaussianProcess>& gps = opt.gps;
+  const std::vector<OutputSurrogate>& gps = opt.gps;
   Eigen::VectorXd mean0(m);
   for (int j = 0; j < m; ++j) mean0(j) = gps[static_cast<size_t>(j)].predict(opt.u_opt).mean;
   auto alpha0 = misfit.scales(mean0);
@@ -368,6 +415,7 @@ CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const Cal
   } else {
     opt = run_search(spec, pb, runner, options, out);
     fit_on_surrogates(pb, opt);
+    describe_discrepancy(spec, opt, out);
   }
 
   // Step 3: the check evaluation at the optimum (through the Evaluator, like every DEM run).

@@ -16,6 +16,7 @@
 
 #include "engine/evaluator/evaluator.hpp"
 #include "optimizer/gp.hpp"
+#include "optimizer/surrogate.hpp"
 #include "optimizer/job_spec.hpp"
 
 namespace regocal {
@@ -95,6 +96,10 @@ struct CalibrationResult {
   std::string noise_source;  // where the noise floor came from: "replicates", "noise sites", "given"
   int evaluations_failed = 0;
   json failures = json::array();  // {stage, experiment, parameters, seed_offset, message} per failed run
+  // Jobs with a cheap fidelity (null otherwise): each fidelity's points, the cost spent (in
+  // expensive points), and per target the co-kriging's rho and the discrepancy delta at the
+  // optimum (expensive = rho cheap + delta). The check evaluation runs the expensive fidelity.
+  json fidelities;
 
   // Data for plots: the loop's points (physical values of the searched parameters), its misfit
   // history, the per-target outputs (linear parameters at their reference) and the surrogates.
@@ -102,7 +107,7 @@ struct CalibrationResult {
   Eigen::MatrixXd points;
   Eigen::MatrixXd outputs;
   std::vector<double> misfit_history;
-  std::vector<GaussianProcess> surrogates;  // on unit-box coordinates of the searched parameters
+  std::vector<OutputSurrogate> surrogates;  // on unit-box coordinates of the searched parameters
   std::vector<double> linear_scale;         // per target: k / k0 factor applied (1 if independent)
 };
 

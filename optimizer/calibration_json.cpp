@@ -47,6 +47,7 @@ json to_json(const CalibrationResult& r) {
   j["failures"] = r.failures;
   j["batch_size"] = r.batch_size;
   j["noise_source"] = r.noise_source;
+  if (!r.fidelities.is_null()) j["fidelities"] = r.fidelities;
   j["misfit"] = r.misfit;
   j["misfit_surrogate"] = r.surrogate_misfit;
   j["misfit_threshold"] = r.misfit_threshold;

@@ -39,6 +39,12 @@ Runner::Runner(const JobSpec& spec, Evaluator& ev, const CalibrationOptions& opt
   }
   context_.threads = options.threads;
   context_.cancel = options.cancel;
+  for (const auto& id : experiments_) {
+    if (spec.cheap_fidelity.experiments.count(id)) cheap_experiments_.push_back(id);
+  }
+  if (!cheap_experiments_.empty()) {
+    cheap_run_cost_ = spec.cheap_fidelity.relative_cost * static_cast<double>(experiments_.size()) / static_cast<double>(cheap_experiments_.size());
+  }
 }
 
 std::vector<double> Runner::values_at(const Eigen::VectorXd& u) const {
@@ -51,21 +57,23 @@ std::vector<double> Runner::values_at(const Eigen::VectorXd& u) const {
   return v;
 }
 
-std::vector<json> Runner::configs_at(const std::vector<Eigen::VectorXd>& points, const std::vector<int>& seed_offsets) const {
-  std::vector<json> configs;
+std::vector<Runner::PlannedRun> Runner::plan(const std::vector<Eigen::VectorXd>& points, const std::vector<int>& seed_offsets,
+                                             const std::vector<Fidelity>* fidelities) const {
+  std::vector<PlannedRun> runs;
   for (size_t p = 0; p < points.size(); ++p) {
-    auto values = values_at(points[p]);
-    for (const auto& id : experiments_) {
-      json c = experiment_config(spec_, id, values);
+    const auto values = values_at(points[p]);
+    const bool cheap = fidelities && (*fidelities)[p] == Fidelity::cheap;
+    for (const auto& id : cheap ? cheap_experiments_ : experiments_) {
+      json c = experiment_config(spec_, id, values, cheap);
       if (seed_offsets[p] != 0) {
         const json* s = find_result_field(c, spec_.noise_seed_key);
         long base = s && s->is_number_integer() ? s->get<long>() : 0;
         apply_override(c, spec_.noise_seed_key, json(base + kNoiseSeedStride * seed_offsets[p]));
       }
-      configs.push_back(std::move(c));
+      runs.push_back(PlannedRun{p, id, cheap, std::move(c)});
     }
   }
-  return configs;
+  return runs;
 }
 
 std::vector<Evaluation> Runner::evaluate_one_by_one(const std::vector<json>& configs) {
@@ -82,13 +90,17 @@ std::vector<Evaluation> Runner::evaluate_one_by_one(const std::vector<json>& con
   return evals;
 }
 
-std::vector<Evaluation> Runner::evaluate_new(const std::vector<json>& configs, const std::string& stage) {
+std::vector<Evaluation> Runner::evaluate_new(const std::vector<PlannedRun>& runs, const std::string& stage) {
   // A config already run (the check point can coincide with a loop point) is not requested again.
   std::vector<json> fresh;
+  std::vector<double> fresh_cost;
   std::vector<std::string> dumps;
-  for (const auto& c : configs) {
-    dumps.push_back(c.dump());
-    if (!memo_.count(dumps.back()) && std::find(fresh.begin(), fresh.end(), c) == fresh.end()) fresh.push_back(c);
+  for (const auto& r : runs) {
+    dumps.push_back(r.config.dump());
+    if (!memo_.count(dumps.back()) && std::find(fresh.begin(), fresh.end(), r.config) == fresh.end()) {
+      fresh.push_back(r.config);
+      fresh_cost.push_back(r.cheap ? cheap_run_cost_ : 1.0);
+    }
   }
   in_flight_ = 0;
   for (const auto& c : fresh) in_flight_ += dem_runs_of(c);
@@ -109,6 +121,7 @@ std::vector<Evaluation> Runner::evaluate_new(const std::vector<json>& configs, c
   }
   for (size_t i = 0; i < fresh.size(); ++i) {
     ++requested;
+    cost += fresh_cost[i];
     if (failure_of_.count(fresh[i].dump())) {
       ++failed;
     } else if (fresh_evals[i].cached) {
@@ -130,7 +143,13 @@ Observation Runner::target_outputs(const std::map<std::string, const json*>& by_
   obs.noise_variance.resize(y.size());
   for (size_t j = 0; j < spec_.targets.size(); ++j) {
     const auto& t = spec_.targets[j];
-    const json* v = find_result_field(*by_experiment.at(t.experiment), t.field);
+    auto found = by_experiment.find(t.experiment);
+    if (found == by_experiment.end()) {
+      // A cheap point: this target's experiment has no cheap fidelity.
+      y(static_cast<Eigen::Index>(j)) = obs.noise_variance(static_cast<Eigen::Index>(j)) = std::nan("");
+      continue;
+    }
+    const json* v = find_result_field(*found->second, t.field);
     if (!v || !v->is_number()) {
       std::string fields;
       for (const auto& f : numeric_result_fields(*by_experiment.at(t.experiment))) fields += (fields.empty() ? "" : ", ") + f;
@@ -154,34 +173,36 @@ void Runner::record_failure(const Eigen::VectorXd& u, int seed_offset, const std
 }
 
 std::vector<Observation> Runner::run(const std::vector<Eigen::VectorXd>& points, const std::vector<int>& seed_offsets,
-                                     const std::string& stage, std::map<std::string, json>* raw) {
-  const std::vector<json> configs = configs_at(points, seed_offsets);
-  const std::vector<Evaluation> evals = evaluate_new(configs, stage);
+                                     const std::string& stage, std::map<std::string, json>* raw, const std::vector<Fidelity>* fidelities) {
+  const std::vector<PlannedRun> runs = plan(points, seed_offsets, fidelities);
+  const std::vector<Evaluation> evals = evaluate_new(runs, stage);
+  std::vector<std::map<std::string, const json*>> by_experiment(points.size());
+  std::vector<std::string> failure(points.size());
+  for (size_t i = 0; i < runs.size(); ++i) {
+    const PlannedRun& r = runs[i];
+    auto f = failure_of_.find(r.config.dump());
+    if (f != failure_of_.end()) {
+      failure[r.point] += (failure[r.point].empty() ? "" : "; ") + r.experiment + (r.cheap ? " (cheap fidelity)" : "") + ": " + f->second;
+      if (reported_failures_.insert(f->first).second) record_failure(points[r.point], seed_offsets[r.point], r.experiment, stage, f->second);
+      continue;
+    }
+    by_experiment[r.point][r.experiment] = &evals[i].result;
+    // The ridge breaker reads the expensive fidelity's results only.
+    if (seed_offsets[r.point] == 0 && !r.cheap) results[r.experiment].push_back({points[r.point], evals[i].result});
+    if (raw) (*raw)[r.experiment] = json{{"result", evals[i].result}, {"cached", evals[i].cached}, {"key", evals[i].key}};
+  }
   std::vector<Observation> out;
   for (size_t p = 0; p < points.size(); ++p) {
-    std::map<std::string, const json*> by_experiment;
-    std::string failure;
-    for (size_t e = 0; e < experiments_.size(); ++e) {
-      const size_t i = p * experiments_.size() + e;
-      const Evaluation& ev = evals[i];
-      auto f = failure_of_.find(configs[i].dump());
-      if (f != failure_of_.end()) {
-        failure += (failure.empty() ? "" : "; ") + experiments_[e] + ": " + f->second;
-        if (reported_failures_.insert(f->first).second) record_failure(points[p], seed_offsets[p], experiments_[e], stage, f->second);
-        continue;
-      }
-      by_experiment[experiments_[e]] = &ev.result;
-      if (seed_offsets[p] == 0) results[experiments_[e]].push_back({points[p], ev.result});
-      if (raw) (*raw)[experiments_[e]] = json{{"result", ev.result}, {"cached", ev.cached}, {"key", ev.key}};
-    }
-    if (!failure.empty()) {
+    const bool cheap = fidelities && (*fidelities)[p] == Fidelity::cheap;
+    if (cheap) ++cheap_points;
+    if (!failure[p].empty()) {
       Observation failed_point;
-      failed_point.failure = failure;
+      failed_point.failure = failure[p];
       out.push_back(std::move(failed_point));
       continue;
     }
-    Observation obs = target_outputs(by_experiment);
-    if (misfit_fn && seed_offsets[p] == 0) best_misfit = std::min(best_misfit, misfit_fn(obs.y));
+    Observation obs = target_outputs(by_experiment[p]);
+    if (misfit_fn && seed_offsets[p] == 0 && !cheap) best_misfit = std::min(best_misfit, misfit_fn(obs.y));
     out.push_back(std::move(obs));
   }
   report(stage);
@@ -191,14 +212,14 @@ std::vector<Observation> Runner::run(const std::vector<Eigen::VectorXd>& points,
 void Runner::report(const std::string& stage) {
   if (!options_.progress) return;
   CalibrationProgress pr;
-  pr.evaluations = requested;
+  pr.evaluations = static_cast<int>(std::lround(cost));
   pr.budget = spec_.budget;
   pr.cached = cached;
   pr.failed = failed;
   pr.in_flight = in_flight_;
   pr.best_misfit = best_misfit;
   double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-  pr.seconds_left = requested > 0 ? elapsed / requested * std::max(0, spec_.budget - requested) : -1.0;
+  pr.seconds_left = cost > 0 ? elapsed / cost * std::max(0.0, spec_.budget - cost) : -1.0;
   pr.stage = stage;
   options_.progress(pr);
 }

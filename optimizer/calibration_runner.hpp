@@ -28,6 +28,10 @@ class Runner {
   std::vector<int> searched;  // indices of the searched (not linear) parameters
   std::function<double(const Eigen::VectorXd&)> misfit_fn;  // for the progress report
   int requested = 0, cached = 0, simulated = 0, failed = 0;
+  // DEM evaluations requested, in expensive-fidelity runs: a run of the cheap fidelity counts
+  // relative_cost x (experiments per point) / (cheap experiments per point); = requested without one.
+  double cost = 0.0;
+  int cheap_points = 0;  // points requested at the cheap fidelity
   // One per failed config: {stage, experiment (job id), parameters (name: value), seed_offset, message}.
   std::vector<json> failures;
   double best_misfit = std::numeric_limits<double>::infinity();
@@ -40,18 +44,30 @@ class Runner {
   // returns per point the target outputs (linear parameters at their reference), with their noise
   // variance where an experiment ran replicates (seed_sd^2 / S, NaN for the other targets), or
   // the failure. `raw`, when given, receives the last point's evaluations by experiment id.
+  // `fidelities`, when given, says per point which fidelity runs: a cheap point runs only the
+  // cheap fidelity's experiments, and its other targets are NaN.
   std::vector<Observation> run(const std::vector<Eigen::VectorXd>& points, const std::vector<int>& seed_offsets,
-                               const std::string& stage, std::map<std::string, json>* raw = nullptr);
+                               const std::string& stage, std::map<std::string, json>* raw = nullptr,
+                               const std::vector<Fidelity>* fidelities = nullptr);
 
   void report(const std::string& stage);
 
   size_t experiments() const { return experiments_.size(); }
+  const JobSpec& spec() const { return spec_; }
 
  private:
-  std::vector<json> configs_at(const std::vector<Eigen::VectorXd>& points, const std::vector<int>& seed_offsets) const;
+  // One DEM config of the batch: which point, which experiment, at which fidelity.
+  struct PlannedRun {
+    size_t point = 0;
+    std::string experiment;
+    bool cheap = false;
+    json config;
+  };
+  std::vector<PlannedRun> plan(const std::vector<Eigen::VectorXd>& points, const std::vector<int>& seed_offsets,
+                               const std::vector<Fidelity>* fidelities) const;
   // Evaluates the configs not run before; returns the evaluation of every config, in order (a
   // failed one has an empty result and its message in failure_of_).
-  std::vector<Evaluation> evaluate_new(const std::vector<json>& configs, const std::string& stage);
+  std::vector<Evaluation> evaluate_new(const std::vector<PlannedRun>& runs, const std::string& stage);
   // After a batch failed: each of its configs on its own, so one failure costs only its point.
   std::vector<Evaluation> evaluate_one_by_one(const std::vector<json>& configs);
   void record_failure(const Eigen::VectorXd& u, int seed_offset, const std::string& experiment, const std::string& stage,
@@ -62,6 +78,8 @@ class Runner {
   Evaluator& ev_;
   const CalibrationOptions& options_;
   std::vector<std::string> experiments_;
+  std::vector<std::string> cheap_experiments_;  // run at a cheap point (job order)
+  double cheap_run_cost_ = 0.0;                 // one cheap run's cost in expensive runs
   RunContext context_;
   std::map<std::string, Evaluation> memo_;  // config dump -> evaluation
   std::map<std::string, std::string> failure_of_;  // config dump -> message of its failed run

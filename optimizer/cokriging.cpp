@@ -32,24 +32,18 @@ CoKriging::CoKriging(Eigen::VectorXd lower, Eigen::VectorXd upper)
     : lower_(std::move(lower)), upper_(std::move(upper)), cheap_(lower_, upper_), delta_(lower_, upper_) {}
 
 double CoKriging::fit_delta(double rho, const CoKrigingOptions& options) {
-  const Eigen::VectorXd d = ye_ - rho * cheap_mean_e_;
-  const Eigen::VectorXd noise = noise_e_ + rho * rho * cheap_var_e_;
+  rho_ = rho;
   GpFitOptions o = options.gp;
   o.seed = options.gp.seed + 1;
   delta_ = GaussianProcess(lower_, upper_);
-  delta_.fit(Xe_, d, noise, o);
+  delta_.fit(Xe_, delta_data(), delta_noise(), o);
   return delta_.log_marginal_likelihood();
 }
 
-void CoKriging::fit(const Eigen::MatrixXd& Xc, const Eigen::VectorXd& yc, const Eigen::VectorXd& noise_cheap, const Eigen::MatrixXd& Xe,
-                    const Eigen::VectorXd& ye, const Eigen::VectorXd& noise_expensive, const CoKrigingOptions& options) {
-  if (std::string error, field; !options.IsValid(&error, &field)) throw ConfigError(field, error);
-  if (Xc.rows() < 2 || Xe.rows() < 2) throw std::invalid_argument("CoKriging: needs at least 2 runs of each fidelity");
+void CoKriging::set_expensive(const Eigen::MatrixXd& Xe, const Eigen::VectorXd& ye, const Eigen::VectorXd& noise_expensive) {
   if (ye.size() != Xe.rows() || (noise_expensive.size() != 0 && noise_expensive.size() != ye.size())) {
     throw std::invalid_argument("CoKriging: expensive inputs, outputs and noise must match");
   }
-  cheap_ = GaussianProcess(lower_, upper_);
-  cheap_.fit(Xc, yc, noise_cheap, options.gp);
   Xe_ = Xe;
   ye_ = ye;
   noise_e_ = noise_expensive.size() ? noise_expensive : Eigen::VectorXd::Zero(ye.size());
@@ -60,6 +54,22 @@ void CoKriging::fit(const Eigen::MatrixXd& Xc, const Eigen::VectorXd& yc, const 
     cheap_mean_e_(i) = p.mean;
     cheap_var_e_(i) = p.variance;
   }
+}
+
+void CoKriging::condition(const Eigen::MatrixXd& Xc, const Eigen::VectorXd& yc, const Eigen::VectorXd& noise_cheap, const Eigen::MatrixXd& Xe,
+                          const Eigen::VectorXd& ye, const Eigen::VectorXd& noise_expensive) {
+  cheap_.condition(Xc, yc, noise_cheap);
+  set_expensive(Xe, ye, noise_expensive);
+  delta_.condition(Xe_, delta_data(), delta_noise());
+}
+
+void CoKriging::fit(const Eigen::MatrixXd& Xc, const Eigen::VectorXd& yc, const Eigen::VectorXd& noise_cheap, const Eigen::MatrixXd& Xe,
+                    const Eigen::VectorXd& ye, const Eigen::VectorXd& noise_expensive, const CoKrigingOptions& options) {
+  if (std::string error, field; !options.IsValid(&error, &field)) throw ConfigError(field, error);
+  if (Xc.rows() < 2 || Xe.rows() < 2) throw std::invalid_argument("CoKriging: needs at least 2 runs of each fidelity");
+  cheap_ = GaussianProcess(lower_, upper_);
+  cheap_.fit(Xc, yc, noise_cheap, options.gp);
+  set_expensive(Xe, ye, noise_expensive);
   // Grid, then golden section within the cells either side of the best grid value.
   const double step = (options.rho_max - options.rho_min) / (options.rho_grid - 1);
   double best_rho = options.rho_min, best = -std::numeric_limits<double>::infinity();
@@ -90,6 +100,10 @@ void CoKriging::fit(const Eigen::MatrixXd& Xc, const Eigen::VectorXd& yc, const 
 GpPrediction CoKriging::predict_cheap(const Eigen::VectorXd& x) const { return cheap_.predict(x); }
 
 GpPrediction CoKriging::predict_delta(const Eigen::VectorXd& x) const { return delta_.predict(x); }
+
+Eigen::VectorXd CoKriging::mean_gradient(const Eigen::VectorXd& x) const {
+  return rho_ * cheap_.mean_gradient(x) + delta_.mean_gradient(x);
+}
 
 GpPrediction CoKriging::predict(const Eigen::VectorXd& x) const {
   const GpPrediction c = cheap_.predict(x), d = delta_.predict(x);

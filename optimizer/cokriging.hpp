@@ -46,9 +46,16 @@ class CoKriging {
   void fit(const Eigen::MatrixXd& Xc, const Eigen::VectorXd& yc, const Eigen::VectorXd& noise_cheap, const Eigen::MatrixXd& Xe,
            const Eigen::VectorXd& ye, const Eigen::VectorXd& noise_expensive, const CoKrigingOptions& options);
 
+  // Conditions on (new) data with rho and both GPs' hyperparameters kept (no refit): used for
+  // "kriging believer" batches, as GaussianProcess::condition.
+  void condition(const Eigen::MatrixXd& Xc, const Eigen::VectorXd& yc, const Eigen::VectorXd& noise_cheap, const Eigen::MatrixXd& Xe,
+                 const Eigen::VectorXd& ye, const Eigen::VectorXd& noise_expensive);
+
   GpPrediction predict(const Eigen::VectorXd& x) const;        // the expensive fidelity
   GpPrediction predict_cheap(const Eigen::VectorXd& x) const;  // the cheap one
   GpPrediction predict_delta(const Eigen::VectorXd& x) const;  // the discrepancy alone
+  // Gradient of the expensive fidelity's mean: rho grad m_cheap + grad m_delta.
+  Eigen::VectorXd mean_gradient(const Eigen::VectorXd& x) const;
 
   double rho() const { return rho_; }
   const GaussianProcess& cheap() const { return cheap_; }
@@ -57,6 +64,12 @@ class CoKriging {
  private:
   // The delta GP's data at a given rho, and its log marginal likelihood after fitting.
   double fit_delta(double rho, const CoKrigingOptions& options);
+  // Keeps the expensive runs and the cheap GP's posterior at them (mean, variance).
+  void set_expensive(const Eigen::MatrixXd& Xe, const Eigen::VectorXd& ye, const Eigen::VectorXd& noise_expensive);
+  // The delta GP's data at rho_: the expensive runs less rho x the cheap mean, and their noise
+  // plus rho^2 x the cheap variance.
+  Eigen::VectorXd delta_data() const { return ye_ - rho_ * cheap_mean_e_; }
+  Eigen::VectorXd delta_noise() const { return noise_e_ + rho_ * rho_ * cheap_var_e_; }
 
   Eigen::VectorXd lower_, upper_;
   GaussianProcess cheap_, delta_;

@@ -32,10 +32,11 @@ void apply_object_overrides(json& config, const json& overrides) {
   for (auto it = overrides.begin(); it != overrides.end(); ++it) apply_override(config, it.key(), it.value());
 }
 
-json merged_config(const JobSpec& spec, const std::string& id) {
+json merged_config(const JobSpec& spec, const std::string& id, bool cheap = false) {
   json c = spec.experiments.at(id);
   if (auto f = spec.fixed.find(id); f != spec.fixed.end()) apply_object_overrides(c, f->second);
   if (auto f = spec.fidelity.find(id); f != spec.fidelity.end()) apply_object_overrides(c, f->second);
+  if (cheap) apply_object_overrides(c, spec.cheap_fidelity.experiments.at(id));
   return c;
 }
 
@@ -193,6 +194,49 @@ void require_linear_targets(const JobSpec& spec) {
   }
 }
 
+// The merged config's canonical run form when the engine knows the experiment; a ConfigError is
+// re-anchored at the job's field `prefix` (its inner "field '...': " prefix dropped).
+void canonicalise(const json& merged, const std::string& prefix, const JobSpecOptions& options, std::map<std::string, json>& canonical,
+                  const std::string& id) {
+  try {
+    canonical[id] = canonical_run_form(merged);  // replicate configs too
+  } catch (const ConfigError& e) {
+    bool unknown = e.field() == "experiment";
+    if (!unknown || options.require_known_experiments) {
+      std::string msg = e.what();
+      if (!e.field().empty() && msg.rfind("field '" + e.field() + "': ", 0) == 0) msg = msg.substr(e.field().size() + 10);
+      throw ConfigError(prefix + (e.field().empty() ? "" : "." + e.field()), msg);
+    }
+  }
+}
+
+// "cheap_fidelity": its experiments must be run ones (with targets), their cheap configs valid,
+// and the job must take its noise floor from replicates or given noise (the two-fidelity loop runs
+// no noise seeds).
+void read_cheap_fidelity(const FieldReader& root, JobSpec& spec, const JobSpecOptions& options) {
+  if (!root.has("cheap_fidelity")) return;
+  FieldReader c = root.object("cheap_fidelity");
+  CheapFidelitySpec& cheap = spec.cheap_fidelity;
+  Range below_one = positive(1.0);
+  below_one.max_open = true;  // (0, 1): a cheap fidelity costs something and less than the expensive one
+  cheap.relative_cost = c.number("relative_cost", below_one);
+  if (c.has("initial_points")) cheap.initial_points = static_cast<int>(c.integer("initial_points", 2, 10000));
+  cheap.experiments = read_overrides(c, "experiments", spec);
+  if (cheap.experiments.empty()) c.fail("experiments", "must name at least one experiment with its cheap-fidelity overrides");
+  const std::vector<std::string> run = target_experiments(spec);
+  std::map<std::string, json> canonical;
+  for (const auto& [id, overrides] : cheap.experiments) {
+    if (std::find(run.begin(), run.end(), id) == run.end()) {
+      c.fail("experiments." + id, "experiment '" + id + "' has no target, so it is not run at either fidelity");
+    }
+    canonicalise(merged_config(spec, id, true), "cheap_fidelity.experiments." + id, options, canonical, id);
+  }
+  if (spec.noise_seeds > 0) {
+    root.fail("noise_seeds", "must be 0 with a cheap_fidelity: the two-fidelity loop takes its noise floor from the experiments' replicates");
+  }
+  c.finish();
+}
+
 // Budget, seeds and batch size; with noise seeds, the seed key must exist in every run experiment.
 void read_run_settings(const FieldReader& root, JobSpec& spec, const std::map<std::string, json>& canonical) {
   spec.budget = static_cast<int>(root.integer("budget", 1, 100000, 30));
@@ -248,25 +292,13 @@ JobSpec parse_job_spec(const json& spec_json, const std::string& base_dir, const
 
   // Canonical forms of the merged configs, when the engine knows the experiment.
   std::map<std::string, json> canonical;
-  for (const auto& [id, base] : spec.experiments) {
-    json merged = merged_config(spec, id);
-    try {
-      canonical[id] = canonical_run_form(merged);  // replicate configs too
-    } catch (const ConfigError& e) {
-      bool unknown = e.field() == "experiment";
-      if (!unknown || options.require_known_experiments) {
-        // Re-anchor the error at the job's field; drop the inner "field '...': " prefix.
-        std::string msg = e.what();
-        if (!e.field().empty() && msg.rfind("field '" + e.field() + "': ", 0) == 0) msg = msg.substr(e.field().size() + 10);
-        throw ConfigError("experiments." + id + (e.field().empty() ? "" : "." + e.field()), msg);
-      }
-    }
-  }
+  for (const auto& [id, base] : spec.experiments) canonicalise(merged_config(spec, id), "experiments." + id, options, canonical, id);
 
   read_parameters(root, spec, canonical);
   read_targets(root, spec);
   require_linear_targets(spec);
   read_run_settings(root, spec, canonical);
+  read_cheap_fidelity(root, spec, options);
   root.finish();
   return spec;
 }
@@ -276,8 +308,8 @@ JobSpec load_job_spec(const std::string& path, const JobSpecOptions& options) {
   return parse_job_spec(j, std::filesystem::path(path).parent_path().string(), options);
 }
 
-json experiment_config(const JobSpec& spec, const std::string& experiment, const std::vector<double>& values) {
-  json c = merged_config(spec, experiment);
+json experiment_config(const JobSpec& spec, const std::string& experiment, const std::vector<double>& values, bool cheap) {
+  json c = merged_config(spec, experiment, cheap);
   for (size_t i = 0; i < spec.parameters.size(); ++i) {
     for (const auto& k : spec.parameters[i].keys) {
       if (k.experiment == experiment) apply_override(c, k.key, values.at(i));

@@ -15,6 +15,7 @@
 //   "targets": [{"name": "repose angle", "experiment": "repose", "field": "angles_deg.h_over_r",
 //                "value": 38.0, "sigma": 1.0, "unit": "deg", "noise_sd": 0.3,
 //                "depends_linearly_on": "k_wear"}],
+//   "cheap_fidelity": {"relative_cost": 0.12, "experiments": {"repose": {"dotted.key": value}}},
 //   "budget": 30, "seed": 1, "noise_seeds": 2, "noise_seed_key": "seed", "batch_size": 2
 //   (batch_size: default the number of cores; noise_seeds: default 0, and not needed when the
 //   experiments run replicates, whose seed sds give the noise floor)
@@ -48,6 +49,20 @@ struct TargetSpec {
   std::string depends_linearly_on;   // name of a linear parameter, or empty
 };
 
+// An optional cheap fidelity of some of the job's experiments (e.g. a smaller heap): the loop is
+// then the two-fidelity one (optimizer/multifidelity_loop.hpp). A point at the cheap fidelity runs
+// only these experiments, each with its overrides applied after `fidelity`; their targets are
+// co-kriged, the others' learnt from expensive runs alone.
+struct CheapFidelitySpec {
+  std::map<std::string, json> experiments;  // id -> {dotted key: value}
+  // CPU of a point at the cheap fidelity over a point at the expensive one, in (0, 1): its cost in
+  // the budget and in the loop's cost-weighted acquisition (measure it: docs/calibration.md).
+  double relative_cost = 0.0;
+  int initial_points = 0;  // cheap start points; 0 = 2 max(2d + 1, 5)
+
+  bool enabled() const { return !experiments.empty(); }
+};
+
 struct JobSpec {
   std::string name, simulant;
   std::map<std::string, json> experiments;  // id -> base config
@@ -64,6 +79,7 @@ struct JobSpec {
   // caller limits them: the loop's points then depend on the machine, the results of each point
   // do not (the cache serves them to any machine).
   int batch_size = 0;
+  CheapFidelitySpec cheap_fidelity;  // "cheap_fidelity": {"relative_cost": 0.1, "experiments": {"repose": {...}}}
 };
 
 struct JobSpecOptions {
@@ -76,9 +92,10 @@ struct JobSpecOptions {
 JobSpec parse_job_spec(const json& spec, const std::string& base_dir, const JobSpecOptions& options = {});
 JobSpec load_job_spec(const std::string& path, const JobSpecOptions& options = {});
 
-// The config of one experiment: base + fixed + fidelity, then every parameter key set to `values`
-// (one per parameter, in spec order; linear parameters usually at their reference).
-json experiment_config(const JobSpec& spec, const std::string& experiment, const std::vector<double>& values);
+// The config of one experiment: base + fixed + fidelity (+ the cheap fidelity's overrides when
+// `cheap`), then every parameter key set to `values` (one per parameter, in spec order; linear
+// parameters usually at their reference).
+json experiment_config(const JobSpec& spec, const std::string& experiment, const std::vector<double>& values, bool cheap = false);
 
 // Ids of the experiments that have at least one target (only these are run).
 std::vector<std::string> target_experiments(const JobSpec& spec);

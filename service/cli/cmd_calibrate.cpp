@@ -28,6 +28,19 @@ std::string duration_text(double s) {
   return buf;
 }
 
+// A two-fidelity job: each fidelity's points and, per co-kriged target, rho and the discrepancy
+// (expensive = rho x cheap + delta) at the optimum.
+void print_fidelities(const json& f) {
+  std::cout << "  fidelities: " << f["cheap"]["points"].get<int>() << " cheap points (relative cost " << f["cheap"]["relative_cost"].get<double>()
+            << "), " << f["expensive"]["points"].get<int>() << " expensive, " << f["cost_spent_points"].get<double>()
+            << " expensive-point equivalents spent\n";
+  for (const auto& t : f["targets"]) {
+    if (!t["cokriged"].get<bool>()) continue;
+    std::cout << "    " << t["name"].get<std::string>() << ": rho " << t["rho"].get<double>() << ", delta at the optimum "
+              << t["delta_at_optimum"].get<double>() << " +- " << t["delta_sd_at_optimum"].get<double>() << " " << t["unit"].get<std::string>() << "\n";
+  }
+}
+
 int calibrate_command(const Args& args) {
   ArgParser p(args);
   const CachedJobArgs a = read_cached_job_args(p, "JOB.json");
@@ -62,6 +75,7 @@ int calibrate_command(const Args& args) {
               << (prm.determined ? "" : " (not determined by the targets)") << "\n";
   }
   if (result.ridge.present) std::cout << "  ridge: " << result.ridge.breaker << "\n";
+  if (result.fidelities.is_object()) print_fidelities(result.fidelities);
   const json& check = j["check"];
   if (!check["within_threshold"].get<bool>() && check.contains("largest_residual")) {
     std::cout << "  check: the DEM at the fitted optimum gives misfit " << result.misfit << ", above the threshold "

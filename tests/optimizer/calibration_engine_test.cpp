@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <ctime>
 #include <fstream>
 #include <map>
 #include <set>
@@ -300,10 +301,12 @@ std::string twin_summary(const CalibrationResult& r) {
   for (const auto& t : r.residuals) out << "; " << t.name << " target " << t.measured << " check " << t.simulated << " noise_sd " << t.noise_sd;
   // Each surrogate's length scales (unit box): a short one makes its slope at the optimum unreliable.
   for (size_t j = 0; j < r.surrogates.size(); ++j) {
+    const GaussianProcess* gp = r.surrogates[j].gp();
+    if (!gp) continue;
     out << "\n  GP " << j << " length scales";
-    const auto& l = r.surrogates[j].hyperparameters().length_scales;
+    const auto& l = gp->hyperparameters().length_scales;
     for (Eigen::Index k = 0; k < l.size(); ++k) out << " " << l(k);
-    out << ", noise " << r.surrogates[j].hyperparameters().noise_variance;
+    out << ", noise " << gp->hyperparameters().noise_variance;
   }
   for (Eigen::Index i = 0; i < r.points.rows(); ++i) {
     out << "\n  ";
@@ -478,3 +481,142 @@ TEST_CASE("benchmark: evaluations to the target misfit on the engine twin", "[.b
   CHECK(out["runs"].size() == static_cast<size_t>(seeds));
 }
 
+
+namespace {
+
+// The two-fidelity twin (issue 14, item 4): the recovery twin's dry and cohesive heaps with 3 mm
+// grains as the expensive fidelity and 4 mm grains (the recovery twin's, ~0.3 of the CPU) as the
+// cheap one, both at 2 replicate seeds (their seed sd is the noise floor); friction and surface
+// energy searched, no pin (the question is the heap's fidelity).
+json two_fidelity_twin_job(const json& targets_values, unsigned long seed, double relative_cost, bool cheap) {
+  const std::string fr = "pairs.lhs1-lhs1.sliding_friction", ge = "pairs.lhs1-lhs1.surface_energy_J_m2";
+  json dry = twin_repose(0.030, 0.0015), cohesive = twin_repose(0.030, 0.0015);
+  apply_override(dry, ge, 1e-7);
+  for (json* c : {&dry, &cohesive}) apply_override(*c, "replicates", json{{"count", 2}});
+  json job = {
+      {"name", "two-fidelity engine twin"},
+      {"simulant", "twin"},
+      {"experiments", {{"dry", dry}, {"cohesive", cohesive}}},
+      {"parameters",
+       {{{"name", "sliding_friction"}, {"unit", "1"}, {"bounds", {0.05, 0.8}},
+         {"keys", {{{"experiment", "dry"}, {"key", fr}}, {{"experiment", "cohesive"}, {"key", fr}}}}},
+        {{"name", "surface_energy_J_m2"}, {"unit", "J/m^2"}, {"bounds", {0.01, 0.045}}, {"log_scale", true},
+         {"keys", {{{"experiment", "cohesive"}, {"key", ge}}}}}}},
+      {"targets",
+       {{{"name", "dry h/r"}, {"experiment", "dry"}, {"field", "angles_deg.h_over_r"}, {"value", targets_values.at("dry_h_over_r")},
+         {"sigma", 1.41}, {"unit", "deg"}},
+        {{"name", "cohesive h/r"}, {"experiment", "cohesive"}, {"field", "angles_deg.h_over_r"},
+         {"value", targets_values.at("cohesive_h_over_r")}, {"sigma", 1.41}, {"unit", "deg"}},
+        {{"name", "cohesive base radius"}, {"experiment", "cohesive"}, {"field", "base_radius_m"},
+         {"value", targets_values.at("cohesive_base_radius_m")}, {"sigma", 0.001}, {"unit", "m"}}}},
+      {"budget", 40},
+      {"seed", seed},
+      {"batch_size", 1}};
+  if (cheap) {
+    // 4 mm grains; the kinetic-energy thresholds scale with r^3 (twin_repose).
+    const json big = {{"particles.size_distribution", {{"kind", "monodisperse"}, {"radius_m", 0.002}}},
+                      {"fill.kinetic_energy_per_particle_J", 1e-9 * std::pow(2.0, 3)},
+                      {"rest.kinetic_energy_per_particle_J", 1e-9 * std::pow(2.0, 3)}};
+    job["cheap_fidelity"] = {{"relative_cost", relative_cost}, {"experiments", {{"dry", big}, {"cohesive", big}}}};
+  }
+  return job;
+}
+
+// An engine evaluator that memoises within one method's run and sums the CPU seconds of the runs it
+// simulates (threads = 1 and one run at a time, so process CPU time is the runs' own).
+class CpuEvaluator final : public Evaluator {
+ public:
+  Evaluation evaluate(const json& config, const RunContext& context) override {
+    const std::string key = config.dump();
+    if (auto it = memo_.find(key); it != memo_.end()) return it->second;
+    const std::clock_t start = std::clock();
+    Evaluation e = engine_.evaluate(config, context);
+    cpu_s += static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC;
+    memo_[key] = e;
+    return e;
+  }
+  double cpu_s = 0.0;
+
+ private:
+  EngineEvaluator engine_;
+  std::map<std::string, Evaluation> memo_;
+};
+
+json method_summary(const CalibrationResult& r, const CpuEvaluator& ev, double cpu_to_threshold, const Truth& truth) {
+  json params = json::array();
+  bool recovered = true;
+  const double values[2] = {truth.mu, truth.gamma_J_m2};
+  for (size_t k = 0; k < 2; ++k) {
+    const auto& p = r.parameters[k];
+    const bool within = std::abs(p.value - values[k]) <= 2.0 * p.stderr_;
+    recovered = recovered && within && p.determined;
+    params.push_back({{"name", p.name}, {"value", p.value}, {"stderr", p.stderr_}, {"within_2_stderr", within}, {"determined", p.determined}});
+  }
+  return json{{"stop_reason", r.stop_reason}, {"cpu_s", ev.cpu_s}, {"cpu_s_to_threshold", cpu_to_threshold}, {"check_misfit", r.misfit},
+              {"threshold", r.misfit_threshold}, {"recovered", recovered}, {"parameters", params},
+              {"fidelities", r.fidelities.is_null() ? json() : r.fidelities}};
+}
+
+}  // namespace
+
+TEST_CASE("benchmark: CPU seconds of a two-fidelity calibration against expensive runs alone, engine twin",
+          "[.bench][multifidelity_bench]") {
+  const char* s = std::getenv("REGOCAL_BENCH_SEEDS");
+  const int seeds = s ? std::max(1, std::atoi(s)) : 3;
+  const Truth truth;
+  RunContext one;
+  one.threads = 1;
+  // Targets: 4-seed means of the expensive fidelity at the truth; the cheap fidelity's cost ratio
+  // measured at the truth on seed 1.
+  JobSpec probe = parse_job_spec(two_fidelity_twin_job(json{{"dry_h_over_r", 1.0}, {"cohesive_h_over_r", 1.0}, {"cohesive_base_radius_m", 0.03}},
+                                                       1, 0.3, true),
+                                 ".");
+  const std::vector<double> at_truth = {truth.mu, truth.gamma_J_m2};
+  CpuEvaluator ratio_ev;
+  json targets;
+  for (const char* heap : {"dry", "cohesive"}) {
+    json c = experiment_config(probe, heap, at_truth);
+    apply_override(c, "replicates", json{{"count", 4}});
+    json a = ratio_ev.evaluate(c, one).result;
+    targets[std::string(heap) + "_h_over_r"] = a.at("angles_deg").at("h_over_r");
+    targets[std::string(heap) + "_base_radius_m"] = a.at("base_radius_m");
+  }
+  const double expensive_cpu = ratio_ev.cpu_s / 4.0;  // per seed, both heaps
+  CpuEvaluator cheap_ev;
+  for (const char* heap : {"dry", "cohesive"}) {
+    json c = experiment_config(probe, heap, at_truth, true);
+    apply_override(c, "replicates", json{{"count", 1}});
+    cheap_ev.evaluate(c, one);
+  }
+  const double relative_cost = std::round(100.0 * cheap_ev.cpu_s / expensive_cpu) / 100.0;
+  json out = {{"truth", {{"sliding_friction", truth.mu}, {"surface_energy_J_m2", truth.gamma_J_m2}}},
+              {"targets", targets},
+              {"expensive_cpu_s_per_seed", expensive_cpu},
+              {"cheap_cpu_s_per_seed", cheap_ev.cpu_s},
+              {"relative_cost", relative_cost},
+              {"runs", json::array()}};
+  for (int seed = 1; seed <= seeds; ++seed) {
+    json run = {{"seed", seed}};
+    for (const bool cheap : {false, true}) {
+      JobSpec spec = parse_job_spec(two_fidelity_twin_job(targets, static_cast<unsigned long>(seed), relative_cost, cheap), ".");
+      CpuEvaluator ev;
+      std::vector<std::pair<double, double>> progress;  // (CPU s so far, best expensive DEM misfit so far)
+      CalibrationOptions options;
+      options.threads = 1;
+      options.progress = [&](const CalibrationProgress& p) { progress.emplace_back(ev.cpu_s, p.best_misfit); };
+      CalibrationResult r = calibrate(spec, ev, options);
+      double to_threshold = -1.0;
+      for (const auto& [cpu, best] : progress) {
+        if (best <= r.misfit_threshold) {
+          to_threshold = cpu;
+          break;
+        }
+      }
+      run[cheap ? "two_fidelity" : "expensive_only"] = method_summary(r, ev, to_threshold, truth);
+    }
+    out["runs"].push_back(run);
+    if (const char* path = std::getenv("REGOCAL_BENCH_OUT")) std::ofstream(path) << out.dump(2) << "\n";
+    WARN("seed " << seed << ": " << run.dump());
+  }
+  CHECK(out["runs"].size() == static_cast<size_t>(seeds));
+}

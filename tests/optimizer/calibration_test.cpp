@@ -463,3 +463,103 @@ TEST_CASE("a parameter is determined when its stderr is within 15 % of its range
   CHECK(j["undetermined_parameters"] == json::array({"sliding_friction", "wear_coefficient_m3_J"}));
   CHECK(j["parameters"]["surface_energy_J_m2"]["determined"].get<bool>());
 }
+
+namespace {
+
+// Two experiments of a twin: a "heap" with a coarse (cheap) resolution that reads y1 2 higher and
+// y2 10 % lower than the fine one, and a "pin" that has only one resolution. Counts what it runs.
+class TwoFidelityEvaluator final : public Evaluator {
+ public:
+  Evaluation evaluate(const json& config, const RunContext&) override {
+    const json& p = config.at("params");
+    json full = twin_result(p);
+    const bool coarse = config.value("resolution", "fine") == "coarse";
+    ++runs[config.at("experiment").get<std::string>() + (coarse ? " coarse" : " fine")];
+    if (config.at("experiment") == "pin") return Evaluation{json{{"y3", full["y3"]}}, false, ""};
+    double y1 = full["y1"], y2 = full["y2"];
+    if (coarse) y1 += 2.0, y2 *= 0.9;
+    return Evaluation{json{{"y1", y1}, {"y2", y2}}, false, ""};
+  }
+  std::map<std::string, int> runs;
+};
+
+json two_fidelity_job(double a, double b, double c) {
+  json truth = twin_result({{"a", a}, {"b", b}, {"c", c}});
+  json params = {{"a", 0.5}, {"b", 3.0}, {"c", 1.0}};
+  auto keys = [](const char* k) {
+    return json::array({{{"experiment", "heap"}, {"key", std::string("params.") + k}}, {{"experiment", "pin"}, {"key", std::string("params.") + k}}});
+  };
+  return json{{"name", "two-fidelity twin"},
+              {"simulant", "analytic"},
+              {"experiments",
+               {{"heap", {{"experiment", "heap"}, {"seed", 1}, {"resolution", "fine"}, {"params", params}}},
+                {"pin", {{"experiment", "pin"}, {"seed", 1}, {"params", params}}}}},
+              {"parameters",
+               {{{"name", "a"}, {"unit", "1"}, {"bounds", {0.1, 0.9}}, {"keys", keys("a")}},
+                {{"name", "b"}, {"unit", "1"}, {"bounds", {1.0, 5.0}}, {"keys", keys("b")}},
+                {{"name", "c"}, {"unit", "1"}, {"bounds", {0.5, 2.0}}, {"log_scale", true}, {"keys", keys("c")}}}},
+              {"targets",
+               {{{"name", "y1"}, {"experiment", "heap"}, {"field", "y1"}, {"value", truth["y1"]}, {"sigma", 0.2}, {"unit", "deg"}},
+                {{"name", "y2"}, {"experiment", "heap"}, {"field", "y2"}, {"value", truth["y2"]}, {"sigma", 0.2}, {"unit", "deg"}},
+                {{"name", "y3"}, {"experiment", "pin"}, {"field", "y3"}, {"value", truth["y3"]}, {"sigma", 0.2}, {"unit", "1"}}}},
+              {"cheap_fidelity", {{"relative_cost", 0.2}, {"experiments", {{"heap", {{"resolution", "coarse"}}}}}}},
+              {"budget", 40},
+              {"seed", 3},
+              {"batch_size", 2}};
+}
+
+}  // namespace
+
+TEST_CASE("a job with a cheap fidelity: co-kriged targets, rho and delta reported, the optimum checked at the expensive one",
+          "[calibration][multifidelity]") {
+  const double a = 0.62, b = 2.4, c = 1.3;
+  JobSpec spec = parse_job_spec(two_fidelity_job(a, b, c), ".", analytic());
+  REQUIRE(spec.cheap_fidelity.enabled());
+  TwoFidelityEvaluator ev;
+  CalibrationResult r = calibrate(spec, ev);
+  const double truth[3] = {a, b, c};
+  INFO("stop " << r.stop_reason << ", misfit " << r.misfit << ", fidelities " << r.fidelities.dump() << ", heap fine " << ev.runs["heap fine"]
+               << ", heap coarse " << ev.runs["heap coarse"] << ", pin " << ev.runs["pin fine"]);
+  for (int k = 0; k < 3; ++k) {
+    const auto& p = r.parameters[static_cast<size_t>(k)];
+    INFO(p.name << " = " << p.value << " +- " << p.stderr_ << " (true " << truth[k] << ")");
+    CHECK(std::abs(p.value - truth[k]) <= 2.0 * p.stderr_ + 1e-3 * (p.upper - p.lower));
+  }
+  CHECK(r.misfit <= r.misfit_threshold);
+  // The cheap fidelity ran the heap only, never the pin.
+  CHECK(ev.runs["heap coarse"] > 0);
+  CHECK(ev.runs.count("pin coarse") == 0);
+  CHECK(ev.runs["pin fine"] == ev.runs["heap fine"]);
+  REQUIRE(r.fidelities.is_object());
+  CHECK(r.fidelities["cheap"]["points"] == ev.runs["heap coarse"]);
+  CHECK(r.fidelities["expensive"]["points"].get<int>() + 1 >= ev.runs["heap fine"]);  // + the check point
+  CHECK(r.fidelities["cost_spent_points"].get<double>() <= 19.0 + 1e-9);  // (40 - 2 for the check) / 2 experiments
+  // Expensive = rho cheap + delta: y1 = cheap - 2 (rho 1, delta -2), y2 = cheap / 0.9 (rho 1.11, delta 0).
+  const json& t = r.fidelities["targets"];
+  REQUIRE(t.size() == 3);
+  CHECK(t[0]["cokriged"] == true);
+  CHECK(t[0]["rho"].get<double>() == Approx(1.0).margin(0.1));
+  CHECK(t[0]["delta_at_optimum"].get<double>() == Approx(-2.0).margin(0.4));
+  CHECK(t[1]["rho"].get<double>() == Approx(1.0 / 0.9).margin(0.1));
+  CHECK(t[2]["cokriged"] == false);
+  // The result JSON carries the report.
+  CHECK(to_json(r)["fidelities"]["targets"][0]["rho"] == t[0]["rho"]);
+}
+
+TEST_CASE("job-spec validation of a cheap fidelity names the field", "[jobspec][multifidelity]") {
+  json job = two_fidelity_job(0.62, 2.4, 1.3);
+  job["cheap_fidelity"]["relative_cost"] = 1.0;
+  CHECK(error_field(job) == "cheap_fidelity.relative_cost");
+  job = two_fidelity_job(0.62, 2.4, 1.3);
+  job["cheap_fidelity"]["experiments"] = {{"nope", {{"resolution", "coarse"}}}};
+  CHECK(error_field(job) == "cheap_fidelity.experiments.nope");
+  job = two_fidelity_job(0.62, 2.4, 1.3);
+  job["cheap_fidelity"]["experiments"] = json::object();
+  CHECK(error_field(job) == "cheap_fidelity.experiments");
+  job = two_fidelity_job(0.62, 2.4, 1.3);
+  job["noise_seeds"] = 2;
+  CHECK(error_field(job) == "noise_seeds");
+  job = two_fidelity_job(0.62, 2.4, 1.3);
+  job["cheap_fidelity"]["initial_points"] = 1;
+  CHECK(error_field(job) == "cheap_fidelity.initial_points");
+}
