@@ -9,7 +9,10 @@
 #   quick    `regocal calibrate configs/jobs/lhs1_quick.json` end to end, then again (must report
 #            0 simulated evaluations and the same result).
 #   standard the full LHS-1 calibration at standard fidelity (configs/jobs/lhs1.json); hours.
-# Usage: bench/calibration_bench.sh [twin] [quick] [standard]
+#   multifidelity  CPU seconds of the two-fidelity loop (cheap 4 mm heaps) against expensive runs
+#            alone (3 mm heaps) on the two-fidelity engine twin, seeds 1..SEEDS (default 3; ~15 min
+#            of one core per seed); the table of docs/calibration.md (two-fidelity jobs).
+# Usage: bench/calibration_bench.sh [twin] [quick] [standard] [multifidelity]
 # Env: BUILD (default /work/build-calib), OUT (default /tmp/regocal-calibration-bench), THREADS (1),
 #      SEEDS (5), MAX_EVALUATIONS (cap for the baselines, default 80: 39 points; 5 seeds ~40 min of
 #      one core at load 3-4).
@@ -55,6 +58,28 @@ for r in d["runs"]:
     print(f"seed {r['seed']} surrogate estimate: friction {s['values'][0]:.3f} +- {s['stderr'][0]:.3g}, surface energy {s['values'][1]:.4f} +- {s['stderr'][1]:.3g} J/m^2,"
           f" k {s['values'][2]:.4g} +- {s['stderr'][2]:.2g}, threshold {s['threshold']:.3g}, check misfit {s['check_misfit']:.3g}")
 print("engine runs simulated (memo shared by all methods and seeds):", d.get("engine_runs_simulated"))
+EOF
+      ;;
+    multifidelity)
+      REGOCAL_BENCH_SEEDS="${SEEDS:-3}" REGOCAL_BENCH_OUT="$OUT/multifidelity_bench.json" OMP_WAIT_POLICY=PASSIVE \
+        "$BUILD/tests/test_optimizer" "[multifidelity_bench]" | tee "$OUT/multifidelity_bench.log"
+      python3 - "$OUT/multifidelity_bench.json" <<'EOF'
+import json, statistics, sys
+d = json.load(open(sys.argv[1]))
+print(f"cheap/expensive CPU per seed: {d['cheap_cpu_s_per_seed']:.1f} / {d['expensive_cpu_s_per_seed']:.1f} s (relative_cost {d['relative_cost']})")
+print("| seed | method | stop | CPU s | CPU s to threshold | check misfit / threshold | friction | surface energy [J/m^2] | points cheap / expensive |")
+print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+for r in d["runs"]:
+    for m in ("expensive_only", "two_fidelity"):
+        x = r[m]
+        p = x["parameters"]
+        f = x["fidelities"]
+        pts = f"{f['cheap']['points']} / {f['expensive']['points']}" if f else "-"
+        ttt = f"{x['cpu_s_to_threshold']:.0f}" if x["cpu_s_to_threshold"] >= 0 else "never"
+        print(f"| {r['seed']} | {m} | {x['stop_reason']} | {x['cpu_s']:.0f} | {ttt} | {x['check_misfit']:.2f} / {x['threshold']:.2f} | "
+              f"{p[0]['value']:.3f} +- {p[0]['stderr']:.3f} | {p[1]['value']:.4f} +- {p[1]['stderr']:.4f} | {pts} |")
+for m in ("expensive_only", "two_fidelity"):
+    print(m, "median CPU s:", statistics.median(r[m]["cpu_s"] for r in d["runs"]))
 EOF
       ;;
     quick)

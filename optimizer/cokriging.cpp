@@ -107,7 +107,9 @@ Eigen::VectorXd CoKriging::mean_gradient(const Eigen::VectorXd& x) const {
 
 GpPrediction CoKriging::predict(const Eigen::VectorXd& x) const {
   const GpPrediction c = cheap_.predict(x), d = delta_.predict(x);
-  return GpPrediction{rho_ * c.mean + d.mean, rho_ * rho_ * c.variance + d.variance};
+  const double prior = delta_.prior_variance();
+  const double remaining = prior > 0.0 ? std::min(1.0, d.variance / prior) : 1.0;
+  return GpPrediction{rho_ * c.mean + d.mean, rho_ * rho_ * c.variance * remaining + d.variance};
 }
 
 }  // namespace regocal

@@ -5,15 +5,22 @@
 //
 // with f_cheap and the discrepancy delta independent Gaussian processes, fitted in the recursive
 // way of Le Gratiet & Garnier (2014): the cheap GP on the cheap runs alone; then rho and the delta
-// GP on the expensive runs, with the cheap GP's posterior in place of f_cheap at those points. The
-// designs need not be nested: where an expensive point has no cheap run, the cheap GP's posterior
-// variance there (times rho^2) is added to that point's noise, so delta is not asked to explain
-// what the cheap surrogate does not know.
+// GP on the expensive runs, with the cheap GP's mean in place of f_cheap at those points. The
+// designs need not be nested: delta is fitted to y_e - rho m_cheap(x_e) with the expensive runs'
+// own noise, so it absorbs the cheap mean's error at the expensive points with the discrepancy.
 //
 // rho maximises the marginal likelihood of the delta GP (in output units, so values of rho are
 // compared on one scale): a grid over [rho_min, rho_max], then a golden-section refinement around
 // the best grid value. Prediction of the expensive fidelity:
-//     mean = rho m_cheap(x) + m_delta(x),   variance = rho^2 v_cheap(x) + v_delta(x).
+//     mean = rho m_cheap(x) + m_delta(x),
+//     variance = rho^2 v_cheap(x) (v_delta(x) / s_delta^2) + v_delta(x),
+// s_delta^2 the delta GP's prior variance. The factor v_delta / s_delta^2 (1 far from every
+// expensive run, ~0 at one) is there because delta was fitted to what the cheap mean got wrong at
+// the expensive runs: near one, the error of m_cheap and that of m_delta cancel (the sum
+// reproduces the run), so the cheap part's variance no longer adds in full. Without it the
+// prediction at an expensive run never became more certain than rho^2 x the cheap surrogate's
+// variance there, and a loop on noisy cheap runs could not be confident at any point (measured on
+// the two-fidelity engine twin: docs/calibration.md).
 // Use: a cheap DEM fidelity (a small heap) teaches the shape of the response; a few expensive runs
 // (the standard heap) correct its level and tilt. rho near 1 and a small delta mean the cheap
 // fidelity is a good stand-in; a large delta says where it is not.
@@ -66,10 +73,10 @@ class CoKriging {
   double fit_delta(double rho, const CoKrigingOptions& options);
   // Keeps the expensive runs and the cheap GP's posterior at them (mean, variance).
   void set_expensive(const Eigen::MatrixXd& Xe, const Eigen::VectorXd& ye, const Eigen::VectorXd& noise_expensive);
-  // The delta GP's data at rho_: the expensive runs less rho x the cheap mean, and their noise
-  // plus rho^2 x the cheap variance.
+  // The delta GP's data at rho_: the expensive runs less rho x the cheap mean, with the expensive
+  // runs' own noise (the cheap mean's error there is part of what delta absorbs; see predict).
   Eigen::VectorXd delta_data() const { return ye_ - rho_ * cheap_mean_e_; }
-  Eigen::VectorXd delta_noise() const { return noise_e_ + rho_ * rho_ * cheap_var_e_; }
+  const Eigen::VectorXd& delta_noise() const { return noise_e_; }
 
   Eigen::VectorXd lower_, upper_;
   GaussianProcess cheap_, delta_;

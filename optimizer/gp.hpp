@@ -62,6 +62,9 @@ class GaussianProcess {
   Eigen::VectorXd mean_gradient(const Eigen::VectorXd& x) const;
 
   const GpHyperparameters& hyperparameters() const { return hyper_; }
+  // The prior variance of the latent function, in output units squared (signal variance x the
+  // output scale^2): what predict() returns far from every data point.
+  double prior_variance() const { return hyper_.signal_variance * y_sd_ * y_sd_; }
   // log p(y | X, hyperparameters) in the caller's output units (the standardisation's Jacobian,
   // -n log sd, included), so that GPs fitted on differently scaled data can be compared.
   double log_marginal_likelihood() const;

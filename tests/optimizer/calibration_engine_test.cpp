@@ -210,7 +210,9 @@ json twin_targets(Evaluator& ev, const Truth& t, int threads) {
 }
 
 // Serves repeated configs from memory (the benchmark's methods and seeds revisit points, e.g. the
-// box centre); every request still counts as an evaluation in the methods' own counters.
+// box centre); every request still counts as an evaluation in the methods' own counters. Sums the
+// CPU seconds of the runs it simulates (with threads = 1 and one run at a time, process CPU time
+// is the runs' own).
 class MemoEvaluator final : public Evaluator {
  public:
   Evaluation evaluate(const json& config, const RunContext& context) override {
@@ -218,11 +220,14 @@ class MemoEvaluator final : public Evaluator {
     auto it = memo_.find(key);
     if (it != memo_.end()) return it->second;
     ++simulated;
+    const std::clock_t start = std::clock();
     Evaluation e = engine_.evaluate(config, context);
+    cpu_s += static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC;
     memo_[key] = e;
     return e;
   }
   int simulated = 0;
+  double cpu_s = 0.0;
 
  private:
   EngineEvaluator engine_;
@@ -522,27 +527,7 @@ json two_fidelity_twin_job(const json& targets_values, unsigned long seed, doubl
   return job;
 }
 
-// An engine evaluator that memoises within one method's run and sums the CPU seconds of the runs it
-// simulates (threads = 1 and one run at a time, so process CPU time is the runs' own).
-class CpuEvaluator final : public Evaluator {
- public:
-  Evaluation evaluate(const json& config, const RunContext& context) override {
-    const std::string key = config.dump();
-    if (auto it = memo_.find(key); it != memo_.end()) return it->second;
-    const std::clock_t start = std::clock();
-    Evaluation e = engine_.evaluate(config, context);
-    cpu_s += static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC;
-    memo_[key] = e;
-    return e;
-  }
-  double cpu_s = 0.0;
-
- private:
-  EngineEvaluator engine_;
-  std::map<std::string, Evaluation> memo_;
-};
-
-json method_summary(const CalibrationResult& r, const CpuEvaluator& ev, double cpu_to_threshold, const Truth& truth) {
+json method_summary(const CalibrationResult& r, const MemoEvaluator& ev, double cpu_to_threshold, const Truth& truth) {
   json params = json::array();
   bool recovered = true;
   const double values[2] = {truth.mu, truth.gamma_J_m2};
@@ -572,7 +557,7 @@ TEST_CASE("benchmark: CPU seconds of a two-fidelity calibration against expensiv
                                                        1, 0.3, true),
                                  ".");
   const std::vector<double> at_truth = {truth.mu, truth.gamma_J_m2};
-  CpuEvaluator ratio_ev;
+  MemoEvaluator ratio_ev;
   json targets;
   for (const char* heap : {"dry", "cohesive"}) {
     json c = experiment_config(probe, heap, at_truth);
@@ -582,7 +567,7 @@ TEST_CASE("benchmark: CPU seconds of a two-fidelity calibration against expensiv
     targets[std::string(heap) + "_base_radius_m"] = a.at("base_radius_m");
   }
   const double expensive_cpu = ratio_ev.cpu_s / 4.0;  // per seed, both heaps
-  CpuEvaluator cheap_ev;
+  MemoEvaluator cheap_ev;
   for (const char* heap : {"dry", "cohesive"}) {
     json c = experiment_config(probe, heap, at_truth, true);
     apply_override(c, "replicates", json{{"count", 1}});
@@ -599,7 +584,7 @@ TEST_CASE("benchmark: CPU seconds of a two-fidelity calibration against expensiv
     json run = {{"seed", seed}};
     for (const bool cheap : {false, true}) {
       JobSpec spec = parse_job_spec(two_fidelity_twin_job(targets, static_cast<unsigned long>(seed), relative_cost, cheap), ".");
-      CpuEvaluator ev;
+      MemoEvaluator ev;
       std::vector<std::pair<double, double>> progress;  // (CPU s so far, best expensive DEM misfit so far)
       CalibrationOptions options;
       options.threads = 1;
