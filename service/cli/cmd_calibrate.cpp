@@ -11,6 +11,7 @@
 #include "optimizer/calibration_plots.hpp"
 #include "service/cli/command.hpp"
 #include "service/common/cached_engine.hpp"
+#include "service/common/calibration_output.hpp"
 #include "service/common/run_output.hpp"
 
 namespace regocal::cli {
@@ -18,15 +19,6 @@ namespace regocal::cli {
 namespace {
 
 constexpr const char* kUsage = "calibrate JOB.json --db FILE --out DIR [--threads N]";
-
-std::string duration_text(double s) {
-  if (s < 0) return "?";
-  char buf[32];
-  if (s < 120) std::snprintf(buf, sizeof buf, "%.0f s", s);
-  else if (s < 7200) std::snprintf(buf, sizeof buf, "%.0f min", s / 60.0);
-  else std::snprintf(buf, sizeof buf, "%.1f h", s / 3600.0);
-  return buf;
-}
 
 int calibrate_command(const Args& args) {
   ArgParser p(args);
@@ -48,10 +40,7 @@ int calibrate_command(const Args& args) {
   std::cerr << "\n";
 
   json j = to_json(result);
-  auto plots = write_calibration_plots(result, spec, a.out);
-  j["plots"] = plots;
-  const std::string result_path = (std::filesystem::path(a.out) / "result.json").string();
-  write_json_file(result_path, j);
+  const std::string result_path = write_calibration_result(j, write_calibration_plots(result, spec, a.out), a.out);
 
   std::cout << "calibration '" << spec.name << "': " << result.stop_reason << ", misfit " << result.misfit << " (threshold "
             << result.misfit_threshold << "), " << result.evaluations_simulated << " simulated, " << result.evaluations_cached

@@ -4,12 +4,11 @@
 // stop accepting, finish evaluations in flight, requeue running jobs, exit 0.
 #include <csignal>
 #include <cstdlib>
-#include <fstream>
 #include <iostream>
 #include <pthread.h>
-#include <sstream>
 
 #include "service/cli/command.hpp"
+#include "service/common/api_client.hpp"
 #include "service/http/server.hpp"
 
 namespace regocal::cli {
@@ -20,17 +19,6 @@ constexpr const char* kUsage =
     "serve --db FILE [--port N] [--bind ADDR] [--workers N] [--token-file F] [--threads-per-job N] "
     "[--http-threads N] [--max-particles N] [--max-budget N] [--max-simulated-time-s T] [--max-body-bytes N]  "
     "(token also from $REGOCAL_TOKEN)";
-
-std::string read_token_file(const std::string& path) {
-  std::ifstream f(path);
-  if (!f) throw ConfigError("--token-file", "cannot read the token file");
-  std::stringstream ss;
-  ss << f.rdbuf();
-  std::string t = ss.str();
-  while (!t.empty() && std::isspace(static_cast<unsigned char>(t.back()))) t.pop_back();
-  while (!t.empty() && std::isspace(static_cast<unsigned char>(t.front()))) t.erase(t.begin());
-  return t;
-}
 
 double number_option(ArgParser& p, const std::string& name, double fallback, double lo, double hi) {
   auto v = p.option(name);
@@ -58,11 +46,11 @@ int serve(const Args& args) {
   o.limits.max_budget = p.integer_option("max-budget", o.limits.max_budget, 1, 100000);
   o.limits.max_simulated_time_s = number_option(p, "max-simulated-time-s", o.limits.max_simulated_time_s, 1e-6, 1e6);
   o.limits.max_body_bytes = static_cast<std::size_t>(p.integer_option("max-body-bytes", static_cast<int>(o.limits.max_body_bytes), 1024, 1 << 30));
-  if (auto f = p.option("token-file")) {
-    o.token = read_token_file(*f);
-    if (o.token.empty()) throw ConfigError("--token-file", "the token file is empty");
-  } else if (const char* env = std::getenv("REGOCAL_TOKEN"); env && *env) {
-    o.token = env;
+  const auto token_file = p.option("token-file");
+  o.token = read_token(token_file);  // trimmed: whitespace is never part of a token
+  // A variable that is set but blank is a mistake, not "no token": refuse it rather than serve open.
+  if (const char* env = std::getenv("REGOCAL_TOKEN"); !token_file && env && *env && o.token.empty()) {
+    throw ConfigError("REGOCAL_TOKEN", "is set but holds only whitespace; unset it or give a token");
   }
   if (!p.positionals().empty()) throw UsageError("serve takes no positional arguments");
 

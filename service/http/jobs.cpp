@@ -5,6 +5,7 @@
 
 #include "optimizer/calibration.hpp"
 #include "optimizer/diagnosis/diagnosis.hpp"
+#include "service/common/calibration_output.hpp"
 
 namespace regocal::http {
 
@@ -121,7 +122,19 @@ json run_calibration_job(const Job& job, JobContext& context) {
                     {"attempt", job.attempts}});
   };
   CalibrationResult result = calibrate(spec, context.evaluator, options);
-  return to_json(result);
+  json out = to_json(result);
+  // The SVG plots the CLI writes beside result.json, kept with the job (the plots need the
+  // surrogates, which the JSON result does not hold): served by GET /v1/jobs/{id}/plots/{name}
+  // and written out by `regocal submit --wait`.
+  json svgs = json::object();
+  json names = json::array();
+  for (auto& [name, svg] : render_calibration_plots(result, spec)) {
+    names.push_back(name);
+    svgs[name] = std::move(svg);
+  }
+  out["plots"] = names;
+  out[kPlotSvgsKey] = std::move(svgs);
+  return out;
 }
 
 json run_simulation_job(const Job& job, JobContext& context) {

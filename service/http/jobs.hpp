@@ -52,7 +52,9 @@ struct JobContext {
 using JobRunner = std::function<json(const Job&, JobContext&)>;
 
 // Calibration: optimizer::calibrate; the result is to_json(CalibrationResult), the object the CLI
-// writes to result.json (without "plots", which are files the CLI writes beside it).
+// writes to result.json with "plots" (their names), plus the SVG texts under kPlotSvgsKey, which
+// the job views leave out (they are served one by one).
+inline constexpr const char* kPlotSvgsKey = "plot_svgs";
 json run_calibration_job(const Job& job, JobContext& context);
 // Simulation: {"key", "cached", "result"}.
 json run_simulation_job(const Job& job, JobContext& context);

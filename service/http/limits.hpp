@@ -11,7 +11,9 @@ namespace regocal::http {
 
 struct RequestLimits {
   long max_particles = 20000;          // particles.count of one evaluation
-  double max_simulated_time_s = 20.0;  // upper bound of simulated time of one evaluation
+  // Upper bound of simulated time of one evaluation (every replicate seed counted). 120 s: the
+  // shipped quick jobs need 54 s (repose quick: 13.5 s of stage caps x 4 seeds).
+  double max_simulated_time_s = 120.0;
   int max_budget = 200;                // DEM evaluations of one calibration job
   std::size_t max_body_bytes = 1 << 20;
 };

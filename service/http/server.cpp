@@ -89,6 +89,8 @@ json job_view(const Job& job, bool full, const std::string& collection) {
   if (!full) {
     v.erase("spec");
     v.erase("result");
+  } else if (v["result"].is_object()) {
+    v["result"].erase(kPlotSvgsKey);  // served one by one: GET /v1/jobs/{id}/plots/{name}
   }
   return v;
 }
@@ -251,6 +253,25 @@ struct Server::Impl {
     Query(r.http, {});
     auto lease = connections->acquire();
     send_json(res, 200, job_view(job_of_kind(*lease, id_param(r), JobKind::calibration), true, "jobs"));
+  }
+
+  // One SVG plot of a succeeded job, by the name its result lists under "plots".
+  void get_job_plot(const Request& r, httplib::Response& res) {
+    Query(r.http, {});
+    auto lease = connections->acquire();
+    Job job = job_of_kind(*lease, id_param(r), JobKind::calibration);
+    const std::string& name = r.path.at("name");
+    if (!job.result.is_object() || !job.result.contains(kPlotSvgsKey)) {
+      throw HttpError(404, "id", "job " + std::to_string(job.id) + " has no plots (it is " + to_string(job.state) + ", or ran before the server kept them)");
+    }
+    const json& svgs = job.result[kPlotSvgsKey];
+    if (!svgs.contains(name)) {
+      std::string known;
+      for (auto it = svgs.begin(); it != svgs.end(); ++it) known += (known.empty() ? "" : ", ") + it.key();
+      throw HttpError(404, "name", "job " + std::to_string(job.id) + " has no plot '" + name + "'; it has: " + known);
+    }
+    res.status = 200;
+    res.set_content(svgs[name].get<std::string>(), "image/svg+xml");
   }
 
   void cancel_job(const Request& r, httplib::Response& res) {
@@ -426,6 +447,7 @@ void Server::Impl::add_routes() {
   router.add("GET", "/v1/jobs", false, bind(&Impl::list_jobs));
   router.add("GET", "/v1/jobs/{id}", false, bind(&Impl::get_job));
   router.add("DELETE", "/v1/jobs/{id}", true, bind(&Impl::cancel_job));
+  router.add("GET", "/v1/jobs/{id}/plots/{name}", false, bind(&Impl::get_job_plot));
   router.add("GET", "/v1/runs", false, bind(&Impl::list_runs));
   router.add("GET", "/v1/runs/{key}", false, bind(&Impl::get_run));
   router.add("POST", "/v1/simulations", true, bind(&Impl::submit_simulation));

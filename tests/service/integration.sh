@@ -1,13 +1,16 @@
 #!/usr/bin/env bash
 # End-to-end check of `regocal serve` with curl: submit, poll, result; an identical resubmission
 # served from the cache; cancel; bad requests; SIGKILL mid-job, restart on the same database, the
-# job finishes and no evaluation is repeated; SIGTERM exits 0.
+# job finishes and no evaluation is repeated; the client (`regocal submit`, `regocal jobs`, no
+# curl): a job file with a config_file reference submitted and followed to result.json and its
+# plots, listed, shown and cancelled; SIGTERM exits 0.
 #
 # usage: tests/service/integration.sh [path/to/regocal]     (needs curl and jq)
 set -euo pipefail
 
 REGOCAL=${1:-build/service/regocal}
 [[ -x "$REGOCAL" ]] || { echo "no regocal binary at '$REGOCAL'" >&2; exit 2; }
+REGOCAL="$(cd "$(dirname "$REGOCAL")" && pwd)/$(basename "$REGOCAL")"  # the client step runs from another folder
 tmp=$(mktemp -d)
 pid=""
 cleanup() {
@@ -160,6 +163,52 @@ ok "resumed after SIGKILL: $cached evaluations from before the kill served cache
 
 # --- metrics and SIGTERM ---
 get /metrics | grep -q '^regocal_jobs{state="succeeded"} 3$' || fail "metrics after restart: $(get /metrics | head -5)"
+
+# --- the client (no curl): a job file with a config_file reference, submitted as it is ---
+mkdir -p "$tmp/jobdir/experiments"
+job 3 client 0.5 0.12 | jq '.experiments.settle' >"$tmp/jobdir/experiments/settle.json"
+job 3 client 0.5 0.12 | jq '.experiments.settle = {config_file: "experiments/settle.json"}' >"$tmp/jobdir/job.json"
+printf '  %s\n' "$REGOCAL_TOKEN" >"$tmp/token"  # padded and with a newline: trimmed
+# From another folder: the reference resolves against the job file, as `regocal calibrate` resolves it.
+(cd / && env -u REGOCAL_TOKEN "$REGOCAL" submit "$tmp/jobdir/job.json" --server "$url" --token-file "$tmp/token" --wait --out "$tmp/client_out" --poll-s 0.2) \
+  >"$tmp/submit.out" 2>"$tmp/err.submit" || fail "submit --wait: $(cat "$tmp/submit.out")"
+cid=$(sed -n 's/^submitted job \([0-9]*\):.*/\1/p' "$tmp/submit.out")
+[[ -n "$cid" ]] || fail "submit printed no job id: $(cat "$tmp/submit.out")"
+grep -q 'eval [0-9]*/3' "$tmp/err.submit" || fail "submit --wait showed no progress line: $(cat "$tmp/err.submit")"
+[[ -s "$tmp/client_out/result.json" && -s "$tmp/client_out/misfit.svg" && -s "$tmp/client_out/targets.svg" ]] \
+  || fail "submit --wait left $(ls "$tmp/client_out" | tr '\n' ' ')"
+jq -e '.plots | index("misfit.svg")' "$tmp/client_out/result.json" >/dev/null || fail "result.json lists no plots"
+grep -q '<svg' "$tmp/client_out/misfit.svg" || fail "misfit.svg is not an SVG"
+"$REGOCAL" jobs show "$cid" --server "$url" >"$tmp/show.json" 2>>"$tmp/err.submit" || fail "jobs show $cid"
+[[ $(jq -r .state "$tmp/show.json") == succeeded && $(jq .result.misfit "$tmp/show.json") == $(jq .misfit "$tmp/client_out/result.json") ]] \
+  || fail "jobs show and result.json disagree: $(jq -c .result.misfit "$tmp/show.json") vs $(jq .misfit "$tmp/client_out/result.json")"
+ok "submit --wait: job $cid with its config_file inlined, result.json and $(jq '.plots | length' "$tmp/client_out/result.json") plots written, as jobs show reports"
+if env -u REGOCAL_TOKEN "$REGOCAL" submit "$tmp/jobdir/job.json" --server "$url" >/dev/null 2>"$tmp/err.notoken"; then fail "submit without a token was accepted"; fi
+grep -q "401" "$tmp/err.notoken" || fail "submit without a token: $(cat "$tmp/err.notoken")"
+printf ' \n' >"$tmp/blank_token"
+if "$REGOCAL" jobs cancel "$cid" --server "$url" --token-file "$tmp/blank_token" >/dev/null 2>"$tmp/err.blank"; then fail "a blank token file was used"; fi
+grep -q "token file is empty" "$tmp/err.blank" || fail "blank token file: $(cat "$tmp/err.blank")"
+ok "client without a token: refused with the server's 401; a blank token file refused before sending"
+# A long job submitted without --wait, listed, then cancelled with the client.
+job 30 client-cancel 0.9 0.3 >"$tmp/long.json"
+"$REGOCAL" submit "$tmp/long.json" --server "$url" >"$tmp/submit2.out" 2>>"$tmp/err.submit" || fail "submit long job"
+lid=$(sed -n 's/^submitted job \([0-9]*\):.*/\1/p' "$tmp/submit2.out")
+for _ in $(seq 1 600); do
+  [[ $("$REGOCAL" jobs show "$lid" --server "$url" | jq -r .state) == running ]] && break
+  sleep 0.1
+done
+"$REGOCAL" jobs list --server "$url" >"$tmp/list.out" || fail "jobs list"
+grep -Eq "^$lid +running " "$tmp/list.out" || fail "jobs list does not show job $lid running: $(cat "$tmp/list.out")"
+grep -Eq "^$cid +succeeded " "$tmp/list.out" || fail "jobs list does not show job $cid succeeded: $(cat "$tmp/list.out")"
+"$REGOCAL" jobs cancel "$lid" --server "$url" >"$tmp/cancel.out" || fail "jobs cancel $lid"
+for _ in $(seq 1 600); do
+  state=$("$REGOCAL" jobs show "$lid" --server "$url" | jq -r .state)
+  [[ $state != running ]] && break
+  sleep 0.1
+done
+[[ $state == cancelled ]] || fail "job $lid ended $state after jobs cancel"
+ok "jobs list shows $lid running and $cid succeeded; jobs cancel $lid -> cancelled"
+
 kill -TERM "$pid"
 if wait "$pid"; then status=0; else status=$?; fi
 pid=""

@@ -75,7 +75,7 @@ TEST_CASE("docs/openapi.json documents exactly the routes the server answers", "
   std::set<std::pair<std::string, std::string>> served;
   for (const auto& r : server.routes()) served.insert(r);
   CHECK(served == documented);
-  CHECK(served.size() == 16);
+  CHECK(served.size() == 17);
 }
 
 TEST_CASE("a job runs to a result and an identical resubmission is served from the cache", "[service]") {
@@ -106,6 +106,18 @@ TEST_CASE("a job runs to a result and an identical resubmission is served from t
   CHECK(done["progress"]["evaluations_budget"] == 3);
   CHECK(done["progress"]["evaluations_done"] == simulated);
   CHECK(stored_runs(db) == static_cast<std::size_t>(simulated));
+  // The plots the CLI would write beside result.json are served by name, not inlined in the job.
+  CHECK_FALSE(result.contains("plot_svgs"));
+  REQUIRE(result["plots"].is_array());
+  REQUIRE(std::find(result["plots"].begin(), result["plots"].end(), json("misfit.svg")) != result["plots"].end());
+  for (const auto& name : result["plots"]) {
+    auto plot = s.get(url + "/plots/" + name.get<std::string>());
+    REQUIRE(plot);
+    CHECK(plot->status == 200);
+    CHECK(plot->get_header_value("Content-Type") == "image/svg+xml");
+    CHECK(plot->body.find("<svg") != std::string::npos);
+  }
+  require_error(s.get(url + "/plots/nope.svg"), 404, "name");
 
   // The same spec again: every evaluation comes from the run cache.
   auto r2 = s.post("/v1/jobs", tiny_job(3));
@@ -238,7 +250,9 @@ TEST_CASE("bad requests get a 4xx naming the field and the server keeps serving"
   j["parameters"][0]["bounds"] = {100, 30000};
   require_error(s.post("/v1/jobs", j), 400, "experiments.settle.particles.count");
   json c = tiny_settle_config();
-  c["settle"]["max_time_s"] = 50.0;
+  // 2 seeds x 90 s: over the 120 s of simulated time allowed per evaluation.
+  c["settle"]["max_time_s"] = 90.0;
+  c["replicates"] = {{"count", 2}};
   require_error(s.post("/v1/simulations", c), 400, "settle.max_time_s");
   c = tiny_settle_config();
   c["particles"]["count"] = "sixty";
