@@ -15,3 +15,24 @@ target_link_libraries(regocal_service ${_scope} regocal_engine regocal_db regoca
 file(GLOB CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(regocal ${CLI_SOURCES})
 target_link_libraries(regocal PRIVATE regocal_service)
+
+# Files the server ships inside the binary, so that what it serves cannot be redirected to a path
+# on disk: the experiment library (configs/experiments/*.json, the names of {"config_ref": NAME})
+# and the web page (service/web/*). CMake re-runs when one changes; configure_file rewrites the
+# generated source only when its text changed.
+function(regocal_embed out_var template)
+  set(_entries "")
+  foreach(f ${ARGN})
+    get_filename_component(_name ${f} NAME)
+    file(READ ${f} _text)
+    string(APPEND _entries "    {\"${_name}\", R\"regocal_embed(${_text})regocal_embed\"},\n")
+  endforeach()
+  set(EMBEDDED_FILES "${_entries}")
+  get_filename_component(_out ${template} NAME_WE)
+  configure_file(${template} ${CMAKE_CURRENT_BINARY_DIR}/${_out}.cpp @ONLY)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${ARGN})
+  set(${out_var} ${CMAKE_CURRENT_BINARY_DIR}/${_out}.cpp PARENT_SCOPE)
+endfunction()
+file(GLOB SHIPPED_EXPERIMENTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/configs/experiments/*.json)
+regocal_embed(SHIPPED_EXPERIMENTS_CPP ${CMAKE_CURRENT_SOURCE_DIR}/http/shipped_experiments.cpp.in ${SHIPPED_EXPERIMENTS})
+target_sources(regocal_service PRIVATE ${SHIPPED_EXPERIMENTS_CPP})

@@ -16,6 +16,7 @@
 #include "engine/core/version.hpp"
 #include "engine/experiments/experiment.hpp"
 #include "service/http/errors.hpp"
+#include "service/http/experiment_library.hpp"
 #include "service/http/jobs.hpp"
 #include "service/http/metrics.hpp"
 #include "service/http/router.hpp"
@@ -154,7 +155,7 @@ struct Server::Impl {
     json names = json::array();
     for (const auto& e : experiments()) names.push_back(e.name);
     auto lease = connections->acquire();
-    send_json(res, 200, {{"api", "v1"}, {"engine_version", kEngineVersion}, {"schema_version", (*lease).schema_version()}, {"experiments", names}});
+    send_json(res, 200, {{"api", "v1"}, {"engine_version", kEngineVersion}, {"schema_version", (*lease).schema_version()}, {"experiments", names}, {"config_refs", shipped_experiment_names()}});
   }
 
   void metrics_text(const Request&, httplib::Response& res) {
@@ -165,7 +166,8 @@ struct Server::Impl {
 
   void submit_job(const Request& r, httplib::Response& res) {
     Query(r.http, {});
-    json body = json_body(r.http);
+    // Stored with the shipped configs it names inlined: the job stays what it ran if the library changes.
+    json body = resolve_config_refs(json_body(r.http));
     validate_calibration_spec(body, options.limits);
     auto lease = connections->acquire();
     std::int64_t id = JobStore(*lease).create(body);
@@ -217,6 +219,7 @@ struct Server::Impl {
     Query q(r.http, {"transfer_from"});
     auto source_id = q.integer("transfer_from", 1, std::numeric_limits<long>::max());
     json body = json_body(r.http);
+    if (body.is_object() && body.contains("job")) body["job"] = resolve_config_refs(body["job"], "job.");
     validate_diagnosis_spec(body, options.limits);
     auto lease = connections->acquire();
     json spec = diagnosis_job_spec(body);

@@ -3,6 +3,7 @@
 #include <filesystem>
 
 #include "service/common/calibration_output.hpp"
+#include "service/http/experiment_library.hpp"
 #include "engine/io/svg_plot.hpp"
 #include "service/http/jobs.hpp"
 #include "service_test_support.hpp"
@@ -51,3 +52,38 @@ TEST_CASE("a shipped job file is inlined as calibrate resolves it and passes the
   }
 }
 
+TEST_CASE("config_ref names a shipped experiment config, never a path", "[service][client]") {
+  // Every file of configs/experiments is in the library, by its name.
+  std::vector<std::string> files;
+  for (const auto& f : std::filesystem::directory_iterator(kRoot + "/configs/experiments")) files.push_back(f.path().stem().string());
+  std::sort(files.begin(), files.end());
+  CHECK(http::shipped_experiment_names() == files);
+
+  // lhs1_quick with references instead of files: the same job as the client's inlined one.
+  json job = load_json_file(kRoot + "/configs/jobs/lhs1_quick.json");
+  job["experiments"]["repose"] = {{"config_ref", "repose_quick"}};
+  job["experiments"]["pin"] = {{"config_ref", "pin_on_disc_quick"}};
+  CHECK(http::resolve_config_refs(job) == inline_job_file(kRoot + "/configs/jobs/lhs1_quick.json"));
+
+  ScratchDir dir;
+  TestServer s(dir.file("store.db"));
+  json version = s.get_json("/v1/version");
+  CHECK(version["config_refs"] == files);
+  json j = tiny_job(3);
+  for (const json& bad : {json("no_such_config"), json("../experiments/repose_quick"), json("/etc/passwd"), json(3)}) {
+    INFO(bad.dump());
+    j["experiments"]["settle"] = {{"config_ref", bad}};
+    require_error(s.post("/v1/jobs", j), 400, "experiments.settle.config_ref");
+  }
+  j["experiments"]["settle"] = {{"config_ref", "nope"}};
+  auto r = s.post("/v1/jobs", j);
+  REQUIRE(r);
+  CHECK(r->body.find("repose_quick") != std::string::npos);  // the known names are listed
+  j["experiments"]["settle"] = {{"config_ref", "box_settle"}, {"seed", 2}};
+  require_error(s.post("/v1/jobs", j), 400, "experiments.settle.config_ref");
+  // In a diagnosis, the field is anchored at its job.
+  json d = {{"job", j}};
+  d["job"]["experiments"]["settle"] = {{"config_ref", "nope"}};
+  require_error(s.post("/v1/diagnoses", d), 400, "job.experiments.settle.config_ref");
+  CHECK(s.get_json("/v1/jobs")["jobs"].empty());
+}
