@@ -26,7 +26,7 @@ struct RunContext {
   int threads = 0;             // 0 = all cores
   std::string output_dir;      // empty = write no files, only return the result
   std::function<void(const Progress&)> progress;  // may be empty
-  const std::atomic<bool>* cancel = nullptr;      // checked at output intervals
+  const std::atomic<bool>* cancel = nullptr;      // checked at every step of every stage
 };
 
 // The canonical form of any experiment config: the experiment's resolved config (every default

@@ -108,10 +108,15 @@ json run(const json& resolved, const RunContext& ctx) {
   return result;
 }
 
+RunCost cost(const json& resolved) {
+  const BoxSettleConfig c = read(resolved, nullptr);
+  return {c.setup.particles.count, "particles.count", c.setup.settings.time_step_s, c.max_time_s, "settle.max_time_s"};
+}
+
 }  // namespace
 
 const Experiment& box_settle_experiment() {
-  static const Experiment e{"box_settle", "particles settle under gravity in a closed box", resolve_by_reading<read>, run};
+  static const Experiment e{"box_settle", "particles settle under gravity in a closed box", resolve_by_reading<read>, run, cost};
   return e;
 }
 

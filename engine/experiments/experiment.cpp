@@ -37,6 +37,14 @@ json canonical_form(const json& config) {
   return resolved;
 }
 
+RunCost estimate_run_cost(const json& config) {
+  json c = config;
+  c.erase("engine_version");  // a canonical form may come in: its version is not a config field
+  json resolved = canonical_form(c);
+  resolved.erase("engine_version");
+  return find_experiment(resolved["experiment"].get<std::string>()).cost(resolved);
+}
+
 json run_experiment(const json& config, const RunContext& context) {
   json resolved = canonical_form(config);
   const Experiment& e = find_experiment(resolved["experiment"].get<std::string>());

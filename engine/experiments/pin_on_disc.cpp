@@ -34,11 +34,20 @@ json run(const json& resolved, const RunContext& ctx) {
   return pin_on_disc::read_out(sys, cell, c, outcome, ctx);
 }
 
+// The layer's count from the cell geometry (what build_cell inserts) over fill, settle (both capped
+// at settle.max_time_s) and slide at their caps.
+RunCost cost(const json& resolved) {
+  const pin_on_disc::PinOnDiscConfig c = pin_on_disc::read(resolved, nullptr);
+  const double slide_s = c.slide_distance_m / c.sliding_speed_m_s;
+  return {pin_on_disc::layer_particle_count(c), "cell.layer_thickness_diameters", c.setup.settings.time_step_s,
+          2 * c.settle_max_s + slide_s, slide_s >= 2 * c.settle_max_s ? "slide.distance_m" : "settle.max_time_s"};
+}
+
 }  // namespace
 
 const Experiment& pin_on_disc_experiment() {
   static const Experiment e{"pin_on_disc", "a load-controlled PTFE pin slice worn by simulant dragged under it by a sliding disc",
-                            resolve_by_reading<pin_on_disc::read>, run};
+                            resolve_by_reading<pin_on_disc::read>, run, cost};
   return e;
 }
 

@@ -51,6 +51,9 @@ struct PinOnDiscConfig {
 // Validates a config (errors name the field) and records its canonical form in *resolved.
 PinOnDiscConfig read(const json& config, json* resolved);
 
+// The particles build_cell inserts: the layer over pin and feed zone at the packing fraction.
+long layer_particle_count(const PinOnDiscConfig& c);
+
 // The built cell: the system and what the stages need to find in it.
 struct PinCell {
   double d_ref_m = 0, r_max_m = 0, r_min_m = 0;  // reference diameter (of the mean volume), radii

@@ -20,6 +20,16 @@ constexpr double kLooseFillHeightFactor = 2.2;
 
 double PinCell::pin_bottom_z(const System& sys) const { return pin_bottom_start_m + sys.mesh(pin_mesh).mesh.offset_m.z; }
 
+long layer_particle_count(const PinOnDiscConfig& c) {
+  // Enough for the target layer thickness over pin + feed zone at the packing fraction.
+  const SizeDistribution& sizes = c.setup.particles.sizes;
+  const double d_ref = 2 * std::cbrt(sizes.mean_cubed_radius_m3());
+  const double L = c.length_m, W = c.slice_width_diameters * d_ref;
+  const double feed = c.feed_length_diameters * d_ref, h_layer = c.layer_thickness_diameters * d_ref;
+  const double v_mean = 4.0 / 3.0 * M_PI * sizes.mean_cubed_radius_m3();
+  return std::max<long>(1, std::lround(c.packing_fraction * h_layer * (L + feed) * W / v_mean));
+}
+
 PinCell build_cell(System& sys, const PinOnDiscConfig& c) {
   const SizeDistribution& sizes = c.setup.particles.sizes;
   PinCell cell;
@@ -37,9 +47,7 @@ PinCell build_cell(System& sys, const PinOnDiscConfig& c) {
   if (W > c.full_width_m) throw ConfigError("pin.slice_width_diameters", "the slice is wider than pin.full_width_m");
   if (W < 2.5 * r_max) throw ConfigError("pin.slice_width_diameters", "the slice must be wider than 1.25 of the largest particle diameter");
 
-  // Particles: enough for the target layer thickness over pin + feed zone at the packing fraction.
-  const double v_mean = 4.0 / 3.0 * M_PI * sizes.mean_cubed_radius_m3();
-  const long count = std::max<long>(1, std::lround(c.packing_fraction * h_layer * (L + feed) * W / v_mean));
+  const long count = layer_particle_count(c);
   const double fill_top = kLooseFillHeightFactor * h_layer + 2 * r_max;
   insert_particles(sys.particles(), InsertionRegion::box({-feed, 0, 0}, {L, W, fill_top}), count, sizes,
                    c.setup.particles.material, c.setup.particles.density_kg_m3, c.setup.seed, "cell.layer_thickness_diameters");

@@ -369,11 +369,27 @@ json run(const json& resolved, const RunContext& ctx) {
   return result;
 }
 
+// The column's count (set in read from the geometry) over the three stages at their caps.
+RunCost cost(const json& resolved) {
+  const ReposeConfig c = read(resolved, nullptr);
+  RunCost k{c.setup.particles.count, "particles.count", c.setup.settings.time_step_s, 0.0, ""};
+  double longest = -1;
+  for (const auto& [field, t] : {std::pair<const char*, double>{"fill.max_time_s", c.fill_max_time_s},
+                                 {"lift.max_time_s", c.lift_max_time_s}, {"rest.max_time_s", c.rest_max_time_s}}) {
+    k.max_simulated_s += t;
+    if (t > longest) {
+      longest = t;
+      k.longest_stage_field = field;
+    }
+  }
+  return k;
+}
+
 }  // namespace
 
 const Experiment& repose_experiment() {
   static const Experiment e{"repose", "cylinder-lift angle of repose on a finite plate (seed 4.4.1-4.4.2)", resolve_by_reading<read>,
-                            run};
+                            run, cost};
   return e;
 }
 

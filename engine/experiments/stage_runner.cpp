@@ -80,8 +80,12 @@ StageReport run_stage(System& system, const StageSpec& spec, const RunContext& c
   for (long k = 1; k <= max_steps; ++k) {
     system.step();
     if (spec.every_step) spec.every_step();
+    // Every step, not every output interval: an interval can take minutes of wall time for a large
+    // run, and a server stopping on SIGTERM must end its runs within seconds. One relaxed load.
+    if (context.cancel && context.cancel->load(std::memory_order_relaxed)) {
+      throw SimulationError("cancelled at step " + std::to_string(system.step_count()));
+    }
     if (k % log_every == 0 || k == max_steps) {
-      if (context.cancel && context.cancel->load()) throw SimulationError("cancelled at step " + std::to_string(system.step_count()));
       if (context.progress) {
         double f = spec.progress_begin + (spec.progress_end - spec.progress_begin) * static_cast<double>(k) / max_steps;
         context.progress({spec.name, f, spec.name + ": " + state_log_line(system)});

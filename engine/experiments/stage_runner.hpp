@@ -1,7 +1,7 @@
 #pragma once
 // Runs one stage of an experiment (fill, settle, lift, rest, slide): steps until a criterion holds
 // or a time limit passes, with a log line and a progress report per output interval and a cancel
-// check. Every stage reports its simulated time, steps and the criterion value it reached.
+// check at every step. Every stage reports its simulated time, steps and the criterion value it reached.
 #include <functional>
 #include <string>
 

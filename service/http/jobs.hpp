@@ -30,15 +30,19 @@ json validate_simulation_config(const json& config, const RequestLimits& limits)
 // calibration checks (fields prefixed "job."), and its refit budget the server's budget limit.
 void validate_diagnosis_spec(const json& spec, const RequestLimits& limits);
 
-// Thrown at an evaluation boundary when the job must stop: cancelled by a client, or the server
-// is shutting down (then the job goes back to the queue instead of being cancelled).
+// Thrown at an evaluation boundary, or out of a run stopped mid-way, when the job must stop:
+// cancelled by a client, over its wall-clock limit (the job then fails), or the server is shutting
+// down (then the job goes back to the queue instead of being cancelled).
 class JobInterrupted : public std::runtime_error {
  public:
-  JobInterrupted(bool shutdown, const std::string& message) : std::runtime_error(message), shutdown_(shutdown) {}
+  JobInterrupted(bool shutdown, const std::string& message, bool wall_limit = false)
+      : std::runtime_error(message), shutdown_(shutdown), wall_limit_(wall_limit) {}
   bool shutdown() const { return shutdown_; }
+  bool wall_limit() const { return wall_limit_; }
 
  private:
   bool shutdown_;
+  bool wall_limit_;
 };
 
 // What a runner gets: an evaluator that goes through the run cache and stops at boundaries, the

@@ -3,6 +3,8 @@
 #include <functional>
 #include <sstream>
 
+#include "engine/evaluator/replicates.hpp"
+
 namespace regocal::http {
 
 namespace {
@@ -43,13 +45,48 @@ double simulated_time_bound_s(const json& canonical) {
   return t;
 }
 
+EvaluationCost evaluation_cost(const json& config) {
+  EvaluationCost c;
+  if (has_replicates(config)) {
+    std::vector<json> singles = expand_replicates(config);
+    c.seeds = static_cast<int>(singles.size());
+    c.run = estimate_run_cost(singles.front());  // the seeds differ in nothing that sets the cost
+  } else {
+    c.run = estimate_run_cost(config);
+  }
+  return c;
+}
+
+namespace {
+
+// Particles x steps over the limit: name the factor that is further above its share of the limit
+// (the particles against max_particles, the steps against the rest), so the fix is obvious.
+void check_particle_steps(const EvaluationCost& c, const RequestLimits& limits, const std::string& prefix) {
+  const double work = c.particle_steps();
+  if (work <= limits.max_particle_steps) return;
+  const RunCost& r = c.run;
+  const double steps_share = limits.max_particle_steps / static_cast<double>(limits.max_particles);
+  const bool particles_drive = static_cast<double>(r.particles) / static_cast<double>(limits.max_particles) > r.max_steps() / steps_share;
+  const std::string field = particles_drive ? r.particles_field : "particles.size_distribution";
+  throw ConfigError(prefix + field,
+                    "the run is estimated at " + fmt(work) + " particle-steps (" + std::to_string(r.particles) + " particles x " +
+                        fmt(r.max_steps()) + " steps of " + fmt(r.time_step_s) + " s, the Rayleigh step of the smallest grain times "
+                        "time.step_fraction, over up to " + fmt(r.max_simulated_s) + " s simulated" +
+                        (c.seeds > 1 ? ", x " + std::to_string(c.seeds) + " replicate seeds" : std::string()) +
+                        "); this server allows at most " + fmt(limits.max_particle_steps) + " particle-steps per evaluation" +
+                        (particles_drive ? ": fewer particles" : ": larger or softer grains (a longer time step) or shorter stages") +
+                        " would fit");
+}
+
+}  // namespace
+
 void check_evaluation_limits(const json& canonical, const RequestLimits& limits, const std::string& prefix) {
-  if (canonical.contains("particles") && canonical["particles"].is_object() && canonical["particles"].contains("count")) {
-    const json& n = canonical["particles"]["count"];
-    if (n.is_number() && n.get<double>() > static_cast<double>(limits.max_particles)) {
-      throw ConfigError(prefix + "particles.count", "is " + fmt(n.get<double>()) + "; this server allows at most " +
-                                                        std::to_string(limits.max_particles) + " particles per evaluation");
-    }
+  const EvaluationCost cost = evaluation_cost(canonical);
+  if (cost.run.particles > limits.max_particles) {
+    throw ConfigError(prefix + cost.run.particles_field,
+                      "gives " + std::to_string(cost.run.particles) + " particles" +
+                          (cost.run.particles_field == "particles.count" ? std::string() : " (computed from the geometry, as the setup will)") +
+                          "; this server allows at most " + std::to_string(limits.max_particles) + " particles per evaluation");
   }
   std::vector<std::pair<std::string, double>> caps;
   stage_caps(canonical, "", caps);
@@ -73,6 +110,7 @@ void check_evaluation_limits(const json& canonical, const RequestLimits& limits,
                       "the run may simulate up to " + fmt(total) + " s (sum of the stage caps); this server allows at most " +
                           fmt(limits.max_simulated_time_s) + " s of simulated time per evaluation");
   }
+  check_particle_steps(cost, limits, prefix);
 }
 
 }  // namespace regocal::http

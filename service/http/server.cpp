@@ -277,20 +277,28 @@ struct Server::Impl {
     res.set_content(svgs[name].get<std::string>(), "image/svg+xml");
   }
 
-  void cancel_job(const Request& r, httplib::Response& res) {
+  // DELETE of a job of any kind: a queued one is cancelled at once (200); a running one (202)
+  // stops at its next evaluation boundary, and a DEM run in flight at its next step (the workers'
+  // watcher raises its stop flag), so a simulation stops too.
+  void cancel_of_kind(const Request& r, httplib::Response& res, JobKind kind, const std::string& collection) {
     Query(r.http, {});
     const std::int64_t id = id_param(r);
     auto lease = connections->acquire();
-    job_of_kind(*lease, id, JobKind::calibration);
+    job_of_kind(*lease, id, kind);
     JobStore store(*lease);
     auto state = store.request_cancel(id);
     Job job = *store.get(id);
     if (*state == JobState::succeeded || *state == JobState::failed) {
-      throw HttpError(409, "id", "job " + std::to_string(id) + " has already " + to_string(*state) + "; only queued or running jobs can be cancelled");
+      const char* what = kind == JobKind::calibration ? "job" : kind == JobKind::simulation ? "simulation" : "diagnosis";
+      throw HttpError(409, "id", std::string(what) + " " + std::to_string(id) +
+                                     " has already " + to_string(*state) + "; only queued or running ones can be cancelled");
     }
-    // 202: a running job stops at its next evaluation boundary; 200: it is cancelled now.
-    send_json(res, *state == JobState::running ? 202 : 200, job_view(job, false, "jobs"));
+    json v = kind == JobKind::simulation ? simulation_view(job) : job_view(job, false, collection);
+    send_json(res, *state == JobState::running ? 202 : 200, v);
   }
+  void cancel_job(const Request& r, httplib::Response& res) { cancel_of_kind(r, res, JobKind::calibration, "jobs"); }
+  void cancel_simulation(const Request& r, httplib::Response& res) { cancel_of_kind(r, res, JobKind::simulation, "simulations"); }
+  void cancel_diagnosis(const Request& r, httplib::Response& res) { cancel_of_kind(r, res, JobKind::diagnosis, "diagnoses"); }
 
   void list_runs(const Request& r, httplib::Response& res) {
     const bool csv = wants_csv(r.http);
@@ -455,8 +463,10 @@ void Server::Impl::add_routes() {
   router.add("GET", "/v1/runs/{key}", false, bind(&Impl::get_run));
   router.add("POST", "/v1/simulations", true, bind(&Impl::submit_simulation));
   router.add("GET", "/v1/simulations/{id}", false, bind(&Impl::get_simulation));
+  router.add("DELETE", "/v1/simulations/{id}", true, bind(&Impl::cancel_simulation));
   router.add("POST", "/v1/diagnoses", true, bind(&Impl::submit_diagnosis));
   router.add("GET", "/v1/diagnoses/{id}", false, bind(&Impl::get_diagnosis));
+  router.add("DELETE", "/v1/diagnoses/{id}", true, bind(&Impl::cancel_diagnosis));
   router.add("GET", "/v1/simulants", false, bind(&Impl::list_simulants));
   router.add("POST", "/v1/simulants", true, bind(&Impl::add_simulant));
   router.add("GET", "/v1/simulants/{name}", false, bind(&Impl::get_simulant));
@@ -546,6 +556,9 @@ void Server::stop() {
   std::lock_guard<std::mutex> lock(s.stop_mutex);
   if (!s.started || s.stopped) return;
   s.stopped = true;
+  // Runs in flight first: they stop at their next step while the HTTP side winds down, so a
+  // SIGTERM ends within seconds even when a run has hours to go.
+  s.pool->request_stop();
   s.http.stop();  // no new connections; requests in flight finish
   if (s.http_thread.joinable()) s.http_thread.join();
   s.pool->stop();  // evaluations in flight finish; jobs stop at their next boundary

@@ -41,28 +41,44 @@ class SimulatingEvaluator final : public Evaluator {
 };
 
 // Outermost layer: what the job runner sees. Checks the boundary before every request (so a
-// cancel is honoured even when the rest would come from the cache) and counts hits and misses.
+// cancel is honoured even when the rest would come from the cache), hands the job's stop flag to
+// every run below (the engine checks it each step, the cache while it waits for another's run),
+// turns the engine's "cancelled" into JobInterrupted (so the loop does not take it for a failed
+// point), and counts hits and misses.
 class BoundaryEvaluator final : public Evaluator {
  public:
-  BoundaryEvaluator(Evaluator& cached, std::function<void()> boundary, Metrics& metrics)
-      : cached_(cached), boundary_(std::move(boundary)), metrics_(metrics) {}
+  BoundaryEvaluator(Evaluator& cached, std::function<void()> boundary, const std::atomic<bool>& stop, Metrics& metrics)
+      : cached_(cached), boundary_(std::move(boundary)), stop_(stop), metrics_(metrics) {}
 
   Evaluation evaluate(const json& config, const RunContext& context) override {
     boundary_();
-    Evaluation e = cached_.evaluate(config, context);
+    Evaluation e = interruptible([&](const RunContext& c) { return cached_.evaluate(config, c); }, context);
     metrics_.cache_lookup(e.cached);
     return e;
   }
   std::vector<Evaluation> evaluate_batch(const std::vector<json>& configs, const RunContext& context) override {
     boundary_();
-    auto es = cached_.evaluate_batch(configs, context);
+    auto es = interruptible([&](const RunContext& c) { return cached_.evaluate_batch(configs, c); }, context);
     for (const auto& e : es) metrics_.cache_lookup(e.cached);
     return es;
   }
 
  private:
+  template <class F>
+  auto interruptible(F run, const RunContext& context) -> decltype(run(context)) {
+    RunContext c = context;
+    c.cancel = &stop_;
+    try {
+      return run(c);
+    } catch (const SimulationError&) {
+      if (stop_.load()) boundary_();  // throws the JobInterrupted that says why
+      throw;
+    }
+  }
+
   Evaluator& cached_;
   std::function<void()> boundary_;
+  const std::atomic<bool>& stop_;
   Metrics& metrics_;
 };
 
@@ -82,7 +98,36 @@ WorkerPool::WorkerPool(WorkerPoolOptions options, Metrics& metrics, std::map<Job
 WorkerPool::~WorkerPool() { stop(); }
 
 void WorkerPool::start() {
+  for (int i = 0; i < options_.workers; ++i) slots_.push_back(std::make_unique<Slot>());
   for (int i = 0; i < options_.workers; ++i) threads_.emplace_back([this, i] { work(i); });
+  watcher_ = std::thread([this] { watch(); });
+}
+
+// Raises a running job's stop flag when its cancel was requested (by any process: the request is
+// in the database) or it passed its wall-clock limit. Its own connection: the workers' are busy.
+void WorkerPool::watch() {
+  std::unique_ptr<Database> db;
+  while (!stopping_.load()) {
+    try {
+      if (!db) db = std::make_unique<Database>(options_.db_path);
+      JobStore jobs(*db);
+      for (auto& slot : slots_) {
+        const std::int64_t id = slot->job.load();
+        if (id == 0 || slot->stop.load()) continue;
+        if (std::chrono::duration<double>(Clock::now() - slot->started).count() > options_.limits.max_wall_s) {
+          slot->raise(StopReason::wall_limit);
+          continue;
+        }
+        auto now = jobs.get(id);
+        if (now && now->id == slot->job.load() && (now->cancel_requested || now->state != JobState::running)) slot->raise(StopReason::cancelled);
+      }
+    } catch (const std::exception& e) {
+      std::cerr << "regocal serve: job watcher: " << e.what() << "\n";
+      db.reset();
+    }
+    std::unique_lock<std::mutex> lock(mutex_);
+    wake_.wait_for(lock, std::chrono::duration<double>(options_.watch_interval_s), [&] { return stopping_.load(); });
+  }
 }
 
 void WorkerPool::notify() {
@@ -93,13 +138,19 @@ void WorkerPool::notify() {
   wake_.notify_all();
 }
 
-void WorkerPool::stop() {
+void WorkerPool::request_stop() {
   stopping_.store(true);
+  for (auto& slot : slots_) slot->raise(StopReason::shutdown);
   wake_.notify_all();
+}
+
+void WorkerPool::stop() {
+  request_stop();
   for (auto& t : threads_) {
     if (t.joinable()) t.join();
   }
   threads_.clear();
+  if (watcher_.joinable()) watcher_.join();
 }
 
 void WorkerPool::work(int index) {
@@ -123,15 +174,28 @@ void WorkerPool::work(int index) {
         continue;
       }
       const std::int64_t id = job->id;
+      Slot& slot = *slots_[static_cast<std::size_t>(index)];
+      slot.reason.store(0);
+      slot.stop.store(stopping_.load());
+      slot.started = Clock::now();
+      slot.job.store(id);
+      struct SlotGuard {
+        Slot& s;
+        ~SlotGuard() { s.job.store(0); }
+      } slot_guard{slot};
       auto boundary = [&, id] {
         // Cancel first: a job cancelled during shutdown must end cancelled, not requeued.
         auto now = jobs.get(id);
         if (!now || now->cancel_requested || now->state != JobState::running) throw JobInterrupted(false, "cancelled");
+        if (slot.reason.load() == static_cast<int>(StopReason::wall_limit)) {
+          throw JobInterrupted(false, "stopped after the wall-clock limit of " + std::to_string(options_.limits.max_wall_s) +
+                                          " s per request (serve --max-wall-s)", true);
+        }
         if (stopping_.load()) throw JobInterrupted(true, "server shutting down");
       };
       SimulatingEvaluator simulating(engine, boundary, options_.limits, metrics_);
       CachedEvaluator cached(*db, simulating);
-      BoundaryEvaluator outer(cached, boundary, metrics_);
+      BoundaryEvaluator outer(cached, boundary, slot.stop, metrics_);
       JobContext context{outer, options_.threads_per_job, [&, id](const json& p) { jobs.update_progress(id, p); }};
       const JobKind kind = job_kind(job->spec);
       try {
@@ -139,7 +203,8 @@ void WorkerPool::work(int index) {
         if (!jobs.mark_succeeded(id, result)) jobs.mark_cancelled(id);  // cancelled meanwhile: say so
       } catch (const JobInterrupted& e) {
         // Shutdown: the job stays 'running'; the server requeues it after every worker stopped.
-        if (!e.shutdown()) jobs.mark_cancelled(id);
+        if (e.wall_limit()) jobs.mark_failed(id, e.what());
+        else if (!e.shutdown()) jobs.mark_cancelled(id);
       } catch (const ConfigError& e) {
         jobs.mark_failed(id, "invalid input: " + config_error_text(e));
       } catch (const SimulationError& e) {

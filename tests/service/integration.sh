@@ -209,6 +209,43 @@ done
 [[ $state == cancelled ]] || fail "job $lid ended $state after jobs cancel"
 ok "jobs list shows $lid running and $cid succeeded; jobs cancel $lid -> cancelled"
 
+# --- SIGTERM in the middle of a long DEM run: exit 0 within 5 s, the job requeued, the run not stored ---
+job 3 sigterm 0.9 100 >"$tmp/sigterm.json"  # one evaluation simulates 100 s: minutes of wall time
+"$REGOCAL" submit "$tmp/sigterm.json" --server "$url" >"$tmp/submit3.out" 2>>"$tmp/err.submit" || fail "submit sigterm job"
+sid=$(sed -n 's/^submitted job \([0-9]*\):.*/\1/p' "$tmp/submit3.out")
+for _ in $(seq 1 600); do
+  [[ $("$REGOCAL" jobs show "$sid" --server "$url" | jq -r .state) == running ]] && break
+  sleep 0.1
+done
+sleep 1  # into the first evaluation
+runs_before=$(stored_runs)
+t0=$(date +%s%3N)
+kill -TERM "$pid"
+if wait "$pid"; then status=0; else status=$?; fi
+took_ms=$(( $(date +%s%3N) - t0 ))
+[[ $status == 0 ]] || fail "SIGTERM mid-run: exit status $status"
+(( took_ms < 5000 )) || fail "SIGTERM mid-run took $took_ms ms to exit (limit 5 s)"
+[[ $(stored_runs) == "$runs_before" ]] || fail "the interrupted run was stored ($runs_before -> $(stored_runs))"
+start_server
+j=$("$REGOCAL" jobs show "$sid" --server "$url")
+[[ $(jq -r .state <<<"$j") =~ ^(queued|running)$ && $(jq .attempts <<<"$j") -ge 1 ]] || fail "job $sid after the SIGTERM restart: $j"
+for _ in $(seq 1 600); do
+  j=$("$REGOCAL" jobs show "$sid" --server "$url")
+  [[ $(jq -r .state <<<"$j") == running && $(jq .attempts <<<"$j") == 2 ]] && break
+  sleep 0.1
+done
+[[ $(jq .attempts <<<"$j") == 2 ]] || fail "job $sid was not run again after the restart: $j"
+t0=$(date +%s%3N)
+"$REGOCAL" jobs cancel "$sid" --server "$url" >/dev/null || fail "jobs cancel $sid"
+for _ in $(seq 1 100); do
+  state=$("$REGOCAL" jobs show "$sid" --server "$url" | jq -r .state)
+  [[ $state != running ]] && break
+  sleep 0.1
+done
+took2_ms=$(( $(date +%s%3N) - t0 ))
+[[ $state == cancelled ]] || fail "job $sid ended $state after a cancel mid-run"
+ok "SIGTERM mid-run: exit 0 after $took_ms ms, the run not stored, job $sid requeued and run again (attempt 2); cancelled mid-run in $took2_ms ms"
+
 kill -TERM "$pid"
 if wait "$pid"; then status=0; else status=$?; fi
 pid=""
