@@ -17,7 +17,7 @@ namespace {
 
 constexpr const char* kUsage =
     "serve --db FILE [--port N] [--bind ADDR] [--workers N] [--token-file F] [--threads-per-job N] "
-    "[--http-threads N] [--max-particles N] [--max-budget N] [--max-simulated-time-s T] [--max-particle-steps N] [--max-wall-s T] [--max-body-bytes N]  "
+    "[--http-threads N] [--max-particles N] [--max-budget N] [--max-simulated-time-s T] [--max-particle-steps N] [--max-wall-s T] [--max-body-bytes N] [--request-deadline-s T] [--max-connections-per-address N] [--host-name NAME]...  "
     "(token also from $REGOCAL_TOKEN)";
 
 double number_option(ArgParser& p, const std::string& name, double fallback, double lo, double hi) {
@@ -45,6 +45,9 @@ int serve(const Args& args) {
   o.limits.max_particles = p.integer_option("max-particles", static_cast<int>(o.limits.max_particles), 1, 2000000);
   o.limits.max_budget = p.integer_option("max-budget", o.limits.max_budget, 1, 100000);
   o.limits.max_simulated_time_s = number_option(p, "max-simulated-time-s", o.limits.max_simulated_time_s, 1e-6, 1e6);
+  o.request_deadline_s = number_option(p, "request-deadline-s", o.request_deadline_s, 0.1, 3600);
+  o.max_connections_per_address = p.integer_option("max-connections-per-address", o.max_connections_per_address, 1, 10000);
+  o.host_names = p.options("host-name");
   o.limits.max_particle_steps = number_option(p, "max-particle-steps", o.limits.max_particle_steps, 1.0, 1e18);
   o.limits.max_wall_s = number_option(p, "max-wall-s", o.limits.max_wall_s, 1.0, 1e7);
   o.limits.max_body_bytes = static_cast<std::size_t>(p.integer_option("max-body-bytes", static_cast<int>(o.limits.max_body_bytes), 1024, 1 << 30));

@@ -2,10 +2,13 @@
 
 #include <openssl/crypto.h>
 
+#include <algorithm>
 #include <iostream>
+#include <strings.h>
 
 #include "db/database.hpp"
 #include "engine/experiments/experiment.hpp"
+#include "service/http/connection_guard.hpp"
 #include "service/http/errors.hpp"
 
 namespace regocal::http {
@@ -18,6 +21,18 @@ std::string strip_field_prefix(const ConfigError& e) {
   const std::string prefix = "field '" + e.field() + "': ";
   if (!e.field().empty() && msg.rfind(prefix, 0) == 0) return msg.substr(prefix.size());
   return msg;
+}
+
+// "number 1e400 at byte 12 does not fit a double (|x| <= 1.8e308)": the literal is in the
+// library's message ("number overflow parsing '1e400'"); found again in the body for its offset.
+std::string number_overflow_message(const std::string& body, const std::string& what) {
+  const auto a = what.find('\'');
+  const auto b = a == std::string::npos ? a : what.find('\'', a + 1);
+  if (b == std::string::npos) return "a number in the body does not fit a double (|x| <= 1.8e308)";
+  const std::string literal = what.substr(a + 1, b - a - 1);
+  const auto at = body.find(literal);
+  return "number " + literal.substr(0, 40) + (at == std::string::npos ? std::string() : " at byte " + std::to_string(at)) +
+         " does not fit a double (|x| <= 1.8e308)";
 }
 
 }  // namespace
@@ -58,14 +73,35 @@ std::vector<RouteInfo> Router::routes() const {
 
 bool Router::authorised(const httplib::Request& req) const {
   if (token_.empty()) return true;
-  const std::string h = req.get_header_value("Authorization");
+  // The header as it was sent: httplib percent-decodes header values, which would let
+  // "Bearer %74oken" pass for "Bearer token". Outside GuardedServer (no raw bytes), refuse any '%'.
+  std::string h;
+  if (auto raw = GuardedServer::raw_header("Authorization")) {
+    h = *raw;
+  } else {
+    h = req.get_header_value("Authorization");
+    if (h.find('%') != std::string::npos) return false;
+  }
   const std::string scheme = "Bearer ";
   if (h.size() != scheme.size() + token_.size() || h.compare(0, scheme.size(), scheme) != 0) return false;
   // Constant time: the comparison must not reveal how many leading characters were right.
   return CRYPTO_memcmp(h.data() + scheme.size(), token_.data(), token_.size()) == 0;
 }
 
+bool Router::host_allowed(const httplib::Request& req) const {
+  if (hosts_.empty()) return true;
+  const std::string host = req.get_header_value("Host");
+  return std::any_of(hosts_.begin(), hosts_.end(), [&](const std::string& h) {
+    return h.size() == host.size() && strncasecmp(h.data(), host.data(), h.size()) == 0;
+  });
+}
+
 void Router::dispatch(const httplib::Request& req, httplib::Response& res) const {
+  if (!host_allowed(req)) {
+    send_error(res, 421, "Host", "this server answers only requests for its own address (Host " +
+                                     (hosts_.empty() ? std::string() : hosts_.front()) + " or a name given with serve --host-name)");
+    return;
+  }
   const Route* match = nullptr;
   std::smatch m;
   std::string allow;
@@ -126,6 +162,9 @@ json json_body(const httplib::Request& req) {
     return json::parse(req.body);
   } catch (const json::parse_error& e) {
     throw HttpError(400, "", "malformed JSON at byte " + std::to_string(e.byte));
+  } catch (const json::out_of_range& e) {
+    // A number too large for a double (1e400): say where, in our words, not the library's.
+    throw HttpError(400, "", number_overflow_message(req.body, e.what()));
   }
 }
 

@@ -32,6 +32,10 @@ class Router {
  public:
   // `token` empty: write routes are open (the server then only binds loopback addresses).
   explicit Router(std::string token) : token_(std::move(token)) {}
+  // Host header values ("127.0.0.1:8080", case-insensitive) the server answers; empty = any. A
+  // loopback server sets them, so that a page on another site reaching it through DNS rebinding
+  // (Host: attacker.example) is refused before any route runs.
+  void set_allowed_hosts(std::vector<std::string> hosts) { hosts_ = std::move(hosts); }
   void add(const std::string& method, const std::string& path, bool write, Handler handler);
   void dispatch(const httplib::Request& req, httplib::Response& res) const;
   std::vector<RouteInfo> routes() const;
@@ -44,8 +48,10 @@ class Router {
     Handler handler;
   };
   bool authorised(const httplib::Request& req) const;
+  bool host_allowed(const httplib::Request& req) const;
   std::vector<Route> routes_;
   std::string token_;
+  std::vector<std::string> hosts_;
 };
 
 // Writes {"error": {"status", "field", "message"}} with that status.
@@ -53,7 +59,7 @@ void send_error(httplib::Response& res, int status, const std::string& field, co
 void send_json(httplib::Response& res, int status, const json& body);
 
 // The request body as JSON: 415 unless Content-Type is application/json, 400 naming the byte
-// offset when it does not parse.
+// offset when it does not parse or a number does not fit a double (1e400).
 json json_body(const httplib::Request& req);
 
 // Query parameters checked against the names a route accepts (400 naming an unknown one). Parsed

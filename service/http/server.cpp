@@ -7,6 +7,8 @@
 #include <sstream>
 #include <thread>
 #include <unistd.h>
+#include <arpa/inet.h>
+#include <netinet/in.h>
 
 #include "db/database.hpp"
 #include "db/job_store.hpp"
@@ -15,6 +17,8 @@
 #include "db/simulant_store.hpp"
 #include "engine/core/version.hpp"
 #include "engine/experiments/experiment.hpp"
+#include "service/common/api_client.hpp"
+#include "service/http/connection_guard.hpp"
 #include "service/http/errors.hpp"
 #include "service/http/experiment_library.hpp"
 #include "service/http/jobs.hpp"
@@ -24,8 +28,18 @@
 
 namespace regocal::http {
 
-bool is_loopback_address(const std::string& a) {
-  return a == "localhost" || a == "::1" || a == "[::1]" || a.rfind("127.", 0) == 0;
+bool is_loopback_address(const std::string& address) {
+  if (address == "localhost") return true;
+  std::string a = address;
+  if (a.size() > 2 && a.front() == '[' && a.back() == ']') a = a.substr(1, a.size() - 2);
+  in_addr v4{};
+  if (inet_pton(AF_INET, a.c_str(), &v4) == 1) return (ntohl(v4.s_addr) >> 24) == 127;
+  in6_addr v6{};
+  if (inet_pton(AF_INET6, a.c_str(), &v6) == 1) {
+    if (IN6_IS_ADDR_LOOPBACK(&v6)) return true;
+    return IN6_IS_ADDR_V4MAPPED(&v6) && v6.s6_addr[12] == 127;
+  }
+  return false;
 }
 
 namespace {
@@ -133,13 +147,43 @@ struct Server::Impl {
   std::unique_ptr<ConnectionPool> connections;
   std::unique_ptr<WorkerPool> pool;
   Router router;
-  httplib::Server http;
+  GuardedServer http;
   std::thread http_thread;
   int port = -1;
   bool started = false, stopped = false;
   std::mutex stop_mutex;
 
-  explicit Impl(ServerOptions o) : options(std::move(o)), router(options.token) { add_routes(); }
+  explicit Impl(ServerOptions o)
+      : options(with_trimmed_token(std::move(o))),
+        router(options.token),
+        http(ConnectionLimits{options.request_deadline_s, options.max_connections_per_address}) {
+    add_routes();
+  }
+
+  // Whitespace is never part of a token; a token of only whitespace is a mistake, not "no token".
+  static ServerOptions with_trimmed_token(ServerOptions o) {
+    const std::string t = trim_token(o.token);
+    if (!o.token.empty() && t.empty()) throw ConfigError("token", "is only whitespace; give a token or none");
+    o.token = t;
+    return o;
+  }
+
+  // The Host values a loopback server answers: its address and localhost at its port, and the
+  // configured names with or without it.
+  std::vector<std::string> allowed_hosts() const {
+    std::string p(1, ':');
+    p += std::to_string(port);  // not ":" + ...: GCC 12 warns falsely (-Wrestrict) on that insert
+    std::vector<std::string> hosts;
+    std::string bound = options.bind_address;
+    if (bound.find(':') != std::string::npos && bound.front() != '[') bound = std::string("[").append(bound).append("]");  // IPv6
+    hosts.push_back(bound + p);
+    for (const std::string h : {"localhost", "127.0.0.1", "[::1]"}) hosts.push_back(h + p);
+    for (const auto& n : options.host_names) {
+      hosts.push_back(n);
+      hosts.push_back(n + p);
+    }
+    return hosts;
+  }
 
   void add_routes();
 
@@ -487,6 +531,8 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>(std::move(o
   o.workers = o.workers == 0 ? cores : std::min(o.workers, cores);
   if (o.threads_per_job <= 0) o.threads_per_job = std::max(1, cores / o.workers);
   if (o.http_threads < 1) o.http_threads = 1;
+  if (!(o.request_deadline_s > 0)) throw ConfigError("--request-deadline-s", "must be > 0 s");
+  if (o.max_connections_per_address < 1) throw ConfigError("--max-connections-per-address", "must be >= 1");
 }
 
 Server::~Server() { stop(); }
@@ -546,6 +592,7 @@ void Server::start() {
     s.port = h.bind_to_port(host, s.options.port) ? s.options.port : -1;
   }
   if (s.port <= 0) throw std::runtime_error("cannot listen on " + s.options.bind_address + ":" + std::to_string(s.options.port));
+  if (is_loopback_address(s.options.bind_address)) s.router.set_allowed_hosts(s.allowed_hosts());
   s.pool->start();
   s.http_thread = std::thread([&h] { h.listen_after_bind(); });
   s.started = true;

@@ -25,6 +25,13 @@ struct ServerOptions {
   int workers = 0;                      // job workers; 0 = the number of cores (never more)
   int threads_per_job = 0;              // engine threads per evaluation; 0 = cores / workers
   int http_threads = 8;                 // concurrent connections served
+  // Headers and body of one request must arrive within this (a client trickling a header line
+  // every few seconds is dropped); connections at once from one client address.
+  double request_deadline_s = 10.0;
+  int max_connections_per_address = 16;
+  // On a loopback address the Host header must name the bound address (127.0.0.1:PORT,
+  // localhost:PORT, [::1]:PORT) or one of these names (with or without :PORT).
+  std::vector<std::string> host_names;
   std::string token;                    // bearer token for write endpoints; empty = none (loopback only)
   RequestLimits limits;
   double idle_poll_s = 0.5;             // how often idle workers look at the queue
@@ -32,7 +39,8 @@ struct ServerOptions {
 
 class Server {
  public:
-  // Checks the options (ConfigError naming the option): a non-loopback bind_address needs a token.
+  // Checks the options (ConfigError naming the option): a non-loopback bind_address needs a token;
+  // the token is trimmed, and one that is only whitespace is refused.
   explicit Server(ServerOptions options);
   ~Server();  // stop()
   Server(const Server&) = delete;
@@ -52,7 +60,8 @@ class Server {
   std::unique_ptr<Impl> impl_;
 };
 
-// True for 127.0.0.0/8, ::1 and "localhost".
+// True for "localhost" and for addresses that parse (inet_pton, not a text prefix) as
+// 127.0.0.0/8, ::1 (also "[::1]") or ::ffff:127.x.y.z. "127.evil.example" is not one.
 bool is_loopback_address(const std::string& address);
 
 }  // namespace regocal::http

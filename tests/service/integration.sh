@@ -251,6 +251,12 @@ if wait "$pid"; then status=0; else status=$?; fi
 pid=""
 [[ $status == 0 ]] || fail "SIGTERM exit status $status"
 ok "SIGTERM: exit 0"
+# --- a blank token is no token: serving beyond loopback with one is refused (exit 3) ---
+if REGOCAL_TOKEN="   " "$REGOCAL" serve --db "$tmp/blank.db" --bind 0.0.0.0 --port 0 >/dev/null 2>"$tmp/blank.err"; then status=0; else status=$?; fi
+[[ $status == 3 ]] && grep -q "REGOCAL_TOKEN" "$tmp/blank.err" || fail "serve with a blank REGOCAL_TOKEN on 0.0.0.0: exit $status, $(cat "$tmp/blank.err")"
+if env -u REGOCAL_TOKEN "$REGOCAL" serve --db "$tmp/blank.db" --bind 127.evil.example --port 0 >/dev/null 2>"$tmp/bind.err"; then status=0; else status=$?; fi
+[[ $status == 3 ]] && grep -q "not a loopback address" "$tmp/bind.err" || fail "serve on 127.evil.example without a token: exit $status, $(cat "$tmp/bind.err")"
+ok "serve refuses a blank REGOCAL_TOKEN and a '127.' name that is not a loopback address"
 # --- regocal report: a JSON that is not a diagnosis result is refused (exit 3), naming the file ---
 echo '{"runs": []}' > "$tmp/not_a_diagnosis.json"
 if "$REGOCAL" report "$tmp/not_a_diagnosis.json" > /dev/null 2> "$tmp/report.err"; then status=0; else status=$?; fi
