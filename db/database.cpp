@@ -55,9 +55,10 @@ Database::Database(const std::string& path, const DatabaseOptions& options) : pa
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
       }
     }
-    // In WAL mode NORMAL keeps every commit atomic and survives a killed process; only an OS crash
-    // or power loss may drop the last commits (never corrupt the file).
-    exec("PRAGMA synchronous = NORMAL");
+    // FULL: every commit is on disk before it returns, so a finished evaluation survives power
+    // loss too (NORMAL survives a killed process only). Measured on this machine's ext4 disk: 2.4
+    // ms per commit against 0.6 ms for NORMAL (docs/service.md), nothing next to a DEM evaluation.
+    exec("PRAGMA synchronous = FULL");
     migrate();
   } catch (...) {
     sqlite3_close_v2(db_);

@@ -109,7 +109,21 @@ json run_calibration_job(const Job& job, JobContext& context) {
   // No cancel flag here: calibrate would hand it to the engine, which aborts the evaluation in
   // flight. The job's evaluator stops at the next evaluation boundary instead, so every finished
   // evaluation is kept in the cache.
+  // Progress from the start, not from the end of the first batch (which may be minutes away).
+  context.report({{"stage", "starting"},
+                  {"evaluations_done", 0},
+                  {"evaluations_budget", spec.budget},
+                  {"evaluations_cached", 0},
+                  {"evaluations_simulated", 0},
+                  {"evaluations_failed", 0},
+                  {"evaluations_in_flight", 0},
+                  {"best_misfit", nullptr},
+                  {"time_left_s", nullptr},
+                  {"attempt", job.attempts}});
   options.progress = [&](const CalibrationProgress& p) {
+    // Done means no time left, whatever the budget-based estimate says (a job that converged
+    // early has budget left over).
+    const json time_left = p.stage == "done" ? json(0.0) : p.seconds_left >= 0 ? json(p.seconds_left) : json(nullptr);
     context.report({{"stage", p.stage},
                     {"evaluations_done", p.evaluations},
                     {"evaluations_budget", p.budget},
@@ -118,7 +132,7 @@ json run_calibration_job(const Job& job, JobContext& context) {
                     {"evaluations_failed", p.failed},
                     {"evaluations_in_flight", p.in_flight},
                     {"best_misfit", finite_or_null(p.best_misfit)},
-                    {"time_left_s", p.seconds_left >= 0 ? json(p.seconds_left) : json(nullptr)},
+                    {"time_left_s", time_left},
                     {"attempt", job.attempts}});
   };
   CalibrationResult result = calibrate(spec, context.evaluator, options);

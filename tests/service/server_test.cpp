@@ -105,6 +105,9 @@ TEST_CASE("a job runs to a result and an identical resubmission is served from t
   CHECK(mu <= 0.9);
   CHECK(done["progress"]["evaluations_budget"] == 3);
   CHECK(done["progress"]["evaluations_done"] == simulated);
+  // Done: no time left, though the budget-based estimate would still see some.
+  CHECK(done["progress"]["stage"] == "done");
+  CHECK(done["progress"]["time_left_s"] == 0.0);
   CHECK(stored_runs(db) == static_cast<std::size_t>(simulated));
   // The plots the CLI would write beside result.json are served by name, not inlined in the job.
   CHECK_FALSE(result.contains("plot_svgs"));
@@ -442,4 +445,28 @@ TEST_CASE("a stopped server requeues its running job and the next one resumes it
   // Everything the first server finished came from the cache; each distinct run was simulated once.
   CHECK(cached == static_cast<int>(runs_before));
   CHECK(stored_runs(db) == static_cast<std::size_t>(simulated + cached));
+}
+
+TEST_CASE("job progress is there from the start and every commit is synchronous=FULL", "[service]") {
+  ScratchDir dir;
+  const std::string db = dir.file("store.db");
+  TestServer s(db);
+  // One evaluation simulates 100 s: minutes before the first batch ends.
+  auto r = s.post("/v1/jobs", tiny_job(3, "progress", 100.0, 0.9));
+  REQUIRE(r);
+  REQUIRE(r->status == 202);
+  const std::string url = json::parse(r->body)["url"];
+  json j = s.wait_until(url, [](const json& x) { return x["state"] == "running" && x["progress"].is_object(); }, 20.0);
+  INFO(j.dump());
+  CHECK(j["progress"]["evaluations_budget"] == 3);
+  CHECK(j["progress"]["evaluations_done"] == 0);
+  CHECK(j["progress"]["time_left_s"].is_null());  // unknown until an evaluation has finished
+  CHECK(stored_runs(db) == 0);                      // so it is there before the first evaluation ends
+  REQUIRE(s.del(url)->status == 202);
+  s.wait_for(url, {"cancelled"}, 10.0);
+
+  Database d(db);
+  Statement st(d, "PRAGMA synchronous");
+  st.step();
+  CHECK(st.int64(0) == 2);  // FULL
 }
