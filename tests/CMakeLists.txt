@@ -24,3 +24,9 @@ add_test(NAME "layering: every include follows the rooms (docs/architecture.md)"
 add_test(NAME "layering: the engine API is closed and db/, optimizer/ cannot reach engine internals"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_include_views.sh ${CMAKE_CXX_COMPILER} ${REGOCAL_INCLUDE_VIEWS}
                  "$<TARGET_PROPERTY:nlohmann_json::nlohmann_json,INTERFACE_INCLUDE_DIRECTORIES>" ${REGOCAL_ENGINE_API_HEADERS})
+
+# The web page of `regocal serve` in headless Chromium (skipped, exit 77, where chromium is absent).
+add_test(NAME "service: the web page in headless Chromium lists runs, shows a finished job's plots and refuses an action without the token"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/service/web_test.sh $<TARGET_FILE:regocal> ${CMAKE_BINARY_DIR}/web_test_output)
+set_tests_properties("service: the web page in headless Chromium lists runs, shows a finished job's plots and refuses an action without the token"
+                     PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)

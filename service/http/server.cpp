@@ -20,6 +20,7 @@
 #include "service/common/api_client.hpp"
 #include "service/http/connection_guard.hpp"
 #include "service/http/errors.hpp"
+#include "optimizer/diagnosis/diagnosis_markdown.hpp"
 #include "service/http/experiment_library.hpp"
 #include "service/http/jobs.hpp"
 #include "service/http/metrics.hpp"
@@ -41,6 +42,8 @@ bool is_loopback_address(const std::string& address) {
   }
   return false;
 }
+
+const std::map<std::string, std::string>& web_files();  // generated from service/web/ (web_files.cpp.in)
 
 namespace {
 
@@ -223,7 +226,7 @@ struct Server::Impl {
 
   // Pages of one job kind: the table holds every kind, so a page is filled from as many store
   // pages as needed (the cursor is the last id looked at).
-  void list_jobs(const Request& r, httplib::Response& res) {
+  void list_of_kind(const Request& r, httplib::Response& res, JobKind kind, const std::string& collection) {
     Query q(r.http, {"state", "simulant", "limit", "after"});
     JobQuery jq;
     if (auto s = q.text("state")) jq.state = parse_job_state(*s);
@@ -238,13 +241,55 @@ struct Server::Impl {
       jq.limit = limit - out.size();
       JobPage page = store.list(jq);
       for (const auto& j : page.jobs) {
-        if (job_kind(j.spec) == JobKind::calibration) out.push_back(job_view(j, false, "jobs"));
+        if (job_kind(j.spec) != kind) continue;
+        json v = job_view(j, false, collection);
+        if (kind == JobKind::diagnosis) v["name"] = j.spec["diagnosis"].contains("name") ? j.spec["diagnosis"]["name"] : json(nullptr);
+        out.push_back(v);
       }
       next = page.next;
       if (!page.next || out.size() >= limit) break;
       jq.before_id = page.next;
     }
-    send_json(res, 200, {{"jobs", out}, {"next", next ? json(std::to_string(*next)) : json(nullptr)}});
+    send_json(res, 200, {{collection, out}, {"next", next ? json(std::to_string(*next)) : json(nullptr)}});
+  }
+  void list_jobs(const Request& r, httplib::Response& res) { list_of_kind(r, res, JobKind::calibration, "jobs"); }
+  void list_diagnoses(const Request& r, httplib::Response& res) { list_of_kind(r, res, JobKind::diagnosis, "diagnoses"); }
+
+  // The report.md `regocal diagnose` writes, from the stored report (diagnosis_markdown).
+  void get_diagnosis_report(const Request& r, httplib::Response& res) {
+    Query(r.http, {});
+    auto lease = connections->acquire();
+    Job job = job_of_kind(*lease, id_param(r), JobKind::diagnosis);
+    if (job.state != JobState::succeeded || !job.result.is_object()) {
+      throw HttpError(404, "id", "diagnosis " + std::to_string(job.id) + " is " + to_string(job.state) + ": its report comes when it succeeds");
+    }
+    res.status = 200;
+    res.set_content(diagnosis_markdown(job.result), "text/markdown; charset=utf-8");
+  }
+
+  // The web page (service/web/, compiled in): GET / and its files. Same-origin only: the policy
+  // allows no inline script and no other site, and no other site may frame the page.
+  void web_file(const std::string& name, httplib::Response& res) {
+    const auto& files = web_files();
+    auto it = files.find(name);
+    if (it == files.end()) throw HttpError(404, "file", "no page file '" + name + "'");
+    const std::string ext = name.substr(name.rfind('.') + 1);
+    const char* type = ext == "html" ? "text/html; charset=utf-8" : ext == "js" ? "text/javascript; charset=utf-8"
+                     : ext == "css" ? "text/css; charset=utf-8" : "application/octet-stream";
+    res.set_header("Content-Security-Policy",
+                   "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' blob:; connect-src 'self'; frame-ancestors 'none'");
+    res.set_header("X-Content-Type-Options", "nosniff");
+    res.set_header("Cache-Control", "no-cache");
+    res.status = 200;
+    res.set_content(it->second, type);
+  }
+  void web_index(const Request& r, httplib::Response& res) {
+    Query(r.http, {});
+    web_file("index.html", res);
+  }
+  void web_asset(const Request& r, httplib::Response& res) {
+    Query(r.http, {});
+    web_file(r.path.at("file"), res);
   }
 
   Job job_of_kind(Database& db, std::int64_t id, JobKind kind) {
@@ -318,6 +363,9 @@ struct Server::Impl {
       throw HttpError(404, "name", "job " + std::to_string(job.id) + " has no plot '" + name + "'; it has: " + known);
     }
     res.status = 200;
+    // Opened on its own, an SVG is a document: it may style itself, nothing else.
+    res.set_header("Content-Security-Policy", "default-src 'none'; style-src 'unsafe-inline'");
+    res.set_header("X-Content-Type-Options", "nosniff");
     res.set_content(svgs[name].get<std::string>(), "image/svg+xml");
   }
 
@@ -495,6 +543,8 @@ void Server::Impl::add_routes() {
   };
   // Read routes are open; write routes need the token. A new resource (e.g. /v1/diagnoses) is one
   // line per operation here, a handler, and its entry in docs/openapi.json.
+  router.add("GET", "/", false, bind(&Impl::web_index));
+  router.add("GET", "/web/{file}", false, bind(&Impl::web_asset));
   router.add("GET", "/v1/health", false, bind(&Impl::health));
   router.add("GET", "/v1/version", false, bind(&Impl::version));
   router.add("GET", "/metrics", false, bind(&Impl::metrics_text));
@@ -509,6 +559,8 @@ void Server::Impl::add_routes() {
   router.add("GET", "/v1/simulations/{id}", false, bind(&Impl::get_simulation));
   router.add("DELETE", "/v1/simulations/{id}", true, bind(&Impl::cancel_simulation));
   router.add("POST", "/v1/diagnoses", true, bind(&Impl::submit_diagnosis));
+  router.add("GET", "/v1/diagnoses", false, bind(&Impl::list_diagnoses));
+  router.add("GET", "/v1/diagnoses/{id}/report.md", false, bind(&Impl::get_diagnosis_report));
   router.add("GET", "/v1/diagnoses/{id}", false, bind(&Impl::get_diagnosis));
   router.add("DELETE", "/v1/diagnoses/{id}", true, bind(&Impl::cancel_diagnosis));
   router.add("GET", "/v1/simulants", false, bind(&Impl::list_simulants));

@@ -2,6 +2,7 @@
 // the worker pool with the real engine behind the run cache.
 #include "db/database.hpp"
 #include "db/run_store.hpp"
+#include "optimizer/diagnosis/diagnosis_markdown.hpp"
 #include "service_test_support.hpp"
 
 using namespace regocal;
@@ -72,6 +73,19 @@ TEST_CASE("a diagnosis runs in the worker pool through the run cache and is read
   REQUIRE(jr);
   REQUIRE(jr->status == 202);
   require_error(s.get("/v1/diagnoses/" + std::to_string(json::parse(jr->body)["id"].get<long>())), 404, "id");
+
+  // The list holds the two diagnoses (newest first) and not the job; the report is the CLI's report.md.
+  json list = s.get_json("/v1/diagnoses");
+  REQUIRE(list["diagnoses"].size() == 2);
+  CHECK(list["diagnoses"][1]["id"] == sub["id"]);
+  CHECK(list["diagnoses"][1]["name"] == "tiny settle gap");
+  CHECK_FALSE(list["diagnoses"][1].contains("result"));
+  auto md = s.get(url + "/report.md");
+  REQUIRE(md);
+  CHECK(md->status == 200);
+  CHECK(md->get_header_value("Content-Type").rfind("text/markdown", 0) == 0);
+  CHECK(md->body == diagnosis_markdown(res));
+  require_error(s.get("/v1/diagnoses/999/report.md"), 404, "id");
 }
 
 TEST_CASE("diagnosis submissions are authorised and validated like jobs", "[service][diagnosis]") {

@@ -75,7 +75,7 @@ TEST_CASE("docs/openapi.json documents exactly the routes the server answers", "
   std::set<std::pair<std::string, std::string>> served;
   for (const auto& r : server.routes()) served.insert(r);
   CHECK(served == documented);
-  CHECK(served.size() == 19);
+  CHECK(served.size() == 23);
 }
 
 TEST_CASE("a job runs to a result and an identical resubmission is served from the cache", "[service]") {
@@ -469,4 +469,28 @@ TEST_CASE("job progress is there from the start and every commit is synchronous=
   Statement st(d, "PRAGMA synchronous");
   st.step();
   CHECK(st.int64(0) == 2);  // FULL
+}
+
+TEST_CASE("the web page and its files are served with a same-origin policy", "[service]") {
+  ScratchDir dir;
+  TestServer s(dir.file("store.db"));
+  auto page = s.get("/");
+  REQUIRE(page);
+  CHECK(page->status == 200);
+  CHECK(page->get_header_value("Content-Type").rfind("text/html", 0) == 0);
+  CHECK(page->body.find("/web/app.js") != std::string::npos);
+  const std::string csp = page->get_header_value("Content-Security-Policy");
+  CHECK(csp.find("script-src 'self'") != std::string::npos);
+  CHECK(csp.find("frame-ancestors 'none'") != std::string::npos);
+  auto js = s.get("/web/app.js");
+  REQUIRE(js);
+  CHECK(js->status == 200);
+  CHECK(js->get_header_value("Content-Type").rfind("text/javascript", 0) == 0);
+  // The token is kept in memory only: the page never writes it to storage or a cookie.
+  CHECK(js->body.find("localStorage.") == std::string::npos);
+  CHECK(js->body.find("sessionStorage.") == std::string::npos);
+  CHECK(js->body.find("document.cookie") == std::string::npos);
+  CHECK(s.get("/web/style.css")->status == 200);
+  require_error(s.get("/web/nope.js"), 404, "file");
+  require_error(s.get("/web/..%2Fserver.cpp"), 404, "");  // decoded to a second segment: no route
 }

@@ -1,0 +1,116 @@
+#!/usr/bin/env bash
+# The web page of `regocal serve` in headless Chromium: it lists jobs and past runs, opens a
+# finished job whose plots render (screenshot saved in OUT), and an action without the token is
+# refused by the server (the job keeps running).
+#
+# usage: tests/service/web_test.sh path/to/regocal [OUT]   (needs chromium and jq; exit 77 = skipped)
+set -euo pipefail
+
+REGOCAL=${1:-build/service/regocal}
+OUT=${2:-build/web_test}
+[[ -x "$REGOCAL" ]] || { echo "no regocal binary at '$REGOCAL'" >&2; exit 2; }
+CHROMIUM=$(command -v chromium || command -v chromium-browser || true)
+if [[ -z "$CHROMIUM" ]]; then
+  echo "SKIP: no chromium (Debian package 'chromium', installed by scripts/setup.sh where apt can install it)"
+  exit 77
+fi
+mkdir -p "$OUT"
+OUT=$(cd "$OUT" && pwd)
+tmp=$(mktemp -d)
+pid=""
+cleanup() {
+  if [[ -n "$pid" ]] && kill -0 "$pid" 2>/dev/null; then kill -KILL "$pid"; fi
+  rm -rf "$tmp"
+}
+trap cleanup EXIT
+fail() { echo "FAIL: $*" >&2; [[ -f "$tmp/err" ]] && cat "$tmp/err" >&2; exit 1; }
+ok() { echo "ok: $*"; }
+
+export REGOCAL_TOKEN=web-token
+"$REGOCAL" serve --db "$tmp/store.db" --port 0 --workers 1 --threads-per-job 1 >"$tmp/out" 2>"$tmp/err" &
+pid=$!
+for _ in $(seq 1 100); do [[ -s "$tmp/out" ]] && break; sleep 0.1; done
+url=$(head -n 1 "$tmp/out")
+[[ "$url" == http://127.0.0.1:* ]] || fail "server did not print its URL (got '$url')"
+
+# A tiny calibration (60 grains settling for T s per evaluation), submitted with the client.
+job() {
+  jq -n --argjson budget "$1" --argjson target "$2" --argjson t "$3" '{
+    name: "web settle", simulant: "web-test", budget: $budget, seed: 1,
+    experiments: {settle: {
+      experiment: "box_settle", seed: 1,
+      materials: {regolith: {density_kg_m3: 2500, youngs_modulus_Pa: 1e7, poisson_ratio: 0.25},
+                  steel: {density_kg_m3: 7950, youngs_modulus_Pa: 2e11, poisson_ratio: 0.3}},
+      pairs: {"regolith-regolith": {restitution: 0.5, sliding_friction: 0.5, rolling_friction: 0.1},
+              "regolith-steel": {restitution: 0.5, sliding_friction: 0.5, rolling_friction: 0.1}},
+      particles: {material: "regolith", count: 60,
+                  size_distribution: {kind: "uniform", min_radius_m: 0.0008, max_radius_m: 0.001}},
+      box: {size_m: [0.01, 0.01, 0.02], wall_material: "steel", fill_height_m: 0.02},
+      settle: {max_time_s: $t, kinetic_energy_per_particle_J: 1e-30},
+      output: {interval_s: 0.05}}},
+    parameters: [{name: "sliding_friction", unit: "1", bounds: [0.1, 0.9],
+                  keys: [{experiment: "settle", key: "pairs.regolith-regolith.sliding_friction"}]}],
+    targets: [{name: "packing", experiment: "settle", field: "packing_fraction", value: $target, sigma: 0.02, unit: "1"}]}'
+}
+job_id() { sed -n 's/^submitted job \([0-9]*\):.*/\1/p' "$1"; }
+job 4 0.5 0.1 >"$tmp/done.json"
+"$REGOCAL" submit "$tmp/done.json" --server "$url" --wait --out "$tmp/done" --poll-s 0.2 >"$tmp/s1" 2>>"$tmp/err" || fail "finished job"
+done_id=$(job_id "$tmp/s1")
+job 3 0.9 100 >"$tmp/long.json"  # one evaluation simulates 100 s: it runs while the page is looked at
+"$REGOCAL" submit "$tmp/long.json" --server "$url" >"$tmp/s2" 2>>"$tmp/err" || fail "long job"
+long_id=$(job_id "$tmp/s2")
+for _ in $(seq 1 300); do
+  [[ $("$REGOCAL" jobs show "$long_id" --server "$url" | jq -r .state) == running ]] && break
+  sleep 0.1
+done
+ok "server at $url: job $done_id succeeded, job $long_id running"
+
+# Headless Chromium: the DOM after the page's scripts ran (virtual time lets fetches and images finish).
+page() {  # page HASH FILE
+  timeout 60 "$CHROMIUM" --headless --no-sandbox --disable-gpu --disable-dev-shm-usage --user-data-dir="$tmp/profile" \
+    --virtual-time-budget=10000 --dump-dom "$url/$1" >"$2" 2>>"$tmp/chromium.log" || fail "chromium on $1: $(tail -5 "$tmp/chromium.log")"
+  grep -q 'data-ready="yes"' "$2" || fail "the page $1 did not finish: $(head -c 2000 "$2")"
+}
+
+page "#jobs" "$tmp/jobs.html"
+grep -q "data-job=\"$done_id\"" "$tmp/jobs.html" && grep -q "data-job=\"$long_id\"" "$tmp/jobs.html" || fail "jobs list: $(grep -o '<table id="jobs".*</table>' "$tmp/jobs.html" | head -c 2000)"
+grep -q 'state-succeeded">succeeded' "$tmp/jobs.html" && grep -q 'state-running">running' "$tmp/jobs.html" || fail "jobs list states"
+grep -q "data-cancel-job=\"$long_id\"" "$tmp/jobs.html" || fail "no cancel button for the running job"
+ok "jobs page lists job $done_id succeeded and job $long_id running with a cancel button"
+
+page "#runs" "$tmp/runs.html"
+stored=$("$REGOCAL" runs list --db "$tmp/store.db" --limit 10000 2>/dev/null | wc -l)
+listed=$(grep -o 'href="#run/[0-9a-f]*"' "$tmp/runs.html" | wc -l)
+[[ $listed -ge 1 && $listed -eq $stored ]] || fail "runs page lists $listed runs, the store holds $stored"
+key=$(grep -o 'href="#run/[0-9a-f]*"' "$tmp/runs.html" | head -1 | sed 's/.*#run\/\([0-9a-f]*\)"/\1/')
+page "#run/$key" "$tmp/run.html"
+grep -q '<h3>Inputs</h3>' "$tmp/run.html" && grep -q 'packing_fraction' "$tmp/run.html" || fail "run page $key"
+page "#runs?experiment=repose" "$tmp/runs_none.html"
+[[ $(grep -o 'href="#run/' "$tmp/runs_none.html" | wc -l) == 0 ]] || fail "search by experiment=repose listed box_settle runs"
+ok "runs page lists the $stored stored runs, opens one, and a search by experiment narrows them"
+
+page "#job/$done_id" "$tmp/job.html"
+for id in parameters targets misfit-history plots; do grep -q "id=\"$id\"" "$tmp/job.html" || fail "job page has no #$id"; done
+grep -q 'sliding_friction' "$tmp/job.html" || fail "job page: no parameter row"
+plots=$(grep -o 'data-plot="[^"]*"' "$tmp/job.html" | wc -l)
+rendered=$(grep -o 'data-rendered="yes"' "$tmp/job.html" | wc -l)
+[[ $plots -ge 2 && $rendered -eq $plots ]] || fail "job page: $rendered of $plots plots rendered: $(grep -o '<img[^>]*>' "$tmp/job.html")"
+timeout 60 "$CHROMIUM" --headless --no-sandbox --disable-gpu --disable-dev-shm-usage --user-data-dir="$tmp/profile" --hide-scrollbars \
+  --window-size=1280,2400 --virtual-time-budget=10000 --screenshot="$OUT/job_$done_id.png" "$url/#job/$done_id" >>"$tmp/chromium.log" 2>&1 \
+  || fail "screenshot"
+[[ -s "$OUT/job_$done_id.png" ]] || fail "no screenshot"
+ok "job page shows parameters, targets, misfit history, ridge report and $rendered rendered plots; screenshot $OUT/job_$done_id.png"
+
+# The cancel action with no token in the page's memory: it goes without one, the server refuses
+# it, and the page asks for the token.
+page "#job/$long_id/cancel" "$tmp/cancel.html"
+grep -q 'refused by the server: 401' "$tmp/cancel.html" && grep -q 'id="token-input"' "$tmp/cancel.html" \
+  || fail "cancel without a token: $(grep -o '<div id="notice".*</div>' "$tmp/cancel.html" | head -c 1000)"
+j=$("$REGOCAL" jobs show "$long_id" --server "$url")
+[[ $(jq -r .state <<<"$j") == running && $(jq -r .cancel_requested <<<"$j") == false ]] || fail "the job changed: $j"
+ok "cancel without a token refused (401), job $long_id still running"
+"$REGOCAL" jobs cancel "$long_id" --server "$url" >/dev/null
+kill -TERM "$pid"
+wait "$pid" || fail "server exit"
+pid=""
+echo "web: all passed"
