@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <iostream>
+#include <sstream>
 
 #include "db/cached_evaluator.hpp"
 #include "db/database.hpp"
@@ -188,8 +189,9 @@ void WorkerPool::work(int index) {
         auto now = jobs.get(id);
         if (!now || now->cancel_requested || now->state != JobState::running) throw JobInterrupted(false, "cancelled");
         if (slot.reason.load() == static_cast<int>(StopReason::wall_limit)) {
-          throw JobInterrupted(false, "stopped after the wall-clock limit of " + std::to_string(options_.limits.max_wall_s) +
-                                          " s per request (serve --max-wall-s)", true);
+          std::ostringstream limit;
+          limit << options_.limits.max_wall_s;
+          throw JobInterrupted(false, "stopped after the wall-clock limit of " + limit.str() + " s per request (serve --max-wall-s)", true);
         }
         if (stopping_.load()) throw JobInterrupted(true, "server shutting down");
       };

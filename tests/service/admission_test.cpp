@@ -115,3 +115,56 @@ TEST_CASE("a running simulation is cancelled at its next step and nothing is sto
   REQUIRE(again);
   CHECK(again->status == 200);
 }
+
+TEST_CASE("a run over the wall-clock limit fails naming the limit and a running diagnosis is cancelled", "[service][admission]") {
+  ScratchDir dir;
+  const std::string db = dir.file("store.db");
+  http::ServerOptions o;
+  o.db_path = db;
+  o.workers = 1;
+  o.threads_per_job = 1;
+  o.token = "test-token";
+  o.idle_poll_s = 0.05;
+  o.limits.max_wall_s = 1.0;
+  http::Server server(o);
+  server.start();
+  httplib::Client c("127.0.0.1", server.port());
+  httplib::Headers auth = {{"Authorization", "Bearer test-token"}};
+  json config = tiny_settle_config();
+  config["settle"]["max_time_s"] = 100.0;  // minutes of wall time
+  config["settle"]["kinetic_energy_per_particle_J"] = 1e-30;
+  auto r = c.Post("/v1/simulations", auth, config.dump(), "application/json");
+  REQUIRE(r);
+  REQUIRE(r->status == 202);
+  const std::string url = json::parse(r->body)["url"];
+  const auto t0 = std::chrono::steady_clock::now();
+  json j;
+  while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(10)) {
+    j = json::parse(c.Get(url)->body);
+    if (j["state"] != "queued" && j["state"] != "running") break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  INFO(j.dump());
+  CHECK(j["state"] == "failed");
+  CHECK(j["error"].get<std::string>().find("wall-clock limit of 1 s") != std::string::npos);
+  CHECK(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < 5.0);
+  CHECK(runs_in(db) == 0);
+  server.stop();
+
+  // A diagnosis is cancelled like a job: DELETE /v1/diagnoses/{id}.
+  TestServer s(dir.file("store2.db"));
+  json job = tiny_job(3, "test-simulant", 100.0, 0.9);
+  json diagnosis = {{"name", "long gap"}, {"job", job}, {"incumbent", {{"sliding_friction", 0.5}}}, {"seeds", 5},
+                    {"effects", {"rolling_resistance"}}, {"max_refits", 0}};
+  auto d = s.post("/v1/diagnoses", diagnosis);
+  REQUIRE(d);
+  INFO(d->body);
+  REQUIRE(d->status == 202);
+  const std::string durl = json::parse(d->body)["url"];
+  s.wait_until(durl, [](const json& x) { return x["state"] == "running"; }, 20.0);
+  auto del = s.del(durl);
+  REQUIRE(del);
+  CHECK(del->status == 202);
+  CHECK(s.wait_for(durl, {"cancelled", "failed", "succeeded"}, 10.0)["state"] == "cancelled");
+  require_error(s.del("/v1/diagnoses/999"), 404, "id");
+}
