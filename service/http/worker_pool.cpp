@@ -115,7 +115,7 @@ void WorkerPool::watch() {
       for (auto& slot : slots_) {
         const std::int64_t id = slot->job.load();
         if (id == 0 || slot->stop.load()) continue;
-        if (std::chrono::duration<double>(Clock::now() - slot->started).count() > options_.limits.max_wall_s) {
+        if (slot->seconds_running() > options_.limits.max_wall_s) {
           slot->raise(StopReason::wall_limit);
           continue;
         }
@@ -178,7 +178,7 @@ void WorkerPool::work(int index) {
       Slot& slot = *slots_[static_cast<std::size_t>(index)];
       slot.reason.store(0);
       slot.stop.store(stopping_.load());
-      slot.started = Clock::now();
+      slot.started.store(Clock::now().time_since_epoch().count());
       slot.job.store(id);
       struct SlotGuard {
         Slot& s;

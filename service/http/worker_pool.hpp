@@ -59,7 +59,13 @@ class WorkerPool {
     std::atomic<std::int64_t> job{0};         // the job the worker runs; 0 = idle
     std::atomic<bool> stop{false};            // the engine's cancel flag for this job's runs
     std::atomic<int> reason{0};               // StopReason
-    std::chrono::steady_clock::time_point started;
+    // When the job started (steady clock, ns): atomic, as the watcher reads it while the worker
+    // moves on to its next job.
+    std::atomic<std::chrono::steady_clock::rep> started{0};
+    double seconds_running() const {
+      const auto now = std::chrono::steady_clock::now().time_since_epoch().count();
+      return std::chrono::duration<double>(std::chrono::steady_clock::duration(now - started.load())).count();
+    }
     void raise(StopReason r) {
       int none = 0;
       reason.compare_exchange_strong(none, static_cast<int>(r));  // the first reason wins
