@@ -17,8 +17,9 @@ using Clock = std::chrono::steady_clock;
 // engine run for the metrics.
 class SimulatingEvaluator final : public Evaluator {
  public:
-  SimulatingEvaluator(Evaluator& engine, std::function<void()> boundary, const RequestLimits& limits, Metrics& metrics)
-      : engine_(engine), boundary_(std::move(boundary)), limits_(limits), metrics_(metrics) {}
+  SimulatingEvaluator(Evaluator& engine, std::function<void()> boundary, const RequestLimits& limits, Metrics& metrics,
+                      std::function<void()> finished)
+      : engine_(engine), boundary_(std::move(boundary)), limits_(limits), metrics_(metrics), finished_(std::move(finished)) {}
 
   Evaluation evaluate(const json& config, const RunContext& context) override {
     boundary_();
@@ -27,6 +28,7 @@ class SimulatingEvaluator final : public Evaluator {
     try {
       Evaluation e = engine_.evaluate(config, context);
       metrics_.dem_evaluation(std::chrono::duration<double>(Clock::now() - t0).count(), true);
+      finished_();
       return e;
     } catch (...) {
       metrics_.dem_evaluation(std::chrono::duration<double>(Clock::now() - t0).count(), false);
@@ -39,6 +41,37 @@ class SimulatingEvaluator final : public Evaluator {
   std::function<void()> boundary_;
   const RequestLimits& limits_;
   Metrics& metrics_;
+  std::function<void()> finished_;
+};
+
+// The job's progress as stored: the runner's last report plus `dem_runs_finished`, the DEM runs
+// this attempt has simulated, which ticks between the runner's reports (a calibration reports
+// when a batch starts and when it ends, and a batch can take hours).
+class ProgressSink {
+ public:
+  ProgressSink(JobStore& jobs, std::int64_t id) : jobs_(jobs), id_(id) {}
+  void report(const json& p) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    last_ = p;
+    write();
+  }
+  void run_finished() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++runs_;
+    if (last_.is_object()) write();
+  }
+
+ private:
+  void write() {
+    json p = last_;
+    p["dem_runs_finished"] = runs_;
+    jobs_.update_progress(id_, p);
+  }
+  JobStore& jobs_;
+  std::int64_t id_;
+  std::mutex mutex_;
+  json last_;
+  long runs_ = 0;
 };
 
 // Outermost layer: what the job runner sees. Checks the boundary before every request (so a
@@ -195,10 +228,11 @@ void WorkerPool::work(int index) {
         }
         if (stopping_.load()) throw JobInterrupted(true, "server shutting down");
       };
-      SimulatingEvaluator simulating(engine, boundary, options_.limits, metrics_);
+      ProgressSink progress(jobs, id);
+      SimulatingEvaluator simulating(engine, boundary, options_.limits, metrics_, [&] { progress.run_finished(); });
       CachedEvaluator cached(*db, simulating);
       BoundaryEvaluator outer(cached, boundary, slot.stop, metrics_);
-      JobContext context{outer, options_.threads_per_job, [&, id](const json& p) { jobs.update_progress(id, p); }};
+      JobContext context{outer, options_.threads_per_job, [&](const json& p) { progress.report(p); }};
       const JobKind kind = job_kind(job->spec);
       try {
         json result = runners_.at(kind)(*job, context);

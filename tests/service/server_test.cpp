@@ -465,6 +465,20 @@ TEST_CASE("job progress is there from the start and every commit is synchronous=
   REQUIRE(s.del(url)->status == 202);
   s.wait_for(url, {"cancelled"}, 10.0);
 
+  // Within a batch: each DEM run shows as it finishes (3 seeds of ~2 s each per evaluation),
+  // before the batch, and with it evaluations_done, ends.
+  json rep = tiny_job(3, "progress", 2.0, 0.9);
+  rep["experiments"]["settle"]["replicates"] = {{"count", 3}};
+  auto r2 = s.post("/v1/jobs", rep);
+  REQUIRE(r2);
+  REQUIRE(r2->status == 202);
+  const std::string url2 = json::parse(r2->body)["url"];
+  json k = s.wait_until(url2, [](const json& x) { return x["progress"].is_object() && x["progress"].value("dem_runs_finished", 0) >= 1; }, 60.0);
+  INFO(k.dump());
+  CHECK(k["progress"]["evaluations_done"] == 0);
+  REQUIRE(s.del(url2)->status == 202);
+  s.wait_for(url2, {"cancelled"}, 10.0);
+
   Database d(db);
   Statement st(d, "PRAGMA synchronous");
   st.step();
