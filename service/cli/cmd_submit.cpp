@@ -103,6 +103,11 @@ int submit_command(const Args& args) {
   if (wait && !out) throw UsageError("--wait needs --out DIR (where result.json and the plots go, as for calibrate)");
   if (out && !wait) throw UsageError("--out DIR applies with --wait");
 
+  if (json raw = load_json_file(job_file); raw.is_object() && (raw.contains("job") || raw.contains("job_file"))) {
+    // A diagnosis spec: its own route (POST /v1/diagnoses), not this command's yet.
+    throw UsageError(job_file + " is a diagnosis spec; submit sends calibration jobs (run it with `regocal diagnose`, or POST it to "
+                                "/v1/diagnoses with its job inline)");
+  }
   json job = inline_job_file(job_file);
   ApiClient api(server, read_token(token_file));
   json accepted = api.post("/v1/jobs", job);

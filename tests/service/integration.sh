@@ -11,6 +11,7 @@ set -euo pipefail
 REGOCAL=${1:-build/service/regocal}
 [[ -x "$REGOCAL" ]] || { echo "no regocal binary at '$REGOCAL'" >&2; exit 2; }
 REGOCAL="$(cd "$(dirname "$REGOCAL")" && pwd)/$(basename "$REGOCAL")"  # the client step runs from another folder
+ROOT_DIR="$(cd "$(dirname "$0")/../.." && pwd)"
 tmp=$(mktemp -d)
 pid=""
 cleanup() {
@@ -189,6 +190,9 @@ printf ' \n' >"$tmp/blank_token"
 if "$REGOCAL" jobs cancel "$cid" --server "$url" --token-file "$tmp/blank_token" >/dev/null 2>"$tmp/err.blank"; then fail "a blank token file was used"; fi
 grep -q "token file is empty" "$tmp/err.blank" || fail "blank token file: $(cat "$tmp/err.blank")"
 ok "client without a token: refused with the server's 401; a blank token file refused before sending"
+if "$REGOCAL" submit "$ROOT_DIR/configs/jobs/diagnose_lhs1_quick.json" --server "$url" >/dev/null 2>"$tmp/err.diag"; then status=0; else status=$?; fi
+[[ $status == 2 ]] && grep -q "is a diagnosis spec" "$tmp/err.diag" || fail "submit of a diagnosis spec: exit $status, $(cat "$tmp/err.diag")"
+ok "submit of a diagnosis spec refused with exit 2, naming it"
 # A long job submitted without --wait, listed, then cancelled with the client.
 job 30 client-cancel 0.9 0.3 >"$tmp/long.json"
 "$REGOCAL" submit "$tmp/long.json" --server "$url" >"$tmp/submit2.out" 2>>"$tmp/err.submit" || fail "submit long job"
@@ -264,7 +268,6 @@ if "$REGOCAL" report "$tmp/not_a_diagnosis.json" > /dev/null 2> "$tmp/report.err
   || fail "report of a non-diagnosis: exit $status, $(cat "$tmp/report.err")"
 ok "report refuses a non-diagnosis JSON with exit 3"
 # --- regocal diagnose --transfer-from: refused before any DEM run when it cannot be used (exit 2) ---
-ROOT_DIR="$(cd "$(dirname "$0")/../.." && pwd)"
 if "$REGOCAL" diagnose "$ROOT_DIR/configs/jobs/diagnose_lhs1_quick.json" --db "$tmp/t.db" --out "$tmp/t" --transfer-from "$tmp/not_a_diagnosis.json" \
   > /dev/null 2> "$tmp/transfer.err"; then status=0; else status=$?; fi
 [[ $status == 2 ]] && grep -q "the spec has no 'transfers'" "$tmp/transfer.err" || fail "transfer without transfers: exit $status, $(cat "$tmp/transfer.err")"
