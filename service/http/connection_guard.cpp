@@ -63,32 +63,22 @@ class DeadlineStream final : public httplib::Stream {
   const std::string& raw_headers() const { return raw_headers_; }
   bool timed_out() const { return timed_out_; }
 
-  bool is_readable() const override { return wait_for(sock_, POLLIN, read_timeout_ms_) > 0; }
+  bool is_readable() const override { return buffered() || wait_for(sock_, POLLIN, read_timeout_ms_) > 0; }
+  bool buffered() const { return pos_ < buf_.size(); }  // bytes of a pipelined next request
   bool is_writable() const override { return wait_for(sock_, POLLOUT, write_timeout_ms_) > 0; }
 
+  // httplib reads the header block one byte at a time: serve those reads from a buffer filled by
+  // one recv, as httplib's own SocketStream does, instead of a poll and a recv per byte.
   ssize_t read(char* ptr, size_t size) override {
-    // In slices of 100 ms: a stopping server (its listening socket closed) must not wait for a
-    // slow client's deadline before it can exit.
-    const auto quiet_until = Clock::now() + std::chrono::milliseconds(read_timeout_ms_);
-    while (true) {
-      if (server_socket_.load() == INVALID_SOCKET) return -1;
-      const auto now = Clock::now();
-      const auto until = std::min(deadline_, quiet_until);
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(until - now).count();
-      if (left <= 0) {  // past the request's deadline, or silent for the read timeout: the connection closes
-        timed_out_ = true;
-        return -1;
-      }
-      const int r = wait_for(sock_, POLLIN, static_cast<int>(std::min<long long>(left, 100)));
-      if (r < 0) return -1;
-      if (r > 0) break;
+    if (pos_ == buf_.size()) {
+      ssize_t n = fill();
+      if (n <= 0) return n;
     }
-    ssize_t n;
-    do {
-      n = ::recv(sock_, ptr, size, 0);
-    } while (n < 0 && errno == EINTR);
-    if (n > 0 && !headers_done_) keep_header_bytes(ptr, static_cast<size_t>(n));
-    return n;
+    const size_t n = std::min(size, buf_.size() - pos_);
+    std::memcpy(ptr, buf_.data() + pos_, n);
+    pos_ += n;
+    if (!headers_done_) keep_header_bytes(ptr, n);
+    return static_cast<ssize_t>(n);
   }
 
   ssize_t write(const char* ptr, size_t size) override {
@@ -121,6 +111,32 @@ class DeadlineStream final : public httplib::Stream {
   socket_t socket() const override { return sock_; }
 
  private:
+  // One recv into the buffer, waiting in slices of 100 ms: a stopping server (its listening socket
+  // closed) must not wait for a slow client's deadline before it can exit.
+  ssize_t fill() {
+    const auto quiet_until = Clock::now() + std::chrono::milliseconds(read_timeout_ms_);
+    while (true) {
+      if (server_socket_.load() == INVALID_SOCKET) return -1;
+      const auto until = std::min(deadline_, quiet_until);
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now()).count();
+      if (left <= 0) {  // past the request's deadline, or silent for the read timeout: the connection closes
+        timed_out_ = true;
+        return -1;
+      }
+      const int r = wait_for(sock_, POLLIN, static_cast<int>(std::min<long long>(left, 100)));
+      if (r < 0) return -1;
+      if (r > 0) break;
+    }
+    buf_.resize(4096);
+    ssize_t n;
+    do {
+      n = ::recv(sock_, buf_.data(), buf_.size(), 0);
+    } while (n < 0 && errno == EINTR);
+    buf_.resize(n > 0 ? static_cast<size_t>(n) : 0);
+    pos_ = 0;
+    return n;
+  }
+
   // Bytes up to the blank line that ends the headers (httplib reads them in small chunks; the
   // body's bytes after it are not kept). Capped: httplib refuses longer header blocks anyway.
   void keep_header_bytes(const char* p, size_t n) {
@@ -141,6 +157,8 @@ class DeadlineStream final : public httplib::Stream {
   std::string raw_headers_;
   bool headers_done_ = false;
   bool timed_out_ = false;
+  std::string buf_;  // received, not yet read by httplib
+  size_t pos_ = 0;
 };
 
 // A minimal answer for a connection refused before httplib sees it.
@@ -200,11 +218,13 @@ bool GuardedServer::process_and_close_socket(socket_t sock) {
     auto idle_until = Clock::now() + std::chrono::seconds(keep_alive_timeout_sec_);
     while (svr_sock_ != INVALID_SOCKET && count > 0) {
       // Keep-alive: wait for the next request in short slices, so a stopping server is noticed.
-      const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(idle_until - Clock::now()).count();
-      if (ms <= 0) break;
-      const int r = wait_for(sock, POLLIN, static_cast<int>(std::min<long long>(ms, 100)));
-      if (r < 0) break;
-      if (r == 0) continue;
+      if (!strm.buffered()) {
+        const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(idle_until - Clock::now()).count();
+        if (ms <= 0) break;
+        const int r = wait_for(sock, POLLIN, static_cast<int>(std::min<long long>(ms, 100)));
+        if (r < 0) break;
+        if (r == 0) continue;
+      }
       strm.start_request(Clock::now() + std::chrono::milliseconds(static_cast<long long>(limits_.request_deadline_s * 1000)));
       current_raw_headers = &strm.raw_headers();
       bool connection_closed = false;
