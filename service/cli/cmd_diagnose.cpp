@@ -10,6 +10,7 @@
 #include "optimizer/diagnosis/diagnosis_markdown.hpp"
 #include "optimizer/diagnosis/diagnosis_plots.hpp"
 #include "service/cli/command.hpp"
+#include "service/common/calibration_output.hpp"
 #include "service/common/cached_engine.hpp"
 #include "service/common/run_output.hpp"
 
@@ -41,12 +42,13 @@ int diagnose_command(const Args& args) {
     std::cerr << "[" << pr.stage << "] " << pr.message << " (" << pr.evaluations << " evaluations, " << pr.cached << " cached)\n";
   };
   DiagnosisReport report = diagnose(spec, cache.evaluator(), options);
-  json j = to_json(report);
-  j["plots"] = write_diagnosis_plots(report, a.out);
-  const std::string path = (std::filesystem::path(a.out) / "diagnosis.json").string();
-  write_json_file(path, j);
+  json plot_files = json::object();
+  const json written = write_diagnosis_plots(report, a.out);  // kept: items() refers into it
+  for (const auto& [name, file] : written.items()) {
+    plot_files[name] = std::filesystem::path(file.get<std::string>()).filename().string();
+  }
+  const std::string path = write_diagnosis_result(to_json(report), plot_files, a.out);
   const std::string md_path = (std::filesystem::path(a.out) / "report.md").string();
-  write_text_file(md_path, diagnosis_markdown(j));
   std::cout << "diagnosis '" << spec.name << "': chi2 " << report.gap_map.chi2 << " on " << report.gap_map.dof << " dof (p "
             << report.gap_map.p_value << "), selected " << report.selected.size() << " effect(s), unattributed fraction "
             << report.unattributed_fraction << "\n";

@@ -2,7 +2,9 @@
 // Submits a calibration job file to a running `regocal serve`, with every experiment's
 // config_file inlined exactly as `regocal calibrate` resolves it (the server reads no files of the
 // client). --wait follows the job with a progress line and, when it succeeds, leaves result.json
-// and the SVG plots in DIR, the files `regocal calibrate --out DIR` leaves.
+// and the SVG plots in DIR, the files `regocal calibrate --out DIR` leaves. A diagnosis spec
+// (configs/jobs/diagnose_*.json) goes the same way to /v1/diagnoses and leaves diagnosis.json,
+// report.md and its plots, as `regocal diagnose --out DIR` does.
 #include <algorithm>
 #include <cctype>
 #include <chrono>
@@ -31,11 +33,15 @@ std::string number_text(const json& v) {
   return buf;
 }
 
-// "eval 4/12 (1 cached), best misfit 3.2, est. time left 40 s [search]" from a job's progress.
+// "eval 4/12 (1 cached), best misfit 3.2, est. time left 40 s [search]" from a job's progress;
+// "[fit] ... (12 evaluations, 3 cached)" from a diagnosis's.
 std::string progress_line(const json& job) {
   const json& p = job.contains("progress") && job["progress"].is_object() ? job["progress"] : json::object();
   std::string line = "job " + std::to_string(job.value("id", 0)) + " " + job.value("state", std::string("?"));
-  if (p.contains("evaluations_done")) {
+  if (!p.contains("evaluations_budget") && p.contains("stage")) {  // a diagnosis: stages, no budget
+    line += ": [" + p.value("stage", std::string("?")) + "] " + p.value("message", std::string()) + " (" +
+            std::to_string(p.value("evaluations_done", 0)) + " evaluations, " + std::to_string(p.value("evaluations_cached", 0)) + " cached)";
+  } else if (p.contains("evaluations_done")) {
     line += ": eval " + std::to_string(p.value("evaluations_done", 0)) + "/" + std::to_string(p.value("evaluations_budget", 0)) + " (" +
             std::to_string(p.value("evaluations_cached", 0)) + " cached)";
     if (p.value("evaluations_in_flight", 0) > 0) line += ", " + std::to_string(p.value("evaluations_in_flight", 0)) + " runs in flight";
@@ -67,6 +73,16 @@ json follow(ApiClient& api, const std::string& url, double poll_s) {
   }
 }
 
+// Fetches a plot of a finished job into DIR. The name becomes a file: a plain file name only,
+// whatever the server says.
+void fetch_plot(ApiClient& api, const json& job, const std::string& n, const std::string& out) {
+  const bool plain = !n.empty() && n[0] != '.' && std::all_of(n.begin(), n.end(), [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
+  });
+  if (!plain) throw std::runtime_error("the server named a plot '" + n + "', which is not a plain file name; not written");
+  write_text_file(out + "/" + n, api.get_text(job.at("url").get<std::string>() + "/plots/" + n));
+}
+
 // result.json and the plots, through the writer `regocal calibrate` uses.
 std::string write_job_output(ApiClient& api, const json& job, const std::string& out) {
   ensure_directory(out);
@@ -74,17 +90,21 @@ std::string write_job_output(ApiClient& api, const json& job, const std::string&
   std::vector<std::string> plots;
   if (result.contains("plots")) {
     for (const auto& name : result["plots"]) {
-      const std::string n = name.get<std::string>();
-      // The name becomes a file in DIR: a plain file name only, whatever the server says.
-      const bool plain = !n.empty() && n[0] != '.' && std::all_of(n.begin(), n.end(), [](char c) {
-        return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
-      });
-      if (!plain) throw std::runtime_error("the server named a plot '" + n + "', which is not a plain file name; not written");
-      write_text_file(out + "/" + n, api.get_text(job.at("url").get<std::string>() + "/plots/" + n));
-      plots.push_back(n);
+      fetch_plot(api, job, name.get<std::string>(), out);
+      plots.push_back(name.get<std::string>());
     }
   }
   return write_calibration_result(result, plots, out);
+}
+
+// diagnosis.json, report.md and the plots, through the writer `regocal diagnose` uses.
+std::string write_diagnosis_output(ApiClient& api, const json& job, const std::string& out) {
+  ensure_directory(out);
+  json report = job.at("result");
+  json files = report.contains("plots") && report["plots"].is_object() ? report["plots"] : json::object();
+  for (const auto& [name, file] : files.items()) fetch_plot(api, job, file.get<std::string>(), out);
+  report.erase("plots");
+  return write_diagnosis_result(report, files, out);
 }
 
 int submit_command(const Args& args) {
@@ -103,14 +123,12 @@ int submit_command(const Args& args) {
   if (wait && !out) throw UsageError("--wait needs --out DIR (where result.json and the plots go, as for calibrate)");
   if (out && !wait) throw UsageError("--out DIR applies with --wait");
 
-  if (json raw = load_json_file(job_file); raw.is_object() && (raw.contains("job") || raw.contains("job_file"))) {
-    // A diagnosis spec: its own route (POST /v1/diagnoses), not this command's yet.
-    throw UsageError(job_file + " is a diagnosis spec; submit sends calibration jobs (run it with `regocal diagnose`, or POST it to "
-                                "/v1/diagnoses with its job inline)");
-  }
-  json job = inline_job_file(job_file);
+  // A diagnosis spec (it holds the job of its base model) goes to /v1/diagnoses, a job to /v1/jobs.
+  const json raw = load_json_file(job_file);
+  const bool diagnosis = raw.is_object() && (raw.contains("job") || raw.contains("job_file"));
+  json body = diagnosis ? inline_diagnosis_file(job_file) : inline_job_file(job_file);
   ApiClient api(server, read_token(token_file));
-  json accepted = api.post("/v1/jobs", job);
+  json accepted = api.post(diagnosis ? "/v1/diagnoses" : "/v1/jobs", body);
   const std::string url = accepted.at("url").get<std::string>();
   std::cout << "submitted job " << accepted.at("id").get<long>() << ": " << server << url << std::endl;
   if (!wait) return 0;
@@ -121,6 +139,10 @@ int submit_command(const Args& args) {
     std::cerr << "regocal submit: job " << accepted.at("id").get<long>() << " " << state
               << (done.contains("error") && done["error"].is_string() ? ": " + done["error"].get<std::string>() : std::string()) << "\n";
     return 1;
+  }
+  if (diagnosis) {
+    std::cout << "result: " << write_diagnosis_output(api, done, *out) << " (report: " << *out << "/report.md)\n";
+    return 0;
   }
   const json& r = done["result"];
   std::cout << "calibration '" << r.value("name", std::string()) << "': " << r.value("stop_reason", std::string()) << ", misfit "

@@ -1,6 +1,7 @@
 #include "service/http/jobs.hpp"
 
 #include <chrono>
+#include <filesystem>
 #include <cmath>
 
 #include "optimizer/calibration.hpp"
@@ -181,7 +182,19 @@ json run_diagnosis_job(const Job& job, JobContext& context) {
                     {"evaluations_simulated", p.evaluations - p.cached},
                     {"attempt", job.attempts}});
   };
-  return to_json(diagnose(spec, context.evaluator, options));
+  DiagnosisReport report = diagnose(spec, context.evaluator, options);
+  json out = to_json(report);
+  // As for calibrations: the plots `regocal diagnose` writes, kept with the job and served by
+  // GET /v1/diagnoses/{id}/plots/{file}; "plots" maps each plot's name to its file name.
+  json svgs = json::object();
+  json files = json::object();
+  for (auto& [file, svg] : render_diagnosis_plots(report)) {
+    files[std::filesystem::path(file).stem().string()] = file;
+    svgs[file] = std::move(svg);
+  }
+  out["plots"] = files;
+  out[kPlotSvgsKey] = std::move(svgs);
+  return out;
 }
 
 }  // namespace regocal::http

@@ -264,7 +264,9 @@ struct Server::Impl {
       throw HttpError(404, "id", "diagnosis " + std::to_string(job.id) + " is " + to_string(job.state) + ": its report comes when it succeeds");
     }
     res.status = 200;
-    res.set_content(diagnosis_markdown(job.result), "text/markdown; charset=utf-8");
+    json report = job.result;
+    report.erase(kPlotSvgsKey);
+    res.set_content(diagnosis_markdown(report), "text/markdown; charset=utf-8");
   }
 
   // The web page (service/web/, compiled in): GET / and its files. Same-origin only: the policy
@@ -338,6 +340,7 @@ struct Server::Impl {
     v["spec"] = job.spec["diagnosis"];
     v["transfer_from"] = job.spec.contains("transfer_from") ? job.spec["transfer_from"] : json(nullptr);
     v["result"] = job.result.is_object() ? job.result : json(nullptr);
+    if (v["result"].is_object()) v["result"].erase(kPlotSvgsKey);  // served one by one
     send_json(res, 200, v);
   }
 
@@ -347,20 +350,20 @@ struct Server::Impl {
     send_json(res, 200, job_view(job_of_kind(*lease, id_param(r), JobKind::calibration), true, "jobs"));
   }
 
-  // One SVG plot of a succeeded job, by the name its result lists under "plots".
-  void get_job_plot(const Request& r, httplib::Response& res) {
+  // One SVG plot of a succeeded job or diagnosis, by the file name its result lists under "plots".
+  void plot_of_kind(const Request& r, httplib::Response& res, JobKind kind) {
     Query(r.http, {});
     auto lease = connections->acquire();
-    Job job = job_of_kind(*lease, id_param(r), JobKind::calibration);
+    Job job = job_of_kind(*lease, id_param(r), kind);
     const std::string& name = r.path.at("name");
     if (!job.result.is_object() || !job.result.contains(kPlotSvgsKey)) {
-      throw HttpError(404, "id", "job " + std::to_string(job.id) + " has no plots (it is " + to_string(job.state) + ", or ran before the server kept them)");
+      throw HttpError(404, "id", std::string(kind == JobKind::calibration ? "job " : "diagnosis ") + std::to_string(job.id) + " has no plots (it is " + to_string(job.state) + ", or ran before the server kept them)");
     }
     const json& svgs = job.result[kPlotSvgsKey];
     if (!svgs.contains(name)) {
       std::string known;
       for (auto it = svgs.begin(); it != svgs.end(); ++it) known += (known.empty() ? "" : ", ") + it.key();
-      throw HttpError(404, "name", "job " + std::to_string(job.id) + " has no plot '" + name + "'; it has: " + known);
+      throw HttpError(404, "name", std::string(kind == JobKind::calibration ? "job " : "diagnosis ") + std::to_string(job.id) + " has no plot '" + name + "'; it has: " + known);
     }
     res.status = 200;
     // Opened on its own, an SVG is a document: it may style itself, nothing else.
@@ -368,6 +371,8 @@ struct Server::Impl {
     res.set_header("X-Content-Type-Options", "nosniff");
     res.set_content(svgs[name].get<std::string>(), "image/svg+xml");
   }
+  void get_job_plot(const Request& r, httplib::Response& res) { plot_of_kind(r, res, JobKind::calibration); }
+  void get_diagnosis_plot(const Request& r, httplib::Response& res) { plot_of_kind(r, res, JobKind::diagnosis); }
 
   // DELETE of a job of any kind: a queued one is cancelled at once (200); a running one (202)
   // stops at its next evaluation boundary, and a DEM run in flight at its next step (the workers'
@@ -561,6 +566,7 @@ void Server::Impl::add_routes() {
   router.add("POST", "/v1/diagnoses", true, bind(&Impl::submit_diagnosis));
   router.add("GET", "/v1/diagnoses", false, bind(&Impl::list_diagnoses));
   router.add("GET", "/v1/diagnoses/{id}/report.md", false, bind(&Impl::get_diagnosis_report));
+  router.add("GET", "/v1/diagnoses/{id}/plots/{name}", false, bind(&Impl::get_diagnosis_plot));
   router.add("GET", "/v1/diagnoses/{id}", false, bind(&Impl::get_diagnosis));
   router.add("DELETE", "/v1/diagnoses/{id}", true, bind(&Impl::cancel_diagnosis));
   router.add("GET", "/v1/simulants", false, bind(&Impl::list_simulants));

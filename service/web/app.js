@@ -301,8 +301,12 @@ async function diagnosisView(id, action) {
   if (d.state === "succeeded") {
     const r = await fetch(`/v1/diagnoses/${id}/report.md`);
     html += `<div class="report" id="report">${markdown(await r.text())}</div>`;
+    const files = Object.values((d.result && d.result.plots) || {});
+    html += `<h3>Plots</h3><div class="plots" id="plots">${files.map((f) =>
+      `<img alt="${esc(f)}" data-plot="${esc(f)}" src="/v1/diagnoses/${d.id}/plots/${encodeURIComponent(f)}">`).join("")}</div>`;
   }
   $("#view").innerHTML = html;
+  watchPlots();
   if ($("#cancel")) $("#cancel").addEventListener("click", () => act("DELETE", `/v1/diagnoses/${id}`, `cancel diagnosis ${id}`).then(route));
   return active(d.state);
 }

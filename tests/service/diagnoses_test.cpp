@@ -56,6 +56,17 @@ TEST_CASE("a diagnosis runs in the worker pool through the run cache and is read
   CHECK_FALSE(res["effects"][0]["accepted"].get<bool>());
   CHECK(res["evaluations"] == 15);
   CHECK(res["cached"] == 0);
+  // The plots `regocal diagnose` writes, served by file name and not inlined in the report.
+  CHECK_FALSE(res.contains("plot_svgs"));
+  REQUIRE(res["plots"].is_object());
+  CHECK(res["plots"]["residual_map"] == "residual_map.svg");
+  for (const auto& [name, file] : res["plots"].items()) {
+    auto plot = s.get(url + "/plots/" + file.get<std::string>());
+    REQUIRE(plot);
+    CHECK(plot->status == 200);
+    CHECK(plot->body.find("<svg") != std::string::npos);
+  }
+  require_error(s.get(url + "/plots/nope.svg"), 404, "name");
 
   // The same diagnosis again: every evaluation comes from the run cache.
   auto r2 = s.post("/v1/diagnoses", tiny_diagnosis());

@@ -190,9 +190,17 @@ printf ' \n' >"$tmp/blank_token"
 if "$REGOCAL" jobs cancel "$cid" --server "$url" --token-file "$tmp/blank_token" >/dev/null 2>"$tmp/err.blank"; then fail "a blank token file was used"; fi
 grep -q "token file is empty" "$tmp/err.blank" || fail "blank token file: $(cat "$tmp/err.blank")"
 ok "client without a token: refused with the server's 401; a blank token file refused before sending"
-if "$REGOCAL" submit "$ROOT_DIR/configs/jobs/diagnose_lhs1_quick.json" --server "$url" >/dev/null 2>"$tmp/err.diag"; then status=0; else status=$?; fi
-[[ $status == 2 ]] && grep -q "is a diagnosis spec" "$tmp/err.diag" || fail "submit of a diagnosis spec: exit $status, $(cat "$tmp/err.diag")"
-ok "submit of a diagnosis spec refused with exit 2, naming it"
+# A diagnosis spec whose job refers to the same config file: to /v1/diagnoses, followed, and its
+# diagnosis.json, report.md and plots written as `regocal diagnose --out DIR` writes them.
+jq -n --slurpfile job "$tmp/jobdir/job.json" '{name: "client gap", simulant: "client", job: ($job[0] | .budget = 4),
+  incumbent: {sliding_friction: 0.5}, seeds: 5, effects: ["rolling_resistance"], max_refits: 0}' >"$tmp/jobdir/diagnose.json"
+(cd / && "$REGOCAL" submit "$tmp/jobdir/diagnose.json" --server "$url" --wait --out "$tmp/diag_out" --poll-s 0.2) \
+  >"$tmp/submit_d.out" 2>>"$tmp/err.submit" || fail "submit --wait of a diagnosis: $(cat "$tmp/submit_d.out")"
+[[ -s "$tmp/diag_out/diagnosis.json" && -s "$tmp/diag_out/report.md" && -s "$tmp/diag_out/residual_map.svg" ]] \
+  || fail "diagnosis submit --wait left $(ls "$tmp/diag_out" | tr '\n' ' ')"
+[[ $(jq -r .plots.residual_map "$tmp/diag_out/diagnosis.json") == "$tmp/diag_out/residual_map.svg" ]] || fail "diagnosis.json plots: $(jq -c .plots "$tmp/diag_out/diagnosis.json")"
+grep -q "rolling_resistance" "$tmp/diag_out/report.md" || fail "report.md names no effect"
+ok "submit --wait of a diagnosis spec: diagnosis.json, report.md and $(jq '.plots | length' "$tmp/diag_out/diagnosis.json") plots written"
 # A long job submitted without --wait, listed, then cancelled with the client.
 job 30 client-cancel 0.9 0.3 >"$tmp/long.json"
 "$REGOCAL" submit "$tmp/long.json" --server "$url" >"$tmp/submit2.out" 2>>"$tmp/err.submit" || fail "submit long job"

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The web page of `regocal serve` in headless Chromium: it lists jobs and past runs, opens a
-# finished job whose plots render (screenshot saved in OUT), and an action without the token is
-# refused by the server (the job keeps running).
+# finished job whose plots render (screenshot saved in OUT) and a finished diagnosis whose report
+# renders, and an action without the token is refused by the server (the job keeps running).
 #
 # usage: tests/service/web_test.sh path/to/regocal [OUT]   (needs chromium and jq; exit 77 = skipped)
 set -euo pipefail
@@ -56,14 +56,19 @@ job_id() { sed -n 's/^submitted job \([0-9]*\):.*/\1/p' "$1"; }
 job 4 0.5 0.1 >"$tmp/done.json"
 "$REGOCAL" submit "$tmp/done.json" --server "$url" --wait --out "$tmp/done" --poll-s 0.2 >"$tmp/s1" 2>>"$tmp/err" || fail "finished job"
 done_id=$(job_id "$tmp/s1")
-job 3 0.9 100 >"$tmp/long.json"  # one evaluation simulates 100 s: it runs while the page is looked at
+# A finished diagnosis of the same job (one worker: before the long job takes it).
+jq -n --slurpfile job "$tmp/done.json" '{name: "web gap", simulant: "web-test", job: $job[0], incumbent: {sliding_friction: 0.5},
+  seeds: 5, effects: ["rolling_resistance"], max_refits: 0}' >"$tmp/diag.json"
+"$REGOCAL" submit "$tmp/diag.json" --server "$url" --wait --out "$tmp/diag" --poll-s 0.2 >"$tmp/s3" 2>>"$tmp/err" || fail "diagnosis"
+diag_id=$(job_id "$tmp/s3")
+job 30 0.9 100 >"$tmp/long.json"  # 30 evaluations simulating 100 s each: it runs while the pages are looked at
 "$REGOCAL" submit "$tmp/long.json" --server "$url" >"$tmp/s2" 2>>"$tmp/err" || fail "long job"
 long_id=$(job_id "$tmp/s2")
 for _ in $(seq 1 300); do
   [[ $("$REGOCAL" jobs show "$long_id" --server "$url" | jq -r .state) == running ]] && break
   sleep 0.1
 done
-ok "server at $url: job $done_id succeeded, job $long_id running"
+ok "server at $url: job $done_id and diagnosis $diag_id succeeded, job $long_id running"
 
 # Headless Chromium: the DOM after the page's scripts ran (virtual time lets fetches and images finish).
 page() {  # page HASH FILE
@@ -100,6 +105,17 @@ timeout 60 "$CHROMIUM" --headless --no-sandbox --disable-gpu --disable-dev-shm-u
   || fail "screenshot"
 [[ -s "$OUT/job_$done_id.png" ]] || fail "no screenshot"
 ok "job page shows parameters, targets, misfit history, ridge report and $rendered rendered plots; screenshot $OUT/job_$done_id.png"
+
+# A finished diagnosis: its report.md rendered, its plots drawn.
+page "#diagnosis/$diag_id" "$tmp/diagnosis.html"
+grep -q 'id="report"' "$tmp/diagnosis.html" && grep -q '<table>' "$tmp/diagnosis.html" && grep -q 'rolling_resistance' "$tmp/diagnosis.html" \
+  || fail "diagnosis page: $(head -c 2000 "$tmp/diagnosis.html")"
+dplots=$(grep -o 'data-plot="[^"]*"' "$tmp/diagnosis.html" | wc -l)
+drendered=$(grep -o 'data-rendered="yes"' "$tmp/diagnosis.html" | wc -l)
+[[ $dplots -ge 2 && $drendered -eq $dplots ]] || fail "diagnosis page: $drendered of $dplots plots rendered"
+page "#diagnoses" "$tmp/diagnoses.html"
+grep -q "href=\"#diagnosis/$diag_id\"" "$tmp/diagnoses.html" || fail "diagnoses list"
+ok "diagnosis $diag_id: listed, its report.md rendered with tables and $drendered plots drawn"
 
 # The cancel action with no token in the page's memory: it goes without one, the server refuses
 # it, and the page asks for the token.
