@@ -1,10 +1,12 @@
 #include "service/http/jobs.hpp"
 
 #include <chrono>
+#include <filesystem>
 #include <cmath>
 
 #include "optimizer/calibration.hpp"
 #include "optimizer/diagnosis/diagnosis.hpp"
+#include "service/common/calibration_output.hpp"
 
 namespace regocal::http {
 
@@ -108,7 +110,21 @@ json run_calibration_job(const Job& job, JobContext& context) {
   // No cancel flag here: calibrate would hand it to the engine, which aborts the evaluation in
   // flight. The job's evaluator stops at the next evaluation boundary instead, so every finished
   // evaluation is kept in the cache.
+  // Progress from the start, not from the end of the first batch (which may be minutes away).
+  context.report({{"stage", "starting"},
+                  {"evaluations_done", 0},
+                  {"evaluations_budget", spec.budget},
+                  {"evaluations_cached", 0},
+                  {"evaluations_simulated", 0},
+                  {"evaluations_failed", 0},
+                  {"evaluations_in_flight", 0},
+                  {"best_misfit", nullptr},
+                  {"time_left_s", nullptr},
+                  {"attempt", job.attempts}});
   options.progress = [&](const CalibrationProgress& p) {
+    // Done means no time left, whatever the budget-based estimate says (a job that converged
+    // early has budget left over).
+    const json time_left = p.stage == "done" ? json(0.0) : p.seconds_left >= 0 ? json(p.seconds_left) : json(nullptr);
     context.report({{"stage", p.stage},
                     {"evaluations_done", p.evaluations},
                     {"evaluations_budget", p.budget},
@@ -117,11 +133,23 @@ json run_calibration_job(const Job& job, JobContext& context) {
                     {"evaluations_failed", p.failed},
                     {"evaluations_in_flight", p.in_flight},
                     {"best_misfit", finite_or_null(p.best_misfit)},
-                    {"time_left_s", p.seconds_left >= 0 ? json(p.seconds_left) : json(nullptr)},
+                    {"time_left_s", time_left},
                     {"attempt", job.attempts}});
   };
   CalibrationResult result = calibrate(spec, context.evaluator, options);
-  return to_json(result);
+  json out = to_json(result);
+  // The SVG plots the CLI writes beside result.json, kept with the job (the plots need the
+  // surrogates, which the JSON result does not hold): served by GET /v1/jobs/{id}/plots/{name}
+  // and written out by `regocal submit --wait`.
+  json svgs = json::object();
+  json names = json::array();
+  for (auto& [name, svg] : render_calibration_plots(result, spec)) {
+    names.push_back(name);
+    svgs[name] = std::move(svg);
+  }
+  out["plots"] = names;
+  out[kPlotSvgsKey] = std::move(svgs);
+  return out;
 }
 
 json run_simulation_job(const Job& job, JobContext& context) {
@@ -154,7 +182,19 @@ json run_diagnosis_job(const Job& job, JobContext& context) {
                     {"evaluations_simulated", p.evaluations - p.cached},
                     {"attempt", job.attempts}});
   };
-  return to_json(diagnose(spec, context.evaluator, options));
+  DiagnosisReport report = diagnose(spec, context.evaluator, options);
+  json out = to_json(report);
+  // As for calibrations: the plots `regocal diagnose` writes, kept with the job and served by
+  // GET /v1/diagnoses/{id}/plots/{file}; "plots" maps each plot's name to its file name.
+  json svgs = json::object();
+  json files = json::object();
+  for (auto& [file, svg] : render_diagnosis_plots(report)) {
+    files[std::filesystem::path(file).stem().string()] = file;
+    svgs[file] = std::move(svg);
+  }
+  out["plots"] = files;
+  out[kPlotSvgsKey] = std::move(svgs);
+  return out;
 }
 
 }  // namespace regocal::http

@@ -30,15 +30,19 @@ json validate_simulation_config(const json& config, const RequestLimits& limits)
 // calibration checks (fields prefixed "job."), and its refit budget the server's budget limit.
 void validate_diagnosis_spec(const json& spec, const RequestLimits& limits);
 
-// Thrown at an evaluation boundary when the job must stop: cancelled by a client, or the server
-// is shutting down (then the job goes back to the queue instead of being cancelled).
+// Thrown at an evaluation boundary, or out of a run stopped mid-way, when the job must stop:
+// cancelled by a client, over its wall-clock limit (the job then fails), or the server is shutting
+// down (then the job goes back to the queue instead of being cancelled).
 class JobInterrupted : public std::runtime_error {
  public:
-  JobInterrupted(bool shutdown, const std::string& message) : std::runtime_error(message), shutdown_(shutdown) {}
+  JobInterrupted(bool shutdown, const std::string& message, bool wall_limit = false)
+      : std::runtime_error(message), shutdown_(shutdown), wall_limit_(wall_limit) {}
   bool shutdown() const { return shutdown_; }
+  bool wall_limit() const { return wall_limit_; }
 
  private:
   bool shutdown_;
+  bool wall_limit_;
 };
 
 // What a runner gets: an evaluator that goes through the run cache and stops at boundaries, the
@@ -52,7 +56,9 @@ struct JobContext {
 using JobRunner = std::function<json(const Job&, JobContext&)>;
 
 // Calibration: optimizer::calibrate; the result is to_json(CalibrationResult), the object the CLI
-// writes to result.json (without "plots", which are files the CLI writes beside it).
+// writes to result.json with "plots" (their names), plus the SVG texts under kPlotSvgsKey, which
+// the job views leave out (they are served one by one).
+inline constexpr const char* kPlotSvgsKey = "plot_svgs";
 json run_calibration_job(const Job& job, JobContext& context);
 // Simulation: {"key", "cached", "result"}.
 json run_simulation_job(const Job& job, JobContext& context);

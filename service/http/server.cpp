@@ -7,6 +7,8 @@
 #include <sstream>
 #include <thread>
 #include <unistd.h>
+#include <arpa/inet.h>
+#include <netinet/in.h>
 
 #include "db/database.hpp"
 #include "db/job_store.hpp"
@@ -15,7 +17,11 @@
 #include "db/simulant_store.hpp"
 #include "engine/core/version.hpp"
 #include "engine/experiments/experiment.hpp"
+#include "service/common/api_client.hpp"
+#include "service/http/connection_guard.hpp"
 #include "service/http/errors.hpp"
+#include "optimizer/diagnosis/diagnosis_markdown.hpp"
+#include "service/http/experiment_library.hpp"
 #include "service/http/jobs.hpp"
 #include "service/http/metrics.hpp"
 #include "service/http/router.hpp"
@@ -23,9 +29,21 @@
 
 namespace regocal::http {
 
-bool is_loopback_address(const std::string& a) {
-  return a == "localhost" || a == "::1" || a == "[::1]" || a.rfind("127.", 0) == 0;
+bool is_loopback_address(const std::string& address) {
+  if (address == "localhost") return true;
+  std::string a = address;
+  if (a.size() > 2 && a.front() == '[' && a.back() == ']') a = a.substr(1, a.size() - 2);
+  in_addr v4{};
+  if (inet_pton(AF_INET, a.c_str(), &v4) == 1) return (ntohl(v4.s_addr) >> 24) == 127;
+  in6_addr v6{};
+  if (inet_pton(AF_INET6, a.c_str(), &v6) == 1) {
+    if (IN6_IS_ADDR_LOOPBACK(&v6)) return true;
+    return IN6_IS_ADDR_V4MAPPED(&v6) && v6.s6_addr[12] == 127;
+  }
+  return false;
 }
+
+const std::map<std::string, std::string>& web_files();  // generated from service/web/ (web_files.cpp.in)
 
 namespace {
 
@@ -89,6 +107,8 @@ json job_view(const Job& job, bool full, const std::string& collection) {
   if (!full) {
     v.erase("spec");
     v.erase("result");
+  } else if (v["result"].is_object()) {
+    v["result"].erase(kPlotSvgsKey);  // served one by one: GET /v1/jobs/{id}/plots/{name}
   }
   return v;
 }
@@ -130,13 +150,43 @@ struct Server::Impl {
   std::unique_ptr<ConnectionPool> connections;
   std::unique_ptr<WorkerPool> pool;
   Router router;
-  httplib::Server http;
+  GuardedServer http;
   std::thread http_thread;
   int port = -1;
   bool started = false, stopped = false;
   std::mutex stop_mutex;
 
-  explicit Impl(ServerOptions o) : options(std::move(o)), router(options.token) { add_routes(); }
+  explicit Impl(ServerOptions o)
+      : options(with_trimmed_token(std::move(o))),
+        router(options.token),
+        http(ConnectionLimits{options.request_deadline_s, options.max_connections_per_address}) {
+    add_routes();
+  }
+
+  // Whitespace is never part of a token; a token of only whitespace is a mistake, not "no token".
+  static ServerOptions with_trimmed_token(ServerOptions o) {
+    const std::string t = trim_token(o.token);
+    if (!o.token.empty() && t.empty()) throw ConfigError("token", "is only whitespace; give a token or none");
+    o.token = t;
+    return o;
+  }
+
+  // The Host values a loopback server answers: its address and localhost at its port, and the
+  // configured names with or without it.
+  std::vector<std::string> allowed_hosts() const {
+    std::string p(1, ':');
+    p += std::to_string(port);  // not ":" + ...: GCC 12 warns falsely (-Wrestrict) on that insert
+    std::vector<std::string> hosts;
+    std::string bound = options.bind_address;
+    if (bound.find(':') != std::string::npos && bound.front() != '[') bound = std::string("[").append(bound).append("]");  // IPv6
+    hosts.push_back(bound + p);
+    for (const std::string h : {"localhost", "127.0.0.1", "[::1]"}) hosts.push_back(h + p);
+    for (const auto& n : options.host_names) {
+      hosts.push_back(n);
+      hosts.push_back(n + p);
+    }
+    return hosts;
+  }
 
   void add_routes();
 
@@ -152,7 +202,7 @@ struct Server::Impl {
     json names = json::array();
     for (const auto& e : experiments()) names.push_back(e.name);
     auto lease = connections->acquire();
-    send_json(res, 200, {{"api", "v1"}, {"engine_version", kEngineVersion}, {"schema_version", (*lease).schema_version()}, {"experiments", names}});
+    send_json(res, 200, {{"api", "v1"}, {"engine_version", kEngineVersion}, {"schema_version", (*lease).schema_version()}, {"experiments", names}, {"config_refs", shipped_experiment_names()}});
   }
 
   void metrics_text(const Request&, httplib::Response& res) {
@@ -163,7 +213,8 @@ struct Server::Impl {
 
   void submit_job(const Request& r, httplib::Response& res) {
     Query(r.http, {});
-    json body = json_body(r.http);
+    // Stored with the shipped configs it names inlined: the job stays what it ran if the library changes.
+    json body = resolve_config_refs(json_body(r.http));
     validate_calibration_spec(body, options.limits);
     auto lease = connections->acquire();
     std::int64_t id = JobStore(*lease).create(body);
@@ -175,7 +226,7 @@ struct Server::Impl {
 
   // Pages of one job kind: the table holds every kind, so a page is filled from as many store
   // pages as needed (the cursor is the last id looked at).
-  void list_jobs(const Request& r, httplib::Response& res) {
+  void list_of_kind(const Request& r, httplib::Response& res, JobKind kind, const std::string& collection) {
     Query q(r.http, {"state", "simulant", "limit", "after"});
     JobQuery jq;
     if (auto s = q.text("state")) jq.state = parse_job_state(*s);
@@ -190,13 +241,57 @@ struct Server::Impl {
       jq.limit = limit - out.size();
       JobPage page = store.list(jq);
       for (const auto& j : page.jobs) {
-        if (job_kind(j.spec) == JobKind::calibration) out.push_back(job_view(j, false, "jobs"));
+        if (job_kind(j.spec) != kind) continue;
+        json v = job_view(j, false, collection);
+        if (kind == JobKind::diagnosis) v["name"] = j.spec["diagnosis"].contains("name") ? j.spec["diagnosis"]["name"] : json(nullptr);
+        out.push_back(v);
       }
       next = page.next;
       if (!page.next || out.size() >= limit) break;
       jq.before_id = page.next;
     }
-    send_json(res, 200, {{"jobs", out}, {"next", next ? json(std::to_string(*next)) : json(nullptr)}});
+    send_json(res, 200, {{collection, out}, {"next", next ? json(std::to_string(*next)) : json(nullptr)}});
+  }
+  void list_jobs(const Request& r, httplib::Response& res) { list_of_kind(r, res, JobKind::calibration, "jobs"); }
+  void list_diagnoses(const Request& r, httplib::Response& res) { list_of_kind(r, res, JobKind::diagnosis, "diagnoses"); }
+
+  // The report.md `regocal diagnose` writes, from the stored report (diagnosis_markdown).
+  void get_diagnosis_report(const Request& r, httplib::Response& res) {
+    Query(r.http, {});
+    auto lease = connections->acquire();
+    Job job = job_of_kind(*lease, id_param(r), JobKind::diagnosis);
+    if (job.state != JobState::succeeded || !job.result.is_object()) {
+      throw HttpError(404, "id", "diagnosis " + std::to_string(job.id) + " is " + to_string(job.state) + ": its report comes when it succeeds");
+    }
+    res.status = 200;
+    json report = job.result;
+    report.erase(kPlotSvgsKey);
+    res.set_content(diagnosis_markdown(report), "text/markdown; charset=utf-8");
+  }
+
+  // The web page (service/web/, compiled in): GET / and its files. Same-origin only: the policy
+  // allows no inline script and no other site, and no other site may frame the page.
+  void web_file(const std::string& name, httplib::Response& res) {
+    const auto& files = web_files();
+    auto it = files.find(name);
+    if (it == files.end()) throw HttpError(404, "file", "no page file '" + name + "'");
+    const std::string ext = name.substr(name.rfind('.') + 1);
+    const char* type = ext == "html" ? "text/html; charset=utf-8" : ext == "js" ? "text/javascript; charset=utf-8"
+                     : ext == "css" ? "text/css; charset=utf-8" : "application/octet-stream";
+    res.set_header("Content-Security-Policy",
+                   "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' blob:; connect-src 'self'; frame-ancestors 'none'");
+    res.set_header("X-Content-Type-Options", "nosniff");
+    res.set_header("Cache-Control", "no-cache");
+    res.status = 200;
+    res.set_content(it->second, type);
+  }
+  void web_index(const Request& r, httplib::Response& res) {
+    Query(r.http, {});
+    web_file("index.html", res);
+  }
+  void web_asset(const Request& r, httplib::Response& res) {
+    Query(r.http, {});
+    web_file(r.path.at("file"), res);
   }
 
   Job job_of_kind(Database& db, std::int64_t id, JobKind kind) {
@@ -215,6 +310,7 @@ struct Server::Impl {
     Query q(r.http, {"transfer_from"});
     auto source_id = q.integer("transfer_from", 1, std::numeric_limits<long>::max());
     json body = json_body(r.http);
+    if (body.is_object() && body.contains("job")) body["job"] = resolve_config_refs(body["job"], "job.");
     validate_diagnosis_spec(body, options.limits);
     auto lease = connections->acquire();
     json spec = diagnosis_job_spec(body);
@@ -244,6 +340,7 @@ struct Server::Impl {
     v["spec"] = job.spec["diagnosis"];
     v["transfer_from"] = job.spec.contains("transfer_from") ? job.spec["transfer_from"] : json(nullptr);
     v["result"] = job.result.is_object() ? job.result : json(nullptr);
+    if (v["result"].is_object()) v["result"].erase(kPlotSvgsKey);  // served one by one
     send_json(res, 200, v);
   }
 
@@ -253,20 +350,52 @@ struct Server::Impl {
     send_json(res, 200, job_view(job_of_kind(*lease, id_param(r), JobKind::calibration), true, "jobs"));
   }
 
-  void cancel_job(const Request& r, httplib::Response& res) {
+  // One SVG plot of a succeeded job or diagnosis, by the file name its result lists under "plots".
+  void plot_of_kind(const Request& r, httplib::Response& res, JobKind kind) {
+    Query(r.http, {});
+    auto lease = connections->acquire();
+    Job job = job_of_kind(*lease, id_param(r), kind);
+    const std::string& name = r.path.at("name");
+    if (!job.result.is_object() || !job.result.contains(kPlotSvgsKey)) {
+      throw HttpError(404, "id", std::string(kind == JobKind::calibration ? "job " : "diagnosis ") + std::to_string(job.id) + " has no plots (it is " + to_string(job.state) + ", or ran before the server kept them)");
+    }
+    const json& svgs = job.result[kPlotSvgsKey];
+    if (!svgs.contains(name)) {
+      std::string known;
+      for (auto it = svgs.begin(); it != svgs.end(); ++it) known += (known.empty() ? "" : ", ") + it.key();
+      throw HttpError(404, "name", std::string(kind == JobKind::calibration ? "job " : "diagnosis ") + std::to_string(job.id) + " has no plot '" + name + "'; it has: " + known);
+    }
+    res.status = 200;
+    // Opened on its own, an SVG is a document: it may style itself, nothing else.
+    res.set_header("Content-Security-Policy", "default-src 'none'; style-src 'unsafe-inline'");
+    res.set_header("X-Content-Type-Options", "nosniff");
+    res.set_content(svgs[name].get<std::string>(), "image/svg+xml");
+  }
+  void get_job_plot(const Request& r, httplib::Response& res) { plot_of_kind(r, res, JobKind::calibration); }
+  void get_diagnosis_plot(const Request& r, httplib::Response& res) { plot_of_kind(r, res, JobKind::diagnosis); }
+
+  // DELETE of a job of any kind: a queued one is cancelled at once (200); a running one (202)
+  // stops at its next evaluation boundary, and a DEM run in flight at its next step (the workers'
+  // watcher raises its stop flag), so a simulation stops too.
+  void cancel_of_kind(const Request& r, httplib::Response& res, JobKind kind, const std::string& collection) {
     Query(r.http, {});
     const std::int64_t id = id_param(r);
     auto lease = connections->acquire();
-    job_of_kind(*lease, id, JobKind::calibration);
+    job_of_kind(*lease, id, kind);
     JobStore store(*lease);
     auto state = store.request_cancel(id);
     Job job = *store.get(id);
     if (*state == JobState::succeeded || *state == JobState::failed) {
-      throw HttpError(409, "id", "job " + std::to_string(id) + " has already " + to_string(*state) + "; only queued or running jobs can be cancelled");
+      const char* what = kind == JobKind::calibration ? "job" : kind == JobKind::simulation ? "simulation" : "diagnosis";
+      throw HttpError(409, "id", std::string(what) + " " + std::to_string(id) +
+                                     " has already " + to_string(*state) + "; only queued or running ones can be cancelled");
     }
-    // 202: a running job stops at its next evaluation boundary; 200: it is cancelled now.
-    send_json(res, *state == JobState::running ? 202 : 200, job_view(job, false, "jobs"));
+    json v = kind == JobKind::simulation ? simulation_view(job) : job_view(job, false, collection);
+    send_json(res, *state == JobState::running ? 202 : 200, v);
   }
+  void cancel_job(const Request& r, httplib::Response& res) { cancel_of_kind(r, res, JobKind::calibration, "jobs"); }
+  void cancel_simulation(const Request& r, httplib::Response& res) { cancel_of_kind(r, res, JobKind::simulation, "simulations"); }
+  void cancel_diagnosis(const Request& r, httplib::Response& res) { cancel_of_kind(r, res, JobKind::diagnosis, "diagnoses"); }
 
   void list_runs(const Request& r, httplib::Response& res) {
     const bool csv = wants_csv(r.http);
@@ -419,6 +548,8 @@ void Server::Impl::add_routes() {
   };
   // Read routes are open; write routes need the token. A new resource (e.g. /v1/diagnoses) is one
   // line per operation here, a handler, and its entry in docs/openapi.json.
+  router.add("GET", "/", false, bind(&Impl::web_index));
+  router.add("GET", "/web/{file}", false, bind(&Impl::web_asset));
   router.add("GET", "/v1/health", false, bind(&Impl::health));
   router.add("GET", "/v1/version", false, bind(&Impl::version));
   router.add("GET", "/metrics", false, bind(&Impl::metrics_text));
@@ -426,12 +557,18 @@ void Server::Impl::add_routes() {
   router.add("GET", "/v1/jobs", false, bind(&Impl::list_jobs));
   router.add("GET", "/v1/jobs/{id}", false, bind(&Impl::get_job));
   router.add("DELETE", "/v1/jobs/{id}", true, bind(&Impl::cancel_job));
+  router.add("GET", "/v1/jobs/{id}/plots/{name}", false, bind(&Impl::get_job_plot));
   router.add("GET", "/v1/runs", false, bind(&Impl::list_runs));
   router.add("GET", "/v1/runs/{key}", false, bind(&Impl::get_run));
   router.add("POST", "/v1/simulations", true, bind(&Impl::submit_simulation));
   router.add("GET", "/v1/simulations/{id}", false, bind(&Impl::get_simulation));
+  router.add("DELETE", "/v1/simulations/{id}", true, bind(&Impl::cancel_simulation));
   router.add("POST", "/v1/diagnoses", true, bind(&Impl::submit_diagnosis));
+  router.add("GET", "/v1/diagnoses", false, bind(&Impl::list_diagnoses));
+  router.add("GET", "/v1/diagnoses/{id}/report.md", false, bind(&Impl::get_diagnosis_report));
+  router.add("GET", "/v1/diagnoses/{id}/plots/{name}", false, bind(&Impl::get_diagnosis_plot));
   router.add("GET", "/v1/diagnoses/{id}", false, bind(&Impl::get_diagnosis));
+  router.add("DELETE", "/v1/diagnoses/{id}", true, bind(&Impl::cancel_diagnosis));
   router.add("GET", "/v1/simulants", false, bind(&Impl::list_simulants));
   router.add("POST", "/v1/simulants", true, bind(&Impl::add_simulant));
   router.add("GET", "/v1/simulants/{name}", false, bind(&Impl::get_simulant));
@@ -452,6 +589,8 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>(std::move(o
   o.workers = o.workers == 0 ? cores : std::min(o.workers, cores);
   if (o.threads_per_job <= 0) o.threads_per_job = std::max(1, cores / o.workers);
   if (o.http_threads < 1) o.http_threads = 1;
+  if (!(o.request_deadline_s > 0)) throw ConfigError("--request-deadline-s", "must be > 0 s");
+  if (o.max_connections_per_address < 1) throw ConfigError("--max-connections-per-address", "must be >= 1");
 }
 
 Server::~Server() { stop(); }
@@ -511,6 +650,7 @@ void Server::start() {
     s.port = h.bind_to_port(host, s.options.port) ? s.options.port : -1;
   }
   if (s.port <= 0) throw std::runtime_error("cannot listen on " + s.options.bind_address + ":" + std::to_string(s.options.port));
+  if (is_loopback_address(s.options.bind_address)) s.router.set_allowed_hosts(s.allowed_hosts());
   s.pool->start();
   s.http_thread = std::thread([&h] { h.listen_after_bind(); });
   s.started = true;
@@ -521,6 +661,9 @@ void Server::stop() {
   std::lock_guard<std::mutex> lock(s.stop_mutex);
   if (!s.started || s.stopped) return;
   s.stopped = true;
+  // Runs in flight first: they stop at their next step while the HTTP side winds down, so a
+  // SIGTERM ends within seconds even when a run has hours to go.
+  s.pool->request_stop();
   s.http.stop();  // no new connections; requests in flight finish
   if (s.http_thread.joinable()) s.http_thread.join();
   s.pool->stop();  // evaluations in flight finish; jobs stop at their next boundary

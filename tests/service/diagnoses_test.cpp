@@ -2,6 +2,7 @@
 // the worker pool with the real engine behind the run cache.
 #include "db/database.hpp"
 #include "db/run_store.hpp"
+#include "optimizer/diagnosis/diagnosis_markdown.hpp"
 #include "service_test_support.hpp"
 
 using namespace regocal;
@@ -55,6 +56,17 @@ TEST_CASE("a diagnosis runs in the worker pool through the run cache and is read
   CHECK_FALSE(res["effects"][0]["accepted"].get<bool>());
   CHECK(res["evaluations"] == 15);
   CHECK(res["cached"] == 0);
+  // The plots `regocal diagnose` writes, served by file name and not inlined in the report.
+  CHECK_FALSE(res.contains("plot_svgs"));
+  REQUIRE(res["plots"].is_object());
+  CHECK(res["plots"]["residual_map"] == "residual_map.svg");
+  for (const auto& [name, file] : res["plots"].items()) {
+    auto plot = s.get(url + "/plots/" + file.get<std::string>());
+    REQUIRE(plot);
+    CHECK(plot->status == 200);
+    CHECK(plot->body.find("<svg") != std::string::npos);
+  }
+  require_error(s.get(url + "/plots/nope.svg"), 404, "name");
 
   // The same diagnosis again: every evaluation comes from the run cache.
   auto r2 = s.post("/v1/diagnoses", tiny_diagnosis());
@@ -72,6 +84,19 @@ TEST_CASE("a diagnosis runs in the worker pool through the run cache and is read
   REQUIRE(jr);
   REQUIRE(jr->status == 202);
   require_error(s.get("/v1/diagnoses/" + std::to_string(json::parse(jr->body)["id"].get<long>())), 404, "id");
+
+  // The list holds the two diagnoses (newest first) and not the job; the report is the CLI's report.md.
+  json list = s.get_json("/v1/diagnoses");
+  REQUIRE(list["diagnoses"].size() == 2);
+  CHECK(list["diagnoses"][1]["id"] == sub["id"]);
+  CHECK(list["diagnoses"][1]["name"] == "tiny settle gap");
+  CHECK_FALSE(list["diagnoses"][1].contains("result"));
+  auto md = s.get(url + "/report.md");
+  REQUIRE(md);
+  CHECK(md->status == 200);
+  CHECK(md->get_header_value("Content-Type").rfind("text/markdown", 0) == 0);
+  CHECK(md->body == diagnosis_markdown(res));
+  require_error(s.get("/v1/diagnoses/999/report.md"), 404, "id");
 }
 
 TEST_CASE("diagnosis submissions are authorised and validated like jobs", "[service][diagnosis]") {

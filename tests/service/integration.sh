@@ -1,13 +1,17 @@
 #!/usr/bin/env bash
 # End-to-end check of `regocal serve` with curl: submit, poll, result; an identical resubmission
 # served from the cache; cancel; bad requests; SIGKILL mid-job, restart on the same database, the
-# job finishes and no evaluation is repeated; SIGTERM exits 0.
+# job finishes and no evaluation is repeated; the client (`regocal submit`, `regocal jobs`, no
+# curl): a job file with a config_file reference submitted and followed to result.json and its
+# plots, listed, shown and cancelled; SIGTERM exits 0.
 #
 # usage: tests/service/integration.sh [path/to/regocal]     (needs curl and jq)
 set -euo pipefail
 
 REGOCAL=${1:-build/service/regocal}
 [[ -x "$REGOCAL" ]] || { echo "no regocal binary at '$REGOCAL'" >&2; exit 2; }
+REGOCAL="$(cd "$(dirname "$REGOCAL")" && pwd)/$(basename "$REGOCAL")"  # the client step runs from another folder
+ROOT_DIR="$(cd "$(dirname "$0")/../.." && pwd)"
 tmp=$(mktemp -d)
 pid=""
 cleanup() {
@@ -160,11 +164,111 @@ ok "resumed after SIGKILL: $cached evaluations from before the kill served cache
 
 # --- metrics and SIGTERM ---
 get /metrics | grep -q '^regocal_jobs{state="succeeded"} 3$' || fail "metrics after restart: $(get /metrics | head -5)"
+
+# --- the client (no curl): a job file with a config_file reference, submitted as it is ---
+mkdir -p "$tmp/jobdir/experiments"
+job 3 client 0.5 0.12 | jq '.experiments.settle' >"$tmp/jobdir/experiments/settle.json"
+job 3 client 0.5 0.12 | jq '.experiments.settle = {config_file: "experiments/settle.json"}' >"$tmp/jobdir/job.json"
+printf '  %s\n' "$REGOCAL_TOKEN" >"$tmp/token"  # padded and with a newline: trimmed
+# From another folder: the reference resolves against the job file, as `regocal calibrate` resolves it.
+(cd / && env -u REGOCAL_TOKEN "$REGOCAL" submit "$tmp/jobdir/job.json" --server "$url" --token-file "$tmp/token" --wait --out "$tmp/client_out" --poll-s 0.2) \
+  >"$tmp/submit.out" 2>"$tmp/err.submit" || fail "submit --wait: $(cat "$tmp/submit.out")"
+cid=$(sed -n 's/^submitted job \([0-9]*\):.*/\1/p' "$tmp/submit.out")
+[[ -n "$cid" ]] || fail "submit printed no job id: $(cat "$tmp/submit.out")"
+grep -q 'eval [0-9]*/3' "$tmp/err.submit" || fail "submit --wait showed no progress line: $(cat "$tmp/err.submit")"
+[[ -s "$tmp/client_out/result.json" && -s "$tmp/client_out/misfit.svg" && -s "$tmp/client_out/targets.svg" ]] \
+  || fail "submit --wait left $(ls "$tmp/client_out" | tr '\n' ' ')"
+jq -e '.plots | index("misfit.svg")' "$tmp/client_out/result.json" >/dev/null || fail "result.json lists no plots"
+grep -q '<svg' "$tmp/client_out/misfit.svg" || fail "misfit.svg is not an SVG"
+"$REGOCAL" jobs show "$cid" --server "$url" >"$tmp/show.json" 2>>"$tmp/err.submit" || fail "jobs show $cid"
+[[ $(jq -r .state "$tmp/show.json") == succeeded && $(jq .result.misfit "$tmp/show.json") == $(jq .misfit "$tmp/client_out/result.json") ]] \
+  || fail "jobs show and result.json disagree: $(jq -c .result.misfit "$tmp/show.json") vs $(jq .misfit "$tmp/client_out/result.json")"
+ok "submit --wait: job $cid with its config_file inlined, result.json and $(jq '.plots | length' "$tmp/client_out/result.json") plots written, as jobs show reports"
+if env -u REGOCAL_TOKEN "$REGOCAL" submit "$tmp/jobdir/job.json" --server "$url" >/dev/null 2>"$tmp/err.notoken"; then fail "submit without a token was accepted"; fi
+grep -q "401" "$tmp/err.notoken" || fail "submit without a token: $(cat "$tmp/err.notoken")"
+printf ' \n' >"$tmp/blank_token"
+if "$REGOCAL" jobs cancel "$cid" --server "$url" --token-file "$tmp/blank_token" >/dev/null 2>"$tmp/err.blank"; then fail "a blank token file was used"; fi
+grep -q "token file is empty" "$tmp/err.blank" || fail "blank token file: $(cat "$tmp/err.blank")"
+ok "client without a token: refused with the server's 401; a blank token file refused before sending"
+# A diagnosis spec whose job refers to the same config file: to /v1/diagnoses, followed, and its
+# diagnosis.json, report.md and plots written as `regocal diagnose --out DIR` writes them.
+jq -n --slurpfile job "$tmp/jobdir/job.json" '{name: "client gap", simulant: "client", job: ($job[0] | .budget = 4),
+  incumbent: {sliding_friction: 0.5}, seeds: 5, effects: ["rolling_resistance"], max_refits: 0}' >"$tmp/jobdir/diagnose.json"
+(cd / && "$REGOCAL" submit "$tmp/jobdir/diagnose.json" --server "$url" --wait --out "$tmp/diag_out" --poll-s 0.2) \
+  >"$tmp/submit_d.out" 2>>"$tmp/err.submit" || fail "submit --wait of a diagnosis: $(cat "$tmp/submit_d.out")"
+[[ -s "$tmp/diag_out/diagnosis.json" && -s "$tmp/diag_out/report.md" && -s "$tmp/diag_out/residual_map.svg" ]] \
+  || fail "diagnosis submit --wait left $(ls "$tmp/diag_out" | tr '\n' ' ')"
+[[ $(jq -r .plots.residual_map "$tmp/diag_out/diagnosis.json") == "$tmp/diag_out/residual_map.svg" ]] || fail "diagnosis.json plots: $(jq -c .plots "$tmp/diag_out/diagnosis.json")"
+grep -q "rolling_resistance" "$tmp/diag_out/report.md" || fail "report.md names no effect"
+ok "submit --wait of a diagnosis spec: diagnosis.json, report.md and $(jq '.plots | length' "$tmp/diag_out/diagnosis.json") plots written"
+# A long job submitted without --wait, listed, then cancelled with the client.
+job 30 client-cancel 0.9 0.3 >"$tmp/long.json"
+"$REGOCAL" submit "$tmp/long.json" --server "$url" >"$tmp/submit2.out" 2>>"$tmp/err.submit" || fail "submit long job"
+lid=$(sed -n 's/^submitted job \([0-9]*\):.*/\1/p' "$tmp/submit2.out")
+for _ in $(seq 1 600); do
+  [[ $("$REGOCAL" jobs show "$lid" --server "$url" | jq -r .state) == running ]] && break
+  sleep 0.1
+done
+"$REGOCAL" jobs list --server "$url" >"$tmp/list.out" || fail "jobs list"
+grep -Eq "^$lid +running " "$tmp/list.out" || fail "jobs list does not show job $lid running: $(cat "$tmp/list.out")"
+grep -Eq "^$cid +succeeded " "$tmp/list.out" || fail "jobs list does not show job $cid succeeded: $(cat "$tmp/list.out")"
+"$REGOCAL" jobs cancel "$lid" --server "$url" >"$tmp/cancel.out" || fail "jobs cancel $lid"
+for _ in $(seq 1 600); do
+  state=$("$REGOCAL" jobs show "$lid" --server "$url" | jq -r .state)
+  [[ $state != running ]] && break
+  sleep 0.1
+done
+[[ $state == cancelled ]] || fail "job $lid ended $state after jobs cancel"
+ok "jobs list shows $lid running and $cid succeeded; jobs cancel $lid -> cancelled"
+
+# --- SIGTERM in the middle of a long DEM run: exit 0 within 5 s, the job requeued, the run not stored ---
+job 3 sigterm 0.9 100 >"$tmp/sigterm.json"  # one evaluation simulates 100 s: minutes of wall time
+"$REGOCAL" submit "$tmp/sigterm.json" --server "$url" >"$tmp/submit3.out" 2>>"$tmp/err.submit" || fail "submit sigterm job"
+sid=$(sed -n 's/^submitted job \([0-9]*\):.*/\1/p' "$tmp/submit3.out")
+for _ in $(seq 1 600); do
+  [[ $("$REGOCAL" jobs show "$sid" --server "$url" | jq -r .state) == running ]] && break
+  sleep 0.1
+done
+sleep 1  # into the first evaluation
+runs_before=$(stored_runs)
+t0=$(date +%s%3N)
+kill -TERM "$pid"
+if wait "$pid"; then status=0; else status=$?; fi
+took_ms=$(( $(date +%s%3N) - t0 ))
+[[ $status == 0 ]] || fail "SIGTERM mid-run: exit status $status"
+(( took_ms < 5000 )) || fail "SIGTERM mid-run took $took_ms ms to exit (limit 5 s)"
+[[ $(stored_runs) == "$runs_before" ]] || fail "the interrupted run was stored ($runs_before -> $(stored_runs))"
+start_server
+j=$("$REGOCAL" jobs show "$sid" --server "$url")
+[[ $(jq -r .state <<<"$j") =~ ^(queued|running)$ && $(jq .attempts <<<"$j") -ge 1 ]] || fail "job $sid after the SIGTERM restart: $j"
+for _ in $(seq 1 600); do
+  j=$("$REGOCAL" jobs show "$sid" --server "$url")
+  [[ $(jq -r .state <<<"$j") == running && $(jq .attempts <<<"$j") == 2 ]] && break
+  sleep 0.1
+done
+[[ $(jq .attempts <<<"$j") == 2 ]] || fail "job $sid was not run again after the restart: $j"
+t0=$(date +%s%3N)
+"$REGOCAL" jobs cancel "$sid" --server "$url" >/dev/null || fail "jobs cancel $sid"
+for _ in $(seq 1 100); do
+  state=$("$REGOCAL" jobs show "$sid" --server "$url" | jq -r .state)
+  [[ $state != running ]] && break
+  sleep 0.1
+done
+took2_ms=$(( $(date +%s%3N) - t0 ))
+[[ $state == cancelled ]] || fail "job $sid ended $state after a cancel mid-run"
+ok "SIGTERM mid-run: exit 0 after $took_ms ms, the run not stored, job $sid requeued and run again (attempt 2); cancelled mid-run in $took2_ms ms"
+
 kill -TERM "$pid"
 if wait "$pid"; then status=0; else status=$?; fi
 pid=""
 [[ $status == 0 ]] || fail "SIGTERM exit status $status"
 ok "SIGTERM: exit 0"
+# --- a blank token is no token: serving beyond loopback with one is refused (exit 3) ---
+if REGOCAL_TOKEN="   " "$REGOCAL" serve --db "$tmp/blank.db" --bind 0.0.0.0 --port 0 >/dev/null 2>"$tmp/blank.err"; then status=0; else status=$?; fi
+[[ $status == 3 ]] && grep -q "REGOCAL_TOKEN" "$tmp/blank.err" || fail "serve with a blank REGOCAL_TOKEN on 0.0.0.0: exit $status, $(cat "$tmp/blank.err")"
+if env -u REGOCAL_TOKEN "$REGOCAL" serve --db "$tmp/blank.db" --bind 127.evil.example --port 0 >/dev/null 2>"$tmp/bind.err"; then status=0; else status=$?; fi
+[[ $status == 3 ]] && grep -q "not a loopback address" "$tmp/bind.err" || fail "serve on 127.evil.example without a token: exit $status, $(cat "$tmp/bind.err")"
+ok "serve refuses a blank REGOCAL_TOKEN and a '127.' name that is not a loopback address"
 # --- regocal report: a JSON that is not a diagnosis result is refused (exit 3), naming the file ---
 echo '{"runs": []}' > "$tmp/not_a_diagnosis.json"
 if "$REGOCAL" report "$tmp/not_a_diagnosis.json" > /dev/null 2> "$tmp/report.err"; then status=0; else status=$?; fi
@@ -172,7 +276,6 @@ if "$REGOCAL" report "$tmp/not_a_diagnosis.json" > /dev/null 2> "$tmp/report.err
   || fail "report of a non-diagnosis: exit $status, $(cat "$tmp/report.err")"
 ok "report refuses a non-diagnosis JSON with exit 3"
 # --- regocal diagnose --transfer-from: refused before any DEM run when it cannot be used (exit 2) ---
-ROOT_DIR="$(cd "$(dirname "$0")/../.." && pwd)"
 if "$REGOCAL" diagnose "$ROOT_DIR/configs/jobs/diagnose_lhs1_quick.json" --db "$tmp/t.db" --out "$tmp/t" --transfer-from "$tmp/not_a_diagnosis.json" \
   > /dev/null 2> "$tmp/transfer.err"; then status=0; else status=$?; fi
 [[ $status == 2 ]] && grep -q "the spec has no 'transfers'" "$tmp/transfer.err" || fail "transfer without transfers: exit $status, $(cat "$tmp/transfer.err")"

@@ -75,7 +75,7 @@ TEST_CASE("docs/openapi.json documents exactly the routes the server answers", "
   std::set<std::pair<std::string, std::string>> served;
   for (const auto& r : server.routes()) served.insert(r);
   CHECK(served == documented);
-  CHECK(served.size() == 16);
+  CHECK(served.size() == 24);
 }
 
 TEST_CASE("a job runs to a result and an identical resubmission is served from the cache", "[service]") {
@@ -105,7 +105,22 @@ TEST_CASE("a job runs to a result and an identical resubmission is served from t
   CHECK(mu <= 0.9);
   CHECK(done["progress"]["evaluations_budget"] == 3);
   CHECK(done["progress"]["evaluations_done"] == simulated);
+  // Done: no time left, though the budget-based estimate would still see some.
+  CHECK(done["progress"]["stage"] == "done");
+  CHECK(done["progress"]["time_left_s"] == 0.0);
   CHECK(stored_runs(db) == static_cast<std::size_t>(simulated));
+  // The plots the CLI would write beside result.json are served by name, not inlined in the job.
+  CHECK_FALSE(result.contains("plot_svgs"));
+  REQUIRE(result["plots"].is_array());
+  REQUIRE(std::find(result["plots"].begin(), result["plots"].end(), json("misfit.svg")) != result["plots"].end());
+  for (const auto& name : result["plots"]) {
+    auto plot = s.get(url + "/plots/" + name.get<std::string>());
+    REQUIRE(plot);
+    CHECK(plot->status == 200);
+    CHECK(plot->get_header_value("Content-Type") == "image/svg+xml");
+    CHECK(plot->body.find("<svg") != std::string::npos);
+  }
+  require_error(s.get(url + "/plots/nope.svg"), 404, "name");
 
   // The same spec again: every evaluation comes from the run cache.
   auto r2 = s.post("/v1/jobs", tiny_job(3));
@@ -238,7 +253,9 @@ TEST_CASE("bad requests get a 4xx naming the field and the server keeps serving"
   j["parameters"][0]["bounds"] = {100, 30000};
   require_error(s.post("/v1/jobs", j), 400, "experiments.settle.particles.count");
   json c = tiny_settle_config();
-  c["settle"]["max_time_s"] = 50.0;
+  // 2 seeds x 90 s: over the 120 s of simulated time allowed per evaluation.
+  c["settle"]["max_time_s"] = 90.0;
+  c["replicates"] = {{"count", 2}};
   require_error(s.post("/v1/simulations", c), 400, "settle.max_time_s");
   c = tiny_settle_config();
   c["particles"]["count"] = "sixty";
@@ -428,4 +445,66 @@ TEST_CASE("a stopped server requeues its running job and the next one resumes it
   // Everything the first server finished came from the cache; each distinct run was simulated once.
   CHECK(cached == static_cast<int>(runs_before));
   CHECK(stored_runs(db) == static_cast<std::size_t>(simulated + cached));
+}
+
+TEST_CASE("job progress is there from the start and every commit is synchronous=FULL", "[service]") {
+  ScratchDir dir;
+  const std::string db = dir.file("store.db");
+  TestServer s(db);
+  // One evaluation simulates 100 s: minutes before the first batch ends.
+  auto r = s.post("/v1/jobs", tiny_job(3, "progress", 100.0, 0.9));
+  REQUIRE(r);
+  REQUIRE(r->status == 202);
+  const std::string url = json::parse(r->body)["url"];
+  json j = s.wait_until(url, [](const json& x) { return x["state"] == "running" && x["progress"].is_object(); }, 20.0);
+  INFO(j.dump());
+  CHECK(j["progress"]["evaluations_budget"] == 3);
+  CHECK(j["progress"]["evaluations_done"] == 0);
+  CHECK(j["progress"]["time_left_s"].is_null());  // unknown until an evaluation has finished
+  CHECK(stored_runs(db) == 0);                      // so it is there before the first evaluation ends
+  REQUIRE(s.del(url)->status == 202);
+  s.wait_for(url, {"cancelled"}, 10.0);
+
+  // Within a batch: each DEM run shows as it finishes (3 seeds of ~2 s each per evaluation),
+  // before the batch, and with it evaluations_done, ends.
+  json rep = tiny_job(3, "progress", 2.0, 0.9);
+  rep["experiments"]["settle"]["replicates"] = {{"count", 3}};
+  auto r2 = s.post("/v1/jobs", rep);
+  REQUIRE(r2);
+  REQUIRE(r2->status == 202);
+  const std::string url2 = json::parse(r2->body)["url"];
+  json k = s.wait_until(url2, [](const json& x) { return x["progress"].is_object() && x["progress"].value("dem_runs_finished", 0) >= 1; }, 60.0);
+  INFO(k.dump());
+  CHECK(k["progress"]["evaluations_done"] == 0);
+  REQUIRE(s.del(url2)->status == 202);
+  s.wait_for(url2, {"cancelled"}, 10.0);
+
+  Database d(db);
+  Statement st(d, "PRAGMA synchronous");
+  st.step();
+  CHECK(st.int64(0) == 2);  // FULL
+}
+
+TEST_CASE("the web page and its files are served with a same-origin policy", "[service]") {
+  ScratchDir dir;
+  TestServer s(dir.file("store.db"));
+  auto page = s.get("/");
+  REQUIRE(page);
+  CHECK(page->status == 200);
+  CHECK(page->get_header_value("Content-Type").rfind("text/html", 0) == 0);
+  CHECK(page->body.find("/web/app.js") != std::string::npos);
+  const std::string csp = page->get_header_value("Content-Security-Policy");
+  CHECK(csp.find("script-src 'self'") != std::string::npos);
+  CHECK(csp.find("frame-ancestors 'none'") != std::string::npos);
+  auto js = s.get("/web/app.js");
+  REQUIRE(js);
+  CHECK(js->status == 200);
+  CHECK(js->get_header_value("Content-Type").rfind("text/javascript", 0) == 0);
+  // The token is kept in memory only: the page never writes it to storage or a cookie.
+  CHECK(js->body.find("localStorage.") == std::string::npos);
+  CHECK(js->body.find("sessionStorage.") == std::string::npos);
+  CHECK(js->body.find("document.cookie") == std::string::npos);
+  CHECK(s.get("/web/style.css")->status == 200);
+  require_error(s.get("/web/nope.js"), 404, "file");
+  require_error(s.get("/web/..%2Fserver.cpp"), 404, "");  // decoded to a second segment: no route
 }
