@@ -62,24 +62,8 @@ stored_runs() { "$REGOCAL" runs list --db "$DB" --limit 10000 2>/dev/null | wc -
 # energy threshold is never reached, so every evaluation runs that long), friction
 # against a packing fraction of $3 (default 0.5; 0.9 is never reached, so the job does not
 # converge early and runs long enough to be cancelled or killed).
-job() {
-  jq -n --argjson budget "$1" --arg simulant "$2" --argjson target "${3:-0.5}" --argjson t "${4:-0.1}" '{
-    name: "integration settle", simulant: $simulant, budget: $budget, seed: 1,
-    experiments: {settle: {
-      experiment: "box_settle", seed: 1,
-      materials: {regolith: {density_kg_m3: 2500, youngs_modulus_Pa: 1e7, poisson_ratio: 0.25},
-                  steel: {density_kg_m3: 7950, youngs_modulus_Pa: 2e11, poisson_ratio: 0.3}},
-      pairs: {"regolith-regolith": {restitution: 0.5, sliding_friction: 0.5, rolling_friction: 0.1},
-              "regolith-steel": {restitution: 0.5, sliding_friction: 0.5, rolling_friction: 0.1}},
-      particles: {material: "regolith", count: 60,
-                  size_distribution: {kind: "uniform", min_radius_m: 0.0008, max_radius_m: 0.001}},
-      box: {size_m: [0.01, 0.01, 0.02], wall_material: "steel", fill_height_m: 0.02},
-      settle: {max_time_s: $t, kinetic_energy_per_particle_J: 1e-30},
-      output: {interval_s: 0.05}}},
-    parameters: [{name: "sliding_friction", unit: "1", bounds: [0.1, 0.9],
-                  keys: [{experiment: "settle", key: "pairs.regolith-regolith.sliding_friction"}]}],
-    targets: [{name: "packing", experiment: "settle", field: "packing_fraction", value: $target, sigma: 0.02, unit: "1"}]}'
-}
+source "$(dirname "${BASH_SOURCE[0]}")/settle_job.sh"
+job() { settle_job "integration settle" "$2" "$1" "${3:-0.5}" "${4:-0.1}"; }
 
 submit() {  # prints "status body"
   curl -sS -o "$tmp/body" -w '%{http_code}' "${AUTH[@]}" -H 'Content-Type: application/json' --data-binary "$1" "$url/v1/jobs"

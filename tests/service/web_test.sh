@@ -34,24 +34,8 @@ url=$(head -n 1 "$tmp/out")
 [[ "$url" == http://127.0.0.1:* ]] || fail "server did not print its URL (got '$url')"
 
 # A tiny calibration (60 grains settling for T s per evaluation), submitted with the client.
-job() {
-  jq -n --argjson budget "$1" --argjson target "$2" --argjson t "$3" '{
-    name: "web settle", simulant: "web-test", budget: $budget, seed: 1,
-    experiments: {settle: {
-      experiment: "box_settle", seed: 1,
-      materials: {regolith: {density_kg_m3: 2500, youngs_modulus_Pa: 1e7, poisson_ratio: 0.25},
-                  steel: {density_kg_m3: 7950, youngs_modulus_Pa: 2e11, poisson_ratio: 0.3}},
-      pairs: {"regolith-regolith": {restitution: 0.5, sliding_friction: 0.5, rolling_friction: 0.1},
-              "regolith-steel": {restitution: 0.5, sliding_friction: 0.5, rolling_friction: 0.1}},
-      particles: {material: "regolith", count: 60,
-                  size_distribution: {kind: "uniform", min_radius_m: 0.0008, max_radius_m: 0.001}},
-      box: {size_m: [0.01, 0.01, 0.02], wall_material: "steel", fill_height_m: 0.02},
-      settle: {max_time_s: $t, kinetic_energy_per_particle_J: 1e-30},
-      output: {interval_s: 0.05}}},
-    parameters: [{name: "sliding_friction", unit: "1", bounds: [0.1, 0.9],
-                  keys: [{experiment: "settle", key: "pairs.regolith-regolith.sliding_friction"}]}],
-    targets: [{name: "packing", experiment: "settle", field: "packing_fraction", value: $target, sigma: 0.02, unit: "1"}]}'
-}
+source "$(dirname "${BASH_SOURCE[0]}")/settle_job.sh"
+job() { settle_job "web settle" web-test "$1" "$2" "$3"; }
 job_id() { sed -n 's/^submitted job \([0-9]*\):.*/\1/p' "$1"; }
 job 4 0.5 0.1 >"$tmp/done.json"
 "$REGOCAL" submit "$tmp/done.json" --server "$url" --wait --out "$tmp/done" --poll-s 0.2 >"$tmp/s1" 2>>"$tmp/err" || fail "finished job"
