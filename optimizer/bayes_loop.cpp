@@ -225,22 +225,10 @@ class BayesLoop {
   // Per output: the mean of every measured variance (noise sites and the observations' own), or
   // the given floor where that is larger or nothing was measured.
   Eigen::VectorXd pooled_floor() {
-    Eigen::VectorXd sum = Eigen::VectorXd::Zero(m_), count = Eigen::VectorXd::Zero(m_);
-    bool from_sites = false, from_observations = false;
-    auto pool = [&](const Eigen::VectorXd& v, bool& source) {
-      for (int i = 0; i < m_; ++i) {
-        if (!std::isfinite(v(i))) continue;
-        sum(i) += v(i), count(i) += 1.0;
-        source = true;
-      }
-    };
-    for (const auto& v : noise_at_site_) pool(v, from_sites);
-    for (const auto& v : data_.noise) pool(v, from_observations);
+    std::vector<bool> used;
+    Eigen::VectorXd floor = detail::pooled_variance({&noise_at_site_, &data_.noise}, given_noise_, &used);
+    const bool from_sites = used[0], from_observations = used[1];
     result_.noise_source = from_observations ? (from_sites ? "replicates and noise sites" : "replicates") : (from_sites ? "noise sites" : "given");
-    Eigen::VectorXd floor = given_noise_;
-    for (int i = 0; i < m_; ++i) {
-      if (count(i) > 0) floor(i) = std::max(floor(i), sum(i) / count(i));
-    }
     return floor;
   }
 

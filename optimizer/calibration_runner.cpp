@@ -194,7 +194,6 @@ std::vector<Observation> Runner::run(const std::vector<Eigen::VectorXd>& points,
   std::vector<Observation> out;
   for (size_t p = 0; p < points.size(); ++p) {
     const bool cheap = fidelities && (*fidelities)[p] == Fidelity::cheap;
-    if (cheap) ++cheap_points;
     if (!failure[p].empty()) {
       Observation failed_point;
       failed_point.failure = failure[p];

@@ -31,7 +31,6 @@ class Runner {
   // DEM evaluations requested, in expensive-fidelity runs: a run of the cheap fidelity counts
   // relative_cost x (experiments per point) / (cheap experiments per point); = requested without one.
   double cost = 0.0;
-  int cheap_points = 0;  // points requested at the cheap fidelity
   // One per failed config: {stage, experiment (job id), parameters (name: value), seed_offset, message}.
   std::vector<json> failures;
   double best_misfit = std::numeric_limits<double>::infinity();

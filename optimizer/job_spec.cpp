@@ -194,12 +194,12 @@ void require_linear_targets(const JobSpec& spec) {
   }
 }
 
-// The merged config's canonical run form when the engine knows the experiment; a ConfigError is
-// re-anchored at the job's field `prefix` (its inner "field '...': " prefix dropped).
-void canonicalise(const json& merged, const std::string& prefix, const JobSpecOptions& options, std::map<std::string, json>& canonical,
-                  const std::string& id) {
+// The merged config's canonical run form (null when the engine does not know the experiment and
+// the options allow that); a ConfigError is re-anchored at the job's field `prefix` (its inner
+// "field '...': " prefix dropped).
+json canonicalise(const json& merged, const std::string& prefix, const JobSpecOptions& options) {
   try {
-    canonical[id] = canonical_run_form(merged);  // replicate configs too
+    return canonical_run_form(merged);  // replicate configs too
   } catch (const ConfigError& e) {
     bool unknown = e.field() == "experiment";
     if (!unknown || options.require_known_experiments) {
@@ -208,6 +208,7 @@ void canonicalise(const json& merged, const std::string& prefix, const JobSpecOp
       throw ConfigError(prefix + (e.field().empty() ? "" : "." + e.field()), msg);
     }
   }
+  return json();
 }
 
 // "cheap_fidelity": its experiments must be run ones (with targets), their cheap configs valid,
@@ -224,12 +225,11 @@ void read_cheap_fidelity(const FieldReader& root, JobSpec& spec, const JobSpecOp
   cheap.experiments = read_overrides(c, "experiments", spec);
   if (cheap.experiments.empty()) c.fail("experiments", "must name at least one experiment with its cheap-fidelity overrides");
   const std::vector<std::string> run = target_experiments(spec);
-  std::map<std::string, json> canonical;
   for (const auto& [id, overrides] : cheap.experiments) {
     if (std::find(run.begin(), run.end(), id) == run.end()) {
       c.fail("experiments." + id, "experiment '" + id + "' has no target, so it is not run at either fidelity");
     }
-    canonicalise(merged_config(spec, id, true), "cheap_fidelity.experiments." + id, options, canonical, id);
+    canonicalise(merged_config(spec, id, true), "cheap_fidelity.experiments." + id, options);  // validates
   }
   if (spec.noise_seeds > 0) {
     root.fail("noise_seeds", "must be 0 with a cheap_fidelity: the two-fidelity loop takes its noise floor from the experiments' replicates");
@@ -292,7 +292,9 @@ JobSpec parse_job_spec(const json& spec_json, const std::string& base_dir, const
 
   // Canonical forms of the merged configs, when the engine knows the experiment.
   std::map<std::string, json> canonical;
-  for (const auto& [id, base] : spec.experiments) canonicalise(merged_config(spec, id), "experiments." + id, options, canonical, id);
+  for (const auto& [id, base] : spec.experiments) {
+    if (json c = canonicalise(merged_config(spec, id), "experiments." + id, options); !c.is_null()) canonical[id] = std::move(c);
+  }
 
   read_parameters(root, spec, canonical);
   read_targets(root, spec);

@@ -84,6 +84,24 @@ std::pair<Eigen::VectorXd, double> maximise_expected_improvement(const LoopProbl
   return {best_u, best_value};
 }
 
+Eigen::VectorXd pooled_variance(const std::vector<const std::vector<Eigen::VectorXd>*>& sets, const Eigen::VectorXd& given,
+                                std::vector<bool>* contributed) {
+  if (contributed) contributed->assign(sets.size(), false);
+  Eigen::VectorXd floor = given;
+  for (Eigen::Index i = 0; i < given.size(); ++i) {
+    double sum = 0.0, count = 0.0;
+    for (size_t k = 0; k < sets.size(); ++k) {
+      for (const auto& v : *sets[k]) {
+        if (!std::isfinite(v(i))) continue;
+        sum += v(i), count += 1.0;
+        if (contributed) (*contributed)[k] = true;
+      }
+    }
+    if (count > 0) floor(i) = std::max(floor(i), sum / count);
+  }
+  return floor;
+}
+
 bool confident_converged(const LoopProblem& problem, const LoopOptions& options, const Eigen::VectorXd& noise_variance,
                          double incumbent_misfit, const Eigen::VectorXd& sd_at_incumbent) {
   const double threshold = problem.misfit_threshold_for ? problem.misfit_threshold_for(noise_variance) : problem.misfit_threshold;

@@ -58,6 +58,12 @@ std::pair<Eigen::VectorXd, double> maximise_expected_improvement(const LoopProbl
                                                                  const MonteCarloImprovement& mc, double best,
                                                                  const Eigen::VectorXd& incumbent);
 
+// The noise floor per output: the mean of the finite variances over `sets` (summed in order), or
+// `given` where that is larger or none is finite. `contributed`, when given, receives per set
+// whether any of its variances counted.
+Eigen::VectorXd pooled_variance(const std::vector<const std::vector<Eigen::VectorXd>*>& sets, const Eigen::VectorXd& given,
+                                std::vector<bool>* contributed = nullptr);
+
 // "Converged" at the incumbent: its observed misfit within the threshold for this noise floor, the
 // floor within problem.noise_limit (where one run scatters by several sigma, a match is luck), and
 // the surrogates confident there (sd_i <= confidence sqrt(sigma_i^2 + noise_i) for every output).

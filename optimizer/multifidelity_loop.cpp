@@ -48,20 +48,6 @@ std::vector<int> maximin_subset(const Eigen::MatrixXd& design, int count) {
   return chosen;
 }
 
-// Per output: the mean of the finite variances in `noise`, at least `given` (`measured` set when any).
-Eigen::VectorXd pooled(const std::vector<Eigen::VectorXd>& noise, const Eigen::VectorXd& given, bool& measured) {
-  Eigen::VectorXd floor = given;
-  for (Eigen::Index i = 0; i < given.size(); ++i) {
-    double sum = 0.0;
-    int count = 0;
-    for (const auto& v : noise) {
-      if (std::isfinite(v(i))) sum += v(i), ++count;
-    }
-    if (count > 0) floor(i) = std::max(floor(i), sum / count), measured = true;
-  }
-  return floor;
-}
-
 class TwoFidelityLoop {
  public:
   TwoFidelityLoop(const LoopProblem& problem, const LoopOptions& options)
@@ -152,10 +138,10 @@ class TwoFidelityLoop {
 
   // 2. Floors, surrogates and the incumbent; returns the incumbent's surrogate misfit.
   double refit(int iteration) {
-    bool measured = false;
-    floor_e_ = pooled(expensive_.noise, given_, measured);
-    floor_c_ = pooled(cheap_data_.noise, given_, measured);
-    result_.noise_source = measured ? "replicates" : "given";
+    std::vector<bool> used_e, used_c;
+    floor_e_ = pooled_variance({&expensive_.noise}, given_, &used_e);
+    floor_c_ = pooled_variance({&cheap_data_.noise}, given_, &used_c);
+    result_.noise_source = used_e[0] || used_c[0] ? "replicates" : "given";
     models_.clear();
     const Eigen::MatrixXd Xe = rows(expensive_.x, d_), Ye = rows(expensive_.y, m_);
     for (int i = 0; i < m_; ++i) {

@@ -62,7 +62,7 @@ stored_runs() { "$REGOCAL" runs list --db "$DB" --limit 10000 2>/dev/null | wc -
 # energy threshold is never reached, so every evaluation runs that long), friction
 # against a packing fraction of $3 (default 0.5; 0.9 is never reached, so the job does not
 # converge early and runs long enough to be cancelled or killed).
-source "$(dirname "${BASH_SOURCE[0]}")/settle_job.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/client_helpers.sh"
 job() { settle_job "integration settle" "$2" "$1" "${3:-0.5}" "${4:-0.1}"; }
 
 submit() {  # prints "status body"
@@ -157,7 +157,7 @@ printf '  %s\n' "$REGOCAL_TOKEN" >"$tmp/token"  # padded and with a newline: tri
 # From another folder: the reference resolves against the job file, as `regocal calibrate` resolves it.
 (cd / && env -u REGOCAL_TOKEN "$REGOCAL" submit "$tmp/jobdir/job.json" --server "$url" --token-file "$tmp/token" --wait --out "$tmp/client_out" --poll-s 0.2) \
   >"$tmp/submit.out" 2>"$tmp/err.submit" || fail "submit --wait: $(cat "$tmp/submit.out")"
-cid=$(sed -n 's/^submitted job \([0-9]*\):.*/\1/p' "$tmp/submit.out")
+cid=$(job_id "$tmp/submit.out")
 [[ -n "$cid" ]] || fail "submit printed no job id: $(cat "$tmp/submit.out")"
 grep -q 'eval [0-9]*/3' "$tmp/err.submit" || fail "submit --wait showed no progress line: $(cat "$tmp/err.submit")"
 [[ -s "$tmp/client_out/result.json" && -s "$tmp/client_out/misfit.svg" && -s "$tmp/client_out/targets.svg" ]] \
@@ -188,11 +188,8 @@ ok "submit --wait of a diagnosis spec: diagnosis.json, report.md and $(jq '.plot
 # A long job submitted without --wait, listed, then cancelled with the client.
 job 30 client-cancel 0.9 0.3 >"$tmp/long.json"
 "$REGOCAL" submit "$tmp/long.json" --server "$url" >"$tmp/submit2.out" 2>>"$tmp/err.submit" || fail "submit long job"
-lid=$(sed -n 's/^submitted job \([0-9]*\):.*/\1/p' "$tmp/submit2.out")
-for _ in $(seq 1 600); do
-  [[ $("$REGOCAL" jobs show "$lid" --server "$url" | jq -r .state) == running ]] && break
-  sleep 0.1
-done
+lid=$(job_id "$tmp/submit2.out")
+wait_running "$lid"
 "$REGOCAL" jobs list --server "$url" >"$tmp/list.out" || fail "jobs list"
 grep -Eq "^$lid +running " "$tmp/list.out" || fail "jobs list does not show job $lid running: $(cat "$tmp/list.out")"
 grep -Eq "^$cid +succeeded " "$tmp/list.out" || fail "jobs list does not show job $cid succeeded: $(cat "$tmp/list.out")"
@@ -208,11 +205,8 @@ ok "jobs list shows $lid running and $cid succeeded; jobs cancel $lid -> cancell
 # --- SIGTERM in the middle of a long DEM run: exit 0 within 5 s, the job requeued, the run not stored ---
 job 3 sigterm 0.9 100 >"$tmp/sigterm.json"  # one evaluation simulates 100 s: minutes of wall time
 "$REGOCAL" submit "$tmp/sigterm.json" --server "$url" >"$tmp/submit3.out" 2>>"$tmp/err.submit" || fail "submit sigterm job"
-sid=$(sed -n 's/^submitted job \([0-9]*\):.*/\1/p' "$tmp/submit3.out")
-for _ in $(seq 1 600); do
-  [[ $("$REGOCAL" jobs show "$sid" --server "$url" | jq -r .state) == running ]] && break
-  sleep 0.1
-done
+sid=$(job_id "$tmp/submit3.out")
+wait_running "$sid"
 sleep 1  # into the first evaluation
 runs_before=$(stored_runs)
 t0=$(date +%s%3N)

@@ -34,9 +34,8 @@ url=$(head -n 1 "$tmp/out")
 [[ "$url" == http://127.0.0.1:* ]] || fail "server did not print its URL (got '$url')"
 
 # A tiny calibration (60 grains settling for T s per evaluation), submitted with the client.
-source "$(dirname "${BASH_SOURCE[0]}")/settle_job.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/client_helpers.sh"
 job() { settle_job "web settle" web-test "$1" "$2" "$3"; }
-job_id() { sed -n 's/^submitted job \([0-9]*\):.*/\1/p' "$1"; }
 job 4 0.5 0.1 >"$tmp/done.json"
 "$REGOCAL" submit "$tmp/done.json" --server "$url" --wait --out "$tmp/done" --poll-s 0.2 >"$tmp/s1" 2>>"$tmp/err" || fail "finished job"
 done_id=$(job_id "$tmp/s1")

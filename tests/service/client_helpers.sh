@@ -1,6 +1,8 @@
-# Sourced by integration.sh and web_test.sh: a tiny calibration job (60 grains settling for T s
-# per evaluation, friction searched against a packing target), as JSON on stdout.
-# settle_job NAME SIMULANT BUDGET [TARGET=0.5] [T=0.1]
+# Sourced by integration.sh and web_test.sh (which set REGOCAL and url): what both need to drive
+# the client against a live server.
+
+# A tiny calibration job (60 grains settling for T s per evaluation, friction searched against a
+# packing target), as JSON on stdout.  settle_job NAME SIMULANT BUDGET [TARGET=0.5] [T=0.1]
 settle_job() {
   jq -n --arg name "$1" --arg simulant "$2" --argjson budget "$3" --argjson target "${4:-0.5}" --argjson t "${5:-0.1}" '{
     name: $name, simulant: $simulant, budget: $budget, seed: 1,
@@ -18,4 +20,15 @@ settle_job() {
     parameters: [{name: "sliding_friction", unit: "1", bounds: [0.1, 0.9],
                   keys: [{experiment: "settle", key: "pairs.regolith-regolith.sliding_friction"}]}],
     targets: [{name: "packing", experiment: "settle", field: "packing_fraction", value: $target, sigma: 0.02, unit: "1"}]}'
+}
+
+# The job id in `regocal submit`'s output file.  job_id FILE
+job_id() { sed -n 's/^submitted job \([0-9]*\):.*/\1/p' "$1"; }
+
+# Waits up to 60 s for job ID to be running (returns either way; callers check what they need).
+wait_running() {
+  for _ in $(seq 1 600); do
+    [[ $("$REGOCAL" jobs show "$1" --server "$url" | jq -r .state) == running ]] && return 0
+    sleep 0.1
+  done
 }
