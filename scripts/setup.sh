@@ -6,25 +6,25 @@ cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config libeigen3-dev libnlopt-cxx-dev libceres-dev libsqlite3-dev
           libssl-dev libcpp-httplib-dev nlohmann-json3-dev catch2 sqlite3 curl jq)
+installed() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
 missing=()
-for p in "${packages[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if [ ${#missing[@]} -gt 0 ]; then
-  echo "setup: installing ${missing[*]}" >&2
+for p in "${packages[@]}"; do installed "$p" || missing+=("$p"); done
+# Optional: headless Chromium for the web page test (tests/service/web_test.sh skips without it).
+want_chromium=false
+installed chromium || want_chromium=true
+if [ ${#missing[@]} -gt 0 ] || $want_chromium; then
   SUDO=""
   [ "$(id -u)" -eq 0 ] || SUDO="sudo"
   export DEBIAN_FRONTEND=noninteractive
-  $SUDO apt-get update -qq
-  $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
-fi
-
-# Optional: headless Chromium for the web page test (tests/service/web_test.sh skips without it).
-if ! dpkg-query -W -f='${Status}' chromium 2>/dev/null | grep -q "install ok installed"; then
-  SUDO=""
-  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium >/dev/null 2>&1 \
-    || echo "setup: chromium could not be installed; the web page test will be skipped" >&2
+  $SUDO apt-get update -qq  # once, for the required packages and the optional one alike
+  if [ ${#missing[@]} -gt 0 ]; then
+    echo "setup: installing ${missing[*]}" >&2
+    $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
+  fi
+  if $want_chromium; then
+    $SUDO apt-get install -y -qq chromium >/dev/null 2>&1 \
+      || echo "setup: chromium could not be installed; the web page test will be skipped" >&2
+  fi
 fi
 
 jobs=$(nproc 2>/dev/null || echo 2)
