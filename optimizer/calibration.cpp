@@ -398,6 +398,7 @@ CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const Cal
   CalibrationResult out;
   out.name = spec.name;
   out.simulant = spec.simulant;
+  for (const auto& h : spec.held) out.held_parameters.push_back({{"name", h.name}, {"value", h.value}, {"unit", h.unit}, {"why", h.why}});
   out.searched = runner.searched;
   out.fidelity = json::object();
   for (const auto& [id, f] : spec.fidelity) out.fidelity[id] = f;

@@ -79,6 +79,7 @@ struct Ridge {
 struct CalibrationResult {
   std::string name, simulant;
   std::vector<ParameterEstimate> parameters;  // spec order
+  json held_parameters = json::array();       // the job's held parameters: {name, value, unit, why}
   int evaluations_simulated = 0, evaluations_cached = 0;
   double misfit = 0.0;            // chi^2 of the check evaluation (DEM)
   double surrogate_misfit = 0.0;  // chi^2 of the surrogate at the optimum

@@ -41,6 +41,7 @@ json to_json(const CalibrationResult& r) {
     e["determined"] = p.determined;
     j["parameters"][p.name] = e;
   }
+  j["held_parameters"] = r.held_parameters;
   j["evaluations_simulated"] = r.evaluations_simulated;
   j["evaluations_cached"] = r.evaluations_cached;
   j["evaluations_failed"] = r.evaluations_failed;

@@ -35,6 +35,11 @@ void apply_object_overrides(json& config, const json& overrides) {
 json merged_config(const JobSpec& spec, const std::string& id, bool cheap = false) {
   json c = spec.experiments.at(id);
   if (auto f = spec.fixed.find(id); f != spec.fixed.end()) apply_object_overrides(c, f->second);
+  for (const auto& h : spec.held) {
+    for (const auto& k : h.keys) {
+      if (k.experiment == id) apply_override(c, k.key, h.value);
+    }
+  }
   if (auto f = spec.fidelity.find(id); f != spec.fidelity.end()) apply_object_overrides(c, f->second);
   if (cheap) apply_object_overrides(c, spec.cheap_fidelity.experiments.at(id));
   return c;
@@ -142,6 +147,34 @@ void read_parameters(const FieldReader& root, JobSpec& spec, const std::map<std:
     }
     p.finish();
     spec.parameters.push_back(ps);
+  }
+}
+
+// Held parameters: names unique among all parameters, keys that exist (checked like a searched
+// parameter's, before the held values are applied), a reason.
+void read_held_parameters(const FieldReader& root, JobSpec& spec, const std::map<std::string, json>& canonical) {
+  if (!root.has("held_parameters")) return;
+  std::set<std::string> names;
+  for (const auto& p : spec.parameters) names.insert(p.name);
+  for (const FieldReader& h : root.objects("held_parameters", "{name, unit, value, keys, why}")) {
+    HeldParameterSpec hs;
+    hs.name = h.text("name");
+    if (!names.insert(hs.name).second) h.fail("name", "parameter '" + hs.name + "' is already a parameter of the job");
+    hs.unit = h.text("unit");
+    hs.value = h.number("value", Range{});
+    hs.why = h.text("why");
+    ParameterSpec unused;
+    for (const FieldReader& kr : h.objects("keys", "{experiment, key}", 1)) {
+      ParameterKey k = read_parameter_key(kr, spec, canonical, unused);
+      for (const auto& p : spec.parameters) {
+        for (const auto& pk : p.keys) {
+          if (pk.experiment == k.experiment && pk.key == k.key) kr.fail("key", "'" + k.key + "' is set by the calibrated parameter '" + p.name + "'");
+        }
+      }
+      hs.keys.push_back(k);
+    }
+    h.finish();
+    spec.held.push_back(hs);
   }
 }
 
@@ -297,6 +330,7 @@ JobSpec parse_job_spec(const json& spec_json, const std::string& base_dir, const
   }
 
   read_parameters(root, spec, canonical);
+  read_held_parameters(root, spec, canonical);
   read_targets(root, spec);
   require_linear_targets(spec);
   read_run_settings(root, spec, canonical);

@@ -16,6 +16,9 @@
 //                "value": 38.0, "sigma": 1.0, "unit": "deg", "noise_sd": 0.3,
 //                "depends_linearly_on": "k_wear"}],
 //   "cheap_fidelity": {"relative_cost": 0.12, "experiments": {"repose": {"dotted.key": value}}},
+//   "held_parameters": [{"name": "surface_energy_J_m2", "unit": "J/m^2", "value": 1e-7,
+//                        "keys": [{"experiment": "repose", "key": "pairs.regolith-regolith.surface_energy_J_m2"}],
+//                        "why": "one repose angle cannot separate friction from cohesion"}],
 //   "budget": 30, "seed": 1, "noise_seeds": 2, "noise_seed_key": "seed", "batch_size": 2
 //   (batch_size: default the number of cores; noise_seeds: default 0, and not needed when the
 //   experiments run replicates, whose seed sds give the noise floor)
@@ -40,6 +43,15 @@ struct ParameterSpec {
   bool linear = false;     // solved in closed form, not searched
   bool log_scale = false;  // searched uniformly in log(value)
   double reference = 0.0;  // linear parameters: the value k0 the experiments run with
+};
+
+// A parameter the job deliberately does not calibrate: its keys are set to `value` (after `fixed`,
+// before `fidelity`), and the result reports it with the reason, so a reader sees what was held and
+// why (e.g. a job built from a simulant sheet with too few measurements to determine it).
+struct HeldParameterSpec {
+  std::string name, unit, why;
+  double value = 0.0;
+  std::vector<ParameterKey> keys;
 };
 
 struct TargetSpec {
@@ -67,6 +79,7 @@ struct JobSpec {
   std::string name, simulant;
   std::map<std::string, json> experiments;  // id -> base config
   std::vector<ParameterSpec> parameters;
+  std::vector<HeldParameterSpec> held;      // "held_parameters"
   std::map<std::string, json> fixed;        // id -> {dotted key: value}
   std::map<std::string, json> fidelity;     // id -> {dotted key: value}
   std::vector<TargetSpec> targets;

@@ -17,7 +17,8 @@ add_executable(regocal ${CLI_SOURCES})
 target_link_libraries(regocal PRIVATE regocal_service)
 
 # Files the server ships inside the binary, so that what it serves cannot be redirected to a path
-# on disk: the experiment library (configs/experiments/*.json, the names of {"config_ref": NAME})
+# on disk: the experiment library (configs/experiments/*.json, the names of {"config_ref": NAME}),
+# the simulant-sheet recipe (configs/simulant_jobs.json)
 # and the web page (service/web/*). CMake re-runs when one changes; configure_file rewrites the
 # generated source only when its text changed.
 function(regocal_embed out_var template)
@@ -39,3 +40,6 @@ target_sources(regocal_service PRIVATE ${SHIPPED_EXPERIMENTS_CPP})
 file(GLOB WEB_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/web/*.html ${CMAKE_CURRENT_SOURCE_DIR}/web/*.js ${CMAKE_CURRENT_SOURCE_DIR}/web/*.css)
 regocal_embed(WEB_FILES_CPP ${CMAKE_CURRENT_SOURCE_DIR}/http/web_files.cpp.in ${WEB_FILES})
 target_sources(regocal_service PRIVATE ${WEB_FILES_CPP})
+# How a simulant sheet becomes a job (service/common/simulant_job.cpp).
+regocal_embed(SIMULANT_RECIPE_CPP ${CMAKE_CURRENT_SOURCE_DIR}/common/simulant_recipe.cpp.in ${PROJECT_SOURCE_DIR}/configs/simulant_jobs.json)
+target_sources(regocal_service PRIVATE ${SIMULANT_RECIPE_CPP})

@@ -15,6 +15,9 @@ foreach(room engine db optimizer service)
     catch_discover_tests(test_${room} TEST_PREFIX "${room}: " PROPERTIES TIMEOUT 900)
   endif()
 endforeach()
+# Service tests that drive the command line as a user does (regocal calibrate --simulant ...).
+target_compile_definitions(test_service PRIVATE REGOCAL_BINARY="$<TARGET_FILE:regocal>")
+add_dependencies(test_service regocal)
 
 # The rooms' layering (docs/architecture.md): every include of the product's sources follows it,
 # and the include views that make the compiler enforce it for db/ and optimizer/ hold what they

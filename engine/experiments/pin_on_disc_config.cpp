@@ -1,4 +1,5 @@
 // Config of experiment `pin_on_disc` (docs/pin_on_disc.md lists every field with its source).
+#include <limits>
 #include <cmath>
 #include <string>
 
@@ -83,7 +84,11 @@ PinOnDiscConfig read(const json& config, json* resolved) {
   c.lab_source = lab.text("source");
   c.run_distances_m = lab.numbers("run_distances_m", positive(1e6), 4, 4);
   FieldReader measured = lab.object("measured_mass_change_g");
-  for (int k = 0; k < 4; ++k) c.measured_g[k] = measured.number(kRunLabels[k], closed(-100.0, 100.0));
+  // null = not measured (a simulant sheet without that run): echoed as null, never compared.
+  for (int k = 0; k < 4; ++k) {
+    const bool absent = measured.has(kRunLabels[k]) && measured.raw(kRunLabels[k]).is_null();
+    c.measured_g[k] = absent ? std::numeric_limits<double>::quiet_NaN() : measured.number(kRunLabels[k], closed(-100.0, 100.0));
+  }
   measured.finish();
   lab.finish();
   root.finish();

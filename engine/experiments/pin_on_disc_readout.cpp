@@ -142,7 +142,10 @@ json cof_peak(const Series& s) {
 json between_runs(const json& by_run) {
   json out;
   for (int k = 1; k < 4; ++k)
-    out[std::string(kRunLabels[k - 1]) + "_" + kRunLabels[k]] = by_run[kRunLabels[k]].get<double>() - by_run[kRunLabels[k - 1]].get<double>();
+    out[std::string(kRunLabels[k - 1]) + "_" + kRunLabels[k]] =
+        by_run[kRunLabels[k]].is_null() || by_run[kRunLabels[k - 1]].is_null()
+            ? json()  // a run not measured
+            : json(by_run[kRunLabels[k]].get<double>() - by_run[kRunLabels[k - 1]].get<double>());
   return out;
 }
 
@@ -237,7 +240,7 @@ json read_out(System& sys, const PinCell& cell, const PinOnDiscConfig& c, const 
   for (int k = 0; k < 4; ++k) {
     // Negative = mass loss. Physical k, steady rate: no run-in, no embedded regolith (lab gains mass early).
     predicted[kRunLabels[k]] = -1000.0 * rho_pin * volume_rate_full_m3_m * c.run_distances_m[k];
-    measured[kRunLabels[k]] = c.measured_g[k];
+    measured[kRunLabels[k]] = std::isnan(c.measured_g[k]) ? json() : json(c.measured_g[k]);  // null: not measured
     distances[kRunLabels[k]] = c.run_distances_m[k];
   }
   result["predicted_mass_change_g"] = predicted;

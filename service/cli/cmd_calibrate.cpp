@@ -1,6 +1,9 @@
-// regocal calibrate JOB.json --db FILE --out DIR [--threads N]
+// regocal calibrate (JOB.json | --simulant SHEET.json [--fidelity quick|standard]) --db FILE --out DIR
+//                   [--threads N] [--budget N]
 // Runs the surrogate-accelerated calibration of a job spec (optimizer/calibration.hpp). Every DEM
-// run goes through the database's run cache, so repeated or resumed calibrations reuse runs.
+// run goes through the database's run cache, so repeated or resumed calibrations reuse runs. With
+// --simulant the job is built from the sheet (service/common/simulant_job.hpp) and written to
+// DIR/job.json first, so it can be read and rerun as `regocal calibrate DIR/job.json`.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -12,13 +15,30 @@
 #include "service/cli/command.hpp"
 #include "service/common/cached_engine.hpp"
 #include "service/common/calibration_output.hpp"
+#include "service/common/job_input.hpp"
 #include "service/common/run_output.hpp"
 
 namespace regocal::cli {
 
 namespace {
 
-constexpr const char* kUsage = "calibrate JOB.json --db FILE --out DIR [--threads N]";
+constexpr const char* kUsage =
+    "calibrate (JOB.json | --simulant SHEET.json [--fidelity quick|standard]) --db FILE --out DIR [--threads N] [--budget N]";
+
+// What a job built from a sheet searches, solves and holds, before it runs.
+void print_sheet_job(const json& job, const std::string& path) {
+  std::cout << "job built from the sheet: " << path << "\n";
+  for (const auto& p : job["parameters"]) {
+    std::cout << "  " << (p.value("solve", "search") == "linear" ? "solved in closed form: " : "searched: ") << p["name"].get<std::string>() << "\n";
+  }
+  for (const auto& h : job.value("held_parameters", json::array())) {
+    std::cout << "  held: " << h["name"].get<std::string>() << " = " << h["value"].get<double>() << " " << h["unit"].get<std::string>() << " ("
+              << h["why"].get<std::string>() << ")\n";
+  }
+  for (const auto& m : job["_built_from_sheet"]["measurements_left_out"]) {
+    std::cout << "  not a target: " << m["measurement"].get<std::string>() << " (" << m["why"].get<std::string>() << ")\n";
+  }
+}
 
 // A two-fidelity job: each fidelity's points and, per co-kriged target, rho and the discrepancy
 // (expensive = rho x cheap + delta) at the optimum.
@@ -35,9 +55,17 @@ void print_fidelities(const json& f) {
 
 int calibrate_command(const Args& args) {
   ArgParser p(args);
-  const CachedJobArgs a = read_cached_job_args(p, "JOB.json");
-  JobSpec spec = load_job_spec(a.job);
+  int budget = 0;
+  const CachedJobArgs a = read_job_or_sheet_args(p, "JOB.json", true, [&] { budget = p.integer_option("budget", 0, 1, 100000); });
+  JobInput input = calibration_input(a.job, a.simulant, a.fidelity);
+  if (budget > 0) input.job["budget"] = budget;
+  JobSpec spec = parse_calibration_input(input);
   ensure_directory(a.out);
+  if (!input.sheet.empty()) {
+    const std::string job_path = (std::filesystem::path(a.out) / "job.json").string();
+    write_text_file(job_path, input.job.dump(2) + "\n");
+    print_sheet_job(input.job, job_path);
+  }
   CachedEngine cache(a.db);
 
   CalibrationOptions options;
@@ -53,6 +81,7 @@ int calibrate_command(const Args& args) {
   std::cerr << "\n";
 
   json j = to_json(result);
+  if (input.job.contains("_built_from_sheet")) j["built_from_sheet"] = input.job["_built_from_sheet"];
   const std::string result_path = write_calibration_result(j, write_calibration_plots(result, spec, a.out), a.out);
 
   std::cout << "calibration '" << spec.name << "': " << result.stop_reason << ", misfit " << result.misfit << " (threshold "
@@ -62,6 +91,10 @@ int calibrate_command(const Args& args) {
     std::cout << "  " << prm.name << " = " << prm.value << " +- " << prm.stderr_ << " " << prm.unit << (prm.linear ? " (linear)" : "")
               << (prm.clipped ? " (clipped to bounds)" : "") << (prm.at_bound ? " (at bound)" : "")
               << (prm.determined ? "" : " (not determined by the targets)") << "\n";
+  }
+  for (const auto& h : result.held_parameters) {
+    std::cout << "  " << h["name"].get<std::string>() << " = " << h["value"].get<double>() << " " << h["unit"].get<std::string>()
+              << " (held, not calibrated: " << h["why"].get<std::string>() << ")\n";
   }
   if (result.ridge.present) std::cout << "  ridge: " << result.ridge.breaker << "\n";
   if (result.fidelities.is_object()) print_fidelities(result.fidelities);

@@ -1,7 +1,9 @@
-// regocal diagnose JOB.json --db FILE --out DIR [--threads N] [--transfer-from REPORT.json]
+// regocal diagnose (JOB.json | --simulant SHEET.json) --db FILE --out DIR [--threads N] [--transfer-from REPORT.json]
 // Model-gap diagnosis of a diagnosis spec (optimizer/diagnosis/diagnosis.hpp): gap map, effect
 // attribution, held-out shrinkage. Every DEM run goes through the database's run cache.
 // --transfer-from: another diagnosis's diagnosis.json, the source of the spec's `transfers`.
+// --simulant: the spec is built from the sheet (service/common/simulant_job.hpp) and written to
+// DIR/diagnosis_spec.json first, so it can be read and rerun.
 #include <filesystem>
 #include <iostream>
 
@@ -12,19 +14,27 @@
 #include "service/cli/command.hpp"
 #include "service/common/calibration_output.hpp"
 #include "service/common/cached_engine.hpp"
+#include "service/common/job_input.hpp"
 #include "service/common/run_output.hpp"
 
 namespace regocal::cli {
 
 namespace {
 
-constexpr const char* kUsage = "diagnose JOB.json --db FILE --out DIR [--threads N] [--transfer-from REPORT.json]";
+constexpr const char* kUsage = "diagnose (JOB.json | --simulant SHEET.json) --db FILE --out DIR [--threads N] [--transfer-from REPORT.json]";
 
 int diagnose_command(const Args& args) {
   ArgParser p(args);
   std::optional<std::string> transfer_from;
-  const CachedJobArgs a = read_cached_job_args(p, "diagnosis JOB.json", [&] { transfer_from = p.option("transfer-from"); });
-  DiagnosisSpec spec = load_diagnosis_spec(a.job);
+  const CachedJobArgs a = read_job_or_sheet_args(p, "diagnosis JOB.json", false, [&] { transfer_from = p.option("transfer-from"); });
+  const JobInput input = diagnosis_input(a.job, a.simulant);
+  DiagnosisSpec spec = parse_diagnosis_input(input);
+  if (!input.sheet.empty()) {
+    ensure_directory(a.out);
+    const std::string spec_path = (std::filesystem::path(a.out) / "diagnosis_spec.json").string();
+    write_text_file(spec_path, input.job.dump(2) + "\n");
+    std::cout << "diagnosis spec built from the sheet: " << spec_path << "\n";
+  }
   json source;
   if (transfer_from) {
     if (spec.transfers.empty()) throw UsageError("--transfer-from given, but the spec has no 'transfers'");

@@ -58,11 +58,16 @@ std::string required(const std::optional<std::string>& value, const std::string&
 struct CachedJobArgs {
   std::string job, db, out;
   int threads = 0;
+  std::string simulant, fidelity;  // --simulant SHEET.json [--fidelity F] instead of JOB (calibrate, diagnose)
 };
 
 // Reads --db, --out and --threads, then the command's own options (`own`, which must read every
 // other option: the positional comes last), then the one positional `job_name`; --db and --out are
 // required.
 CachedJobArgs read_cached_job_args(ArgParser& p, const std::string& job_name, const std::function<void()>& own = {});
+// The same, with `--simulant SHEET.json` (and, when `fidelity_option`, `--fidelity F`) allowed in
+// place of the positional job: exactly one of the two.
+CachedJobArgs read_job_or_sheet_args(ArgParser& p, const std::string& job_name, bool fidelity_option,
+                                     const std::function<void()>& own = {});
 
 }  // namespace regocal::cli

@@ -101,6 +101,29 @@ CachedJobArgs read_cached_job_args(ArgParser& p, const std::string& job_name, co
   return a;
 }
 
+CachedJobArgs read_job_or_sheet_args(ArgParser& p, const std::string& job_name, bool fidelity_option, const std::function<void()>& own) {
+  auto db = p.option("db");
+  auto out = p.option("out");
+  CachedJobArgs a;
+  a.threads = p.threads();
+  const auto simulant = p.option("simulant");
+  const auto fidelity = fidelity_option ? p.option("fidelity") : std::nullopt;
+  if (own) own();
+  const std::vector<std::string> rest = p.positionals();
+  if (simulant) {
+    if (!rest.empty()) throw UsageError("give " + job_name + " or --simulant SHEET.json, not both");
+    a.simulant = *simulant;
+  } else {
+    if (fidelity) throw UsageError("--fidelity goes with --simulant SHEET.json (a job file states its own fidelity)");
+    if (rest.size() != 1) throw UsageError("expected exactly one " + job_name + " (or --simulant SHEET.json)");
+    a.job = rest[0];
+  }
+  a.fidelity = fidelity.value_or("");
+  a.db = required(db, "--db FILE is required");
+  a.out = required(out, "--out DIR is required");
+  return a;
+}
+
 std::vector<std::string> ArgParser::positionals() {
   std::vector<std::string> out;
   for (size_t i = 0; i < args_.size(); ++i) {

@@ -25,6 +25,7 @@
 #include "service/http/jobs.hpp"
 #include "service/http/metrics.hpp"
 #include "service/http/router.hpp"
+#include "service/http/simulants.hpp"
 #include "service/http/worker_pool.hpp"
 
 namespace regocal::http {
@@ -496,38 +497,15 @@ struct Server::Impl {
     send_json(res, 200, simulant_view(*lease, *s));
   }
 
-  // {"name", "data": {...SI fields...}, "source", "measurements": [{dataset, observable,
-  //  conditions, value, uncertainty, unit, source}]}: the simulant and its measurements are stored
-  // together or not at all.
+  // {"sheet": SHEET} or {"name", "data", "source", "measurements"} (service/http/simulants.hpp):
+  // the simulant and its measurements are stored together or not at all.
   void add_simulant(const Request& r, httplib::Response& res) {
     Query(r.http, {});
-    json body = json_body(r.http);
-    if (!body.is_object()) throw ConfigError("", "the body must be a JSON object");
-    FieldReader root(body, "", nullptr);
-    const std::string name = root.text("name");
-    const json& data = root.raw("data");
-    if (!data.is_object()) root.fail("data", "must be an object of material data with SI units in the field names (density_kg_m3, ...)");
-    const std::string source = root.has("source") ? root.text("source") : "";
-    std::vector<Measurement> ms;
-    if (root.has("measurements")) {
-      for (const FieldReader& m : root.objects("measurements", "measurement objects")) {
-        Measurement x;
-        x.dataset = m.text("dataset");
-        x.simulant = name;
-        x.observable = m.text("observable");
-        if (m.has("conditions")) {
-          x.conditions = m.raw("conditions");
-          if (!x.conditions.is_object()) m.fail("conditions", "must be an object, e.g. {\"normal_stress_Pa\": 5000}");
-        }
-        x.value = m.number("value", Range{});
-        if (m.has("uncertainty")) x.uncertainty = m.number("uncertainty", at_least(0.0));
-        x.unit = m.text("unit");
-        x.source = m.has("source") ? m.text("source") : "";
-        m.finish();
-        ms.push_back(std::move(x));
-      }
-    }
-    root.finish();
+    SimulantRecord rec = read_simulant_body(json_body(r.http));
+    const std::string& name = rec.name;
+    const json& data = rec.data;
+    const std::string& source = rec.source;
+    const std::vector<Measurement>& ms = rec.measurements;
     auto lease = connections->acquire();
     Database& db = *lease;
     SimulantStore simulants(db);
@@ -539,6 +517,39 @@ struct Server::Impl {
     const std::string url = "/v1/simulants/" + name;
     res.set_header("Location", url);
     send_json(res, 201, simulant_view(db, *simulants.get(name)));
+  }
+
+  // A calibration job built from a stored simulant's sheet (service/common/simulant_job.hpp). The
+  // same job resubmitted while it is queued, running or finished is that job (200), not a second.
+  void calibrate_simulant(const Request& r, httplib::Response& res) {
+    Query(r.http, {});
+    const json body = r.http.body.empty() ? json::object() : json_body(r.http);
+    const std::string name = r.path.at("name");
+    auto lease = connections->acquire();
+    auto s = SimulantStore(*lease).get(name);
+    if (!s) throw HttpError(404, "name", "no simulant named '" + name + "'");
+    json job = resolve_config_refs(calibration_job_for_simulant(*s, body));
+    validate_calibration_spec(job, options.limits);
+    JobStore store(*lease);
+    JobQuery q;
+    q.simulant = name;
+    q.limit = 1000;
+    for (std::optional<std::int64_t> next;; q.before_id = next) {
+      JobPage page = store.list(q);
+      for (const auto& j : page.jobs) {
+        if (j.spec != job || j.state == JobState::failed || j.state == JobState::cancelled) continue;
+        const std::string url = "/v1/jobs/" + std::to_string(j.id);
+        res.set_header("Location", url);
+        send_json(res, 200, {{"id", j.id}, {"url", url}, {"state", to_string(j.state)}, {"existing", true}, {"job", job}});
+        return;
+      }
+      if (!(next = page.next)) break;
+    }
+    const std::int64_t id = store.create(job);
+    pool->notify();
+    const std::string url = "/v1/jobs/" + std::to_string(id);
+    res.set_header("Location", url);
+    send_json(res, 201, {{"id", id}, {"url", url}, {"state", "queued"}, {"existing", false}, {"job", job}});
   }
 };
 
@@ -572,6 +583,7 @@ void Server::Impl::add_routes() {
   router.add("GET", "/v1/simulants", false, bind(&Impl::list_simulants));
   router.add("POST", "/v1/simulants", true, bind(&Impl::add_simulant));
   router.add("GET", "/v1/simulants/{name}", false, bind(&Impl::get_simulant));
+  router.add("POST", "/v1/simulants/{name}/calibrations", true, bind(&Impl::calibrate_simulant));
 }
 
 Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>(std::move(options))) {
