@@ -162,6 +162,7 @@ struct CachedEvaluator::Impl {
         s.simulated_s += wall;
       });
       release_quietly(key);
+      after_store(key, false);
       throw;
     }
     const double wall = seconds_since(t0);
@@ -174,8 +175,10 @@ struct CachedEvaluator::Impl {
       });
     } catch (...) {
       release_quietly(key);
+      after_store(key, false);
       throw;
     }
+    after_store(key, true);
     add([&](CacheStats& s) {
       ++s.misses;
       s.simulated_s += wall;
@@ -185,6 +188,10 @@ struct CachedEvaluator::Impl {
     out.cached = false;
     out.key = key;
     return out;
+  }
+
+  void after_store(const std::string& key, bool stored) {
+    if (options.after_store) options.after_store(key, stored);
   }
 
   Evaluation served(StoredRun run, const std::string& key) {

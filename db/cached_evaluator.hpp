@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <string>
 
 #include "db/database.hpp"
 #include "engine/evaluator/evaluator.hpp"
@@ -35,6 +36,12 @@ struct CachedEvaluatorOptions {
   double heartbeat_interval_s = 5.0;   // how often an owner refreshes its claims
   double stale_after_s = 60.0;         // a claim without heartbeat for this long is abandoned
   bool parallel_batch = true;          // evaluate_batch runs misses concurrently
+  // Called once for every inner evaluation this evaluator ran (a miss it owned): stored = true
+  // after the run's row committed, false when the evaluation threw or its row could not be
+  // stored. Lets whatever the inner evaluator wrote beside the result (regocal serve keeps a run's
+  // engine files, service/http/run_files.hpp) be kept only for stored runs. Must not throw. May
+  // be empty.
+  std::function<void(const std::string& key, bool stored)> after_store;
 };
 
 class CachedEvaluator final : public Evaluator {

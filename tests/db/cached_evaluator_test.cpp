@@ -106,6 +106,35 @@ TEST_CASE("an inner failure stores nothing, releases the claim and is retried ne
   CHECK(cache.stats().misses == 0);
 }
 
+TEST_CASE("after_store hears of every inner evaluation: stored after its row committed, or not stored") {
+  Database db(":memory:");
+  test::CountingEvaluator inner;
+  std::vector<std::pair<std::string, bool>> heard;
+  CachedEvaluatorOptions o = toy_options();
+  o.after_store = [&](const std::string& key, bool stored) {
+    // The row is there when the hook hears "stored", and absent otherwise.
+    CHECK(RunStore(db).lookup(key).has_value() == stored);
+    heard.emplace_back(key, stored);
+  };
+  CachedEvaluator cache(db, inner, o);
+  const Evaluation miss = cache.evaluate(test::toy_config(3.0, 4.0), RunContext{});
+  REQUIRE(heard.size() == 1);
+  CHECK(heard[0] == std::make_pair(miss.key, true));
+  cache.evaluate(test::toy_config(3.0, 4.0), RunContext{});  // a hit: nothing ran, nothing heard
+  CHECK(heard.size() == 1);
+  json bad = test::toy_config(1.0);
+  bad["fail"] = true;
+  CHECK_THROWS_AS(cache.evaluate(bad, RunContext{}), SimulationError);
+  REQUIRE(heard.size() == 2);
+  CHECK(heard[1] == std::make_pair(run_key(test::toy_canonical(bad)), false));
+  // Batches: every miss is heard once, repeats and hits not at all (one thread: the hook and its
+  // CHECK run on this one).
+  RunContext one;
+  one.threads = 1;
+  cache.evaluate_batch({test::toy_config(5.0), test::toy_config(6.0), test::toy_config(5.0), test::toy_config(3.0, 4.0)}, one);
+  CHECK(heard.size() == 4);
+}
+
 TEST_CASE("several processes evaluating overlapping keys simulate each key exactly once") {
   test::ScratchDir dir;
   const std::string path = dir.file("shared.db");  // not created yet: the children race to create it
