@@ -47,22 +47,30 @@ void send_error(httplib::Response& res, int status, const std::string& field, co
 }
 
 void Router::add(const std::string& method, const std::string& path, bool write, Handler handler) {
-  // "{name}" matches one path segment; everything else is literal.
-  std::string re;
+  // "{name}" matches one path segment, "{name...}" (last) the rest of the path, '/' included, and
+  // is listed as "{name}" (its OpenAPI form); everything else is literal.
+  std::string re, documented;
   std::vector<std::string> names;
   for (size_t i = 0; i < path.size(); ++i) {
     if (path[i] == '{') {
       size_t end = path.find('}', i);
-      names.push_back(path.substr(i + 1, end - i - 1));
-      re += "([^/]+)";
+      std::string name = path.substr(i + 1, end - i - 1);
+      const bool rest = name.size() > 3 && name.compare(name.size() - 3, 3, "...") == 0;
+      if (rest) name.resize(name.size() - 3);
+      if (rest && end + 1 != path.size()) throw std::logic_error("route " + path + ": {" + name + "...} must come last");
+      names.push_back(name);
+      re += rest ? "(.+)" : "([^/]+)";
+      documented += "{" + name + "}";
       i = end;
+      continue;
     } else if (std::string("\\^$.|?*+()[]").find(path[i]) != std::string::npos) {
       re += std::string("\\") + path[i];
     } else {
       re += path[i];
     }
+    documented += path[i];
   }
-  routes_.push_back({{method, path, write}, std::regex(re), names, std::move(handler)});
+  routes_.push_back({{method, documented, write}, std::regex(re), names, std::move(handler)});
 }
 
 std::vector<RouteInfo> Router::routes() const {

@@ -1,6 +1,7 @@
 #pragma once
 // A route table over cpp-httplib: routes are OpenAPI path templates ("/v1/jobs/{id}"), so the
-// same strings are served and documented (tests/service check docs/openapi.json against them).
+// same strings are served and documented (tests/service check docs/openapi.json against them). A
+// last parameter written "{name...}" takes the rest of the path, '/' included (documented "{name}").
 // It answers 404 for an unknown path, 405 with an Allow header for a known path with another
 // method, 401 for a write route without the bearer token, and turns HttpError / ConfigError /
 // anything else into the JSON error body.
