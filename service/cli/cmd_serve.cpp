@@ -1,4 +1,4 @@
-// regocal serve --db FILE [--port N] [--bind ADDR] [--workers N] [--token-file F] ...
+// regocal serve --db FILE [--port N] [--bind ADDR] [--workers N] [--token-file F] [--run-files DIR | --no-run-files] ...
 // The HTTP service (service/http/server.hpp, API in docs/openapi.json). The first line on stdout
 // is the bound URL, so scripts starting it on port 0 can read where it listens. SIGTERM or SIGINT:
 // stop accepting, finish evaluations in flight, requeue running jobs, exit 0.
@@ -9,6 +9,7 @@
 
 #include "service/cli/command.hpp"
 #include "service/common/api_client.hpp"
+#include "service/http/run_files.hpp"
 #include "service/http/server.hpp"
 
 namespace regocal::cli {
@@ -17,7 +18,7 @@ namespace {
 
 constexpr const char* kUsage =
     "serve --db FILE [--port N] [--bind ADDR] [--workers N] [--token-file F] [--threads-per-job N] "
-    "[--http-threads N] [--max-particles N] [--max-budget N] [--max-simulated-time-s T] [--max-particle-steps N] [--max-wall-s T] [--max-body-bytes N] [--request-deadline-s T] [--max-connections-per-address N] [--host-name NAME]...  "
+    "[--http-threads N] [--max-particles N] [--max-budget N] [--max-simulated-time-s T] [--max-particle-steps N] [--max-wall-s T] [--max-body-bytes N] [--request-deadline-s T] [--max-connections-per-address N] [--host-name NAME]... [--run-files DIR | --no-run-files]  "
     "(token also from $REGOCAL_TOKEN)";
 
 double number_option(ArgParser& p, const std::string& name, double fallback, double lo, double hi) {
@@ -51,6 +52,12 @@ int serve(const Args& args) {
   o.limits.max_particle_steps = number_option(p, "max-particle-steps", o.limits.max_particle_steps, 1.0, 1e18);
   o.limits.max_wall_s = number_option(p, "max-wall-s", o.limits.max_wall_s, 1.0, 1e7);
   o.limits.max_body_bytes = static_cast<std::size_t>(p.integer_option("max-body-bytes", static_cast<int>(o.limits.max_body_bytes), 1024, 1 << 30));
+  // The engine files of the runs the server simulates: DIR/<run key>/ (default FILE.files).
+  const auto run_files = p.option("run-files");
+  o.keep_run_files = !p.flag("no-run-files");
+  if (run_files && !o.keep_run_files) throw UsageError("--run-files DIR and --no-run-files exclude each other");
+  if (run_files && run_files->empty()) throw UsageError("--run-files needs a directory");
+  o.run_files_dir = run_files.value_or("");
   const auto token_file = p.option("token-file");
   o.token = read_token(token_file);  // trimmed: whitespace is never part of a token
   // A variable that is set but blank is a mistake, not "no token": refuse it rather than serve open.
@@ -72,6 +79,7 @@ int serve(const Args& args) {
   server.start();
   std::cout << server.url() << std::endl;
   std::cerr << "regocal serve: " << server.workers() << " worker(s), database " << o.db_path
+            << (o.keep_run_files ? ", run files under " + (o.run_files_dir.empty() ? http::RunFiles::default_root(o.db_path) : o.run_files_dir) : ", no run files")
             << (o.token.empty() ? "; no token: write endpoints are open to local users" : "; write endpoints need the bearer token")
             << "\n";
   int sig = 0;

@@ -25,6 +25,7 @@
 #include "service/http/jobs.hpp"
 #include "service/http/metrics.hpp"
 #include "service/http/router.hpp"
+#include "service/http/run_files.hpp"
 #include "service/http/worker_pool.hpp"
 
 namespace regocal::http {
@@ -145,6 +146,7 @@ void read_run_filters(const Query& q, RunQuery& rq) {
 
 struct Server::Impl {
   ServerOptions options;
+  RunFiles run_files;
   Metrics metrics;
   std::unique_ptr<Database> db;  // for start/stop bookkeeping
   std::unique_ptr<ConnectionPool> connections;
@@ -158,6 +160,7 @@ struct Server::Impl {
 
   explicit Impl(ServerOptions o)
       : options(with_trimmed_token(std::move(o))),
+        run_files(!options.keep_run_files ? "" : options.run_files_dir.empty() ? RunFiles::default_root(options.db_path) : options.run_files_dir),
         router(options.token),
         http(ConnectionLimits{options.request_deadline_s, options.max_connections_per_address}) {
     add_routes();
@@ -563,6 +566,7 @@ void Server::Impl::add_routes() {
   router.add("POST", "/v1/simulations", true, bind(&Impl::submit_simulation));
   router.add("GET", "/v1/simulations/{id}", false, bind(&Impl::get_simulation));
   router.add("DELETE", "/v1/simulations/{id}", true, bind(&Impl::cancel_simulation));
+  add_run_file_routes(router, run_files, [this](const std::function<void(Database&)>& use) { auto lease = connections->acquire(); use(*lease); });
   router.add("POST", "/v1/diagnoses", true, bind(&Impl::submit_diagnosis));
   router.add("GET", "/v1/diagnoses", false, bind(&Impl::list_diagnoses));
   router.add("GET", "/v1/diagnoses/{id}/report.md", false, bind(&Impl::get_diagnosis_report));
@@ -611,6 +615,8 @@ void Server::start() {
   wo.idle_poll_s = s.options.idle_poll_s;
   wo.limits = s.options.limits;
   wo.name = "serve-" + std::to_string(::getpid());
+  wo.run_files_dir = s.run_files.root();
+  s.run_files.remove_stale_partials();  // of a server killed mid-run
   s.pool = std::make_unique<WorkerPool>(wo, s.metrics,
                                         std::map<JobKind, JobRunner>{{JobKind::calibration, run_calibration_job},
                                                                      {JobKind::simulation, run_simulation_job},

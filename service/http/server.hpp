@@ -35,6 +35,11 @@ struct ServerOptions {
   std::string token;                    // bearer token for write endpoints; empty = none (loopback only)
   RequestLimits limits;
   double idle_poll_s = 0.5;             // how often idle workers look at the queue
+  // The engine files of every run the server simulates, one directory per run key
+  // (service/http/run_files.hpp): under run_files_dir, or <db_path>.files when it is empty;
+  // none when keep_run_files is false.
+  bool keep_run_files = true;
+  std::string run_files_dir;
 };
 
 class Server {

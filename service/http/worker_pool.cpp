@@ -6,6 +6,8 @@
 
 #include "db/cached_evaluator.hpp"
 #include "db/database.hpp"
+#include "db/run_store.hpp"
+#include "service/http/run_files.hpp"
 
 namespace regocal::http {
 
@@ -13,25 +15,34 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// Innermost layer: only cache misses reach it. Checks the boundary and the limits, then times the
-// engine run for the metrics.
+// Innermost layer: only cache misses reach it, one single-seed config at a time (the cache
+// expands replicates and runs a batch's misses one by one). Checks the boundary and the limits,
+// gives the engine a partial directory of the run files for its output (moved into place by the
+// cache's after_store once the run is stored), then times the engine run for the metrics.
 class SimulatingEvaluator final : public Evaluator {
  public:
   SimulatingEvaluator(Evaluator& engine, std::function<void()> boundary, const RequestLimits& limits, Metrics& metrics,
-                      std::function<void()> finished)
-      : engine_(engine), boundary_(std::move(boundary)), limits_(limits), metrics_(metrics), finished_(std::move(finished)) {}
+                      const RunFiles& files, std::function<void()> finished)
+      : engine_(engine), boundary_(std::move(boundary)), limits_(limits), metrics_(metrics), files_(files), finished_(std::move(finished)) {}
 
   Evaluation evaluate(const json& config, const RunContext& context) override {
     boundary_();
-    check_evaluation_limits(canonical_run_form(config), limits_);
+    const json canonical = canonical_run_form(config);
+    check_evaluation_limits(canonical, limits_);
+    // The key the cache stores the run under (its canonical form, as CachedEvaluator's default);
+    // the directory is not part of the form, so it does not change the key.
+    const std::string key = run_key(canonical);
+    RunContext c = context;
+    c.output_dir = files_.begin(key);
     auto t0 = Clock::now();
     try {
-      Evaluation e = engine_.evaluate(config, context);
+      Evaluation e = engine_.evaluate(config, c);
       metrics_.dem_evaluation(std::chrono::duration<double>(Clock::now() - t0).count(), true);
       finished_();
       return e;
     } catch (...) {
       metrics_.dem_evaluation(std::chrono::duration<double>(Clock::now() - t0).count(), false);
+      files_.discard(key);
       throw;
     }
   }
@@ -41,6 +52,7 @@ class SimulatingEvaluator final : public Evaluator {
   std::function<void()> boundary_;
   const RequestLimits& limits_;
   Metrics& metrics_;
+  const RunFiles& files_;
   std::function<void()> finished_;
 };
 
@@ -191,6 +203,7 @@ void WorkerPool::work(int index) {
   const std::string name = options_.name + "/" + std::to_string(index);
   std::unique_ptr<Database> db;
   EngineEvaluator engine;
+  const RunFiles files(options_.run_files_dir);
   while (!stopping_.load()) {
     try {
       if (!db) db = std::make_unique<Database>(options_.db_path);
@@ -229,8 +242,10 @@ void WorkerPool::work(int index) {
         if (stopping_.load()) throw JobInterrupted(true, "server shutting down");
       };
       ProgressSink progress(jobs, id);
-      SimulatingEvaluator simulating(engine, boundary, options_.limits, metrics_, [&] { progress.run_finished(); });
-      CachedEvaluator cached(*db, simulating);
+      SimulatingEvaluator simulating(engine, boundary, options_.limits, metrics_, files, [&] { progress.run_finished(); });
+      CachedEvaluatorOptions cache_options;
+      cache_options.after_store = [&files](const std::string& key, bool stored) { stored ? files.commit(key) : files.discard(key); };
+      CachedEvaluator cached(*db, simulating, cache_options);
       BoundaryEvaluator outer(cached, boundary, slot.stop, metrics_);
       JobContext context{outer, options_.threads_per_job, [&](const json& p) { progress.report(p); }};
       const JobKind kind = job_kind(job->spec);

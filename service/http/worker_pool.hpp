@@ -35,6 +35,9 @@ struct WorkerPoolOptions {
   double watch_interval_s = 0.2;  // how often running jobs' cancel requests and wall-clock limits are checked
   RequestLimits limits;
   std::string name;            // worker names are "<name>/<index>"
+  // Where the engine files of every run the workers simulate are kept (RunFiles: <dir>/<key>/);
+  // empty = none are kept.
+  std::string run_files_dir;
 };
 
 class WorkerPool {

@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 #include <thread>
@@ -80,7 +81,10 @@ struct TestServer {
   std::unique_ptr<httplib::Client> client;
   std::string token;
 
-  explicit TestServer(const std::string& db_path, std::string token_ = "test-token", std::size_t max_body = 1 << 20) : token(std::move(token_)) {
+  // `adjust` changes the options before the server is made (e.g. keep_run_files = false).
+  explicit TestServer(const std::string& db_path, std::string token_ = "test-token", std::size_t max_body = 1 << 20,
+                      const std::function<void(http::ServerOptions&)>& adjust = {})
+      : token(std::move(token_)) {
     http::ServerOptions o;
     o.db_path = db_path;
     o.port = 0;
@@ -90,6 +94,7 @@ struct TestServer {
     o.token = token;
     o.idle_poll_s = 0.05;
     o.limits.max_body_bytes = max_body;
+    if (adjust) adjust(o);
     server = std::make_unique<http::Server>(o);
     server->start();
     client = std::make_unique<httplib::Client>("127.0.0.1", server->port());
