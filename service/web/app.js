@@ -1,6 +1,6 @@
 // The regocal web page: hash routes over the HTTP API (docs/openapi.json).
 //   #jobs, #diagnoses, #runs          lists (jobs and diagnoses refresh every 2 s)
-//   #job/ID, #diagnosis/ID, #run/KEY  one item
+//   #job/ID, #diagnosis/ID, #run/KEY  one item (#run/KEY/files: the run, scrolled to its files)
 //   #job/ID/cancel, #diagnosis/ID/cancel  the cancel action of that item (what its button does)
 // Read-only requests send no token. An action refused for want of the token asks for it in the
 // page and keeps it in `token`, a variable of this page: never in localStorage, sessionStorage or
@@ -155,10 +155,11 @@ async function runsView() {
   q.append("limit", "200");
   try {
     const d = await api("/v1/runs?" + q.toString());
-    const rows = d.runs.map((r) => `<tr><td><a href="#run/${r.key}"><code>${r.key.slice(0, 12)}</code></a></td><td>${esc(r.experiment)}</td>
-      <td>${esc(r.simulant)}</td><td>${esc(r.fidelity)}</td><td class="num">${r.seed ?? "-"}</td><td class="num">${num(r.wall_s, 3)}</td><td>${esc(r.created_at)}</td></tr>`);
+    const rows = d.runs.map((r) => `<tr><td><a href="#run/${esc(r.key)}"><code>${esc(r.key.slice(0, 12))}</code></a></td><td>${esc(r.experiment)}</td>
+      <td>${esc(r.simulant)}</td><td>${esc(r.fidelity)}</td><td class="num">${r.seed ?? "-"}</td><td class="num">${num(r.wall_s, 3)}</td><td>${esc(r.created_at)}</td>
+      <td><a href="#run/${esc(r.key)}/files" data-files="${esc(r.key)}">files</a></td></tr>`);
     $("#run-list").innerHTML = `<table id="runs"><tr><th>key</th><th>experiment</th><th>simulant</th><th>fidelity</th><th>seed</th><th>wall [s]</th>
-      <th>created</th></tr>${rows.join("")}</table><p class="muted">${d.runs.length} run(s)${d.next ? ", more: narrow the search" : ""}</p>`;
+      <th>created</th><th>VTK / CSV</th></tr>${rows.join("")}</table><p class="muted">${d.runs.length} run(s)${d.next ? ", more: narrow the search" : ""}</p>`;
   } catch (e) {
     $("#run-list").innerHTML = `<p class="error">${esc(e.message)}</p>`;
   }
@@ -183,15 +184,30 @@ function saveBlob(blob, name) {
 
 // ---- items ----
 
-async function runView(key) {
+function bytes(n) {
+  return n < 1e3 ? `${n} B` : n < 1e6 ? `${(n / 1e3).toFixed(1)} kB` : `${(n / 1e6).toFixed(1)} MB`;
+}
+
+// The engine files the server kept for the run (GET /v1/simulations/{key}/files), each a download.
+function runFiles(listing) {
+  if (!listing.files.length) return `<p class="muted" id="no-run-files">No files: ${esc(listing.note)}. Re-run its config with
+    <code>regocal simulate CONFIG --out DIR</code> for the VTK and CSV files.</p>`;
+  const rows = listing.files.map((f) => `<tr><td><a href="${esc(f.url)}" download data-run-file="${esc(f.name)}">${esc(f.name)}</a></td>
+    <td class="num">${bytes(f.size_bytes)}</td></tr>`);
+  return `<table id="run-files"><tr><th>file</th><th>size</th></tr>${rows.join("")}</table>
+    <p class="muted">${listing.files.length} file(s), ${bytes(listing.total_bytes)}; VTK files open in ParaView.</p>`;
+}
+
+async function runView(key, action) {
   const r = await api(`/v1/runs/${encodeURIComponent(key)}`);
+  const listing = await api(`/v1/simulations/${encodeURIComponent(r.key)}/files`);
   $("#view").innerHTML = `<h2>Run <code>${esc(r.key)}</code></h2>
     <p>${esc(r.experiment)}, ${esc(r.simulant || "no simulant")}, engine ${esc(r.engine_version)}, ${num(r.wall_s, 3)} s wall, stored ${esc(r.created_at)}</p>
-    <p><button id="dl-run">download run JSON</button>
-    <span class="muted">The run cache keeps each run's inputs and results, not its particle states: re-run its config with
-    <code>regocal simulate CONFIG --out DIR</code> for the VTK and CSV files.</span></p>
+    <p><button id="dl-run">download run JSON</button></p>
+    <h3 id="files">Files</h3>${runFiles(listing)}
     <h3>Inputs</h3><pre>${esc(JSON.stringify(r.inputs, null, 2))}</pre><h3>Results</h3><pre>${esc(JSON.stringify(r.results, null, 2))}</pre>`;
   $("#dl-run").addEventListener("click", () => saveBlob(new Blob([JSON.stringify(r, null, 2)], {type: "application/json"}), `run-${r.key.slice(0, 12)}.json`));
+  if (action === "files") $("#files").scrollIntoView();
   return false;
 }
 
@@ -318,11 +334,12 @@ async function route() {
   const [path] = (location.hash.slice(1) || "jobs").split("?");
   const [page, id, action] = path.split("/");
   const views = {jobs: jobsView, diagnoses: diagnosesView, runs: runsView,
-                 job: () => jobView(id, action), diagnosis: () => diagnosisView(id, action), run: () => runView(id)};
+                 job: () => jobView(id, action), diagnosis: () => diagnosisView(id, action), run: () => runView(id, action)};
   try {
-    // An action runs once: the address drops it, so a refresh or a reload does not repeat it.
+    // An action runs once: the address drops it, so a refresh or a reload does not repeat it
+    // (#run/KEY/files is a place on the page, not an action).
     const live = await (views[page] || jobsView)();
-    if (action) history.replaceState(null, "", `#${page}/${id}`);
+    if (action === "cancel") history.replaceState(null, "", `#${page}/${id}`);
     if (live) timer = setTimeout(route, 2000);  // lists and running items follow their progress
     document.body.dataset.ready = "yes";
   } catch (e) {

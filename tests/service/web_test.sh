@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The web page of `regocal serve` in headless Chromium: it lists jobs and past runs, opens a
-# finished job whose plots render (screenshot saved in OUT) and a finished diagnosis whose report
+# The web page of `regocal serve` in headless Chromium: it lists jobs and past runs (each with
+# its downloads of the engine's VTK and CSV files), opens a finished job whose plots render (screenshot saved in OUT) and a finished diagnosis whose report
 # renders, and an action without the token is refused by the server (the job keeps running).
 #
 # usage: tests/service/web_test.sh path/to/regocal [OUT]   (needs chromium and jq; exit 77 = skipped)
@@ -73,6 +73,15 @@ listed=$(grep -o 'href="#run/[0-9a-f]*"' "$tmp/runs.html" | wc -l)
 key=$(grep -o 'href="#run/[0-9a-f]*"' "$tmp/runs.html" | head -1 | sed 's/.*#run\/\([0-9a-f]*\)"/\1/')
 page "#run/$key" "$tmp/run.html"
 grep -q '<h3>Inputs</h3>' "$tmp/run.html" && grep -q 'packing_fraction' "$tmp/run.html" || fail "run page $key"
+# Every listed run has a files link; the server simulated these, so the run page offers its engine files.
+files_links=$(grep -o 'data-files="[0-9a-f]*"' "$tmp/runs.html" | wc -l)
+[[ $files_links -eq $stored ]] || fail "runs page: $files_links files links for $stored runs"
+page "#run/$key/files" "$tmp/run_files.html"
+for f in particles.vtk walls.vtk particles.csv; do
+  grep -q "href=\"/v1/simulations/$key/files/$f\" download=\"\" data-run-file=\"$f\"" "$tmp/run_files.html" \
+    || fail "run page $key: no download of $f: $(grep -o '<table id="run-files".*</table>' "$tmp/run_files.html" | head -c 2000)"
+done
+ok "runs page has a files link per run; run $key offers particles.vtk, walls.vtk and particles.csv for download"
 page "#runs?experiment=repose" "$tmp/runs_none.html"
 [[ $(grep -o 'href="#run/' "$tmp/runs_none.html" | wc -l) == 0 ]] || fail "search by experiment=repose listed box_settle runs"
 ok "runs page lists the $stored stored runs, opens one, and a search by experiment narrows them"
