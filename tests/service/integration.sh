@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # End-to-end check of `regocal serve` with curl: submit, poll, result; an identical resubmission
 # served from the cache; cancel; bad requests; SIGKILL mid-job, restart on the same database, the
-# job finishes and no evaluation is repeated; the client (`regocal submit`, `regocal jobs`, no
+# job finishes and no evaluation is repeated, with a run files directory per stored run and no
+# partial one; the client (`regocal submit`, `regocal jobs`, no
 # curl): a job file with a config_file reference submitted and followed to result.json and its
 # plots, listed, shown and cancelled; SIGTERM exits 0.
 #
@@ -145,6 +146,17 @@ total_job_runs=$(( $(stored_runs) - before_job ))
 [[ $total_job_runs -eq $((sim + cached)) ]] || fail "stored $total_job_runs runs for the job, expected simulated $sim + cached $cached"
 [[ $(jq .attempts <<<"$j") == 2 ]] || fail "attempts: $(jq .attempts <<<"$j")"
 ok "resumed after SIGKILL: $cached evaluations from before the kill served cached, $sim simulated, none repeated"
+# Run files: a directory per stored run, none half-written (the killed run's partial directory
+# went when the server restarted), and the listing and a download over HTTP.
+partials=$(find "$DB.files" -mindepth 1 -maxdepth 1 -name '.partial-*' | wc -l)
+run_dirs=$(find "$DB.files" -mindepth 1 -maxdepth 1 -type d -regextype egrep -regex '.*/[0-9a-f]{64}' | wc -l)
+[[ $partials == 0 && $run_dirs == $(stored_runs) ]] || fail "run files: $partials partial and $run_dirs run directories for $(stored_runs) runs"
+rkey=$(get /v1/runs?limit=1 | jq -r '.runs[0].key')
+[[ $(get "/v1/simulations/$rkey/files" | jq -r '[.files[].name] | join(",")') == "particles.csv,particles.vtk,walls.vtk" ]] \
+  || fail "run $rkey files: $(get "/v1/simulations/$rkey/files")"
+get "/v1/simulations/$rkey/files/particles.vtk" | head -1 | grep -q '^# vtk DataFile Version' || fail "run $rkey particles.vtk"
+expect 400 --path-as-is "$url/v1/simulations/$rkey/files/../../store.db"
+ok "run files: one directory per stored run ($run_dirs), no partial one after the SIGKILL; listed and downloaded"
 
 # --- metrics and SIGTERM ---
 get /metrics | grep -q '^regocal_jobs{state="succeeded"} 3$' || fail "metrics after restart: $(get /metrics | head -5)"
@@ -216,6 +228,7 @@ took_ms=$(( $(date +%s%3N) - t0 ))
 [[ $status == 0 ]] || fail "SIGTERM mid-run: exit status $status"
 (( took_ms < 5000 )) || fail "SIGTERM mid-run took $took_ms ms to exit (limit 5 s)"
 [[ $(stored_runs) == "$runs_before" ]] || fail "the interrupted run was stored ($runs_before -> $(stored_runs))"
+[[ -z $(find "$DB.files" -mindepth 1 -maxdepth 1 -name '.partial-*') ]] || fail "the interrupted run left a partial files directory"
 start_server
 j=$("$REGOCAL" jobs show "$sid" --server "$url")
 [[ $(jq -r .state <<<"$j") =~ ^(queued|running)$ && $(jq .attempts <<<"$j") -ge 1 ]] || fail "job $sid after the SIGTERM restart: $j"
