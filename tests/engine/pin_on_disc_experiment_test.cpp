@@ -138,9 +138,26 @@ TEST_CASE("pin_on_disc: shipped configs resolve and carry their simulant's measu
     const json sheet = load_json_file(root + "simulants/" + s.sheet);
     CHECK(resolved["lab"]["simulant"] == s.simulant);
     CHECK(sheet["name"] == s.simulant);
-    const json& measured = sheet["pin_on_disc"]["pin_mass_change_g"];
-    for (const char* run : {"R2", "R6", "R15", "R30"})
-      CHECK(resolved["lab"]["measured_mass_change_g"][run].get<double>() == measured[run].get<double>());
-    CHECK(resolved["lab"]["run_distances_m"] == sheet["pin_on_disc"]["run_distances_m"]);
+    // The sheet's per-run mass-change measurements (format: docs/new_simulant.md).
+    int runs = 0;
+    for (const json& m : sheet["measurements"]) {
+      if (m["operator"] != "mass_change") continue;
+      ++runs;
+      const std::string run = m["run"];
+      CHECK(resolved["lab"]["measured_mass_change_g"][run].get<double>() == m["value"].get<double>());
+    }
+    CHECK(runs == 4);
+    const json& distances = sheet["tests"]["pin_on_disc"]["run_distances_m"];
+    CHECK(resolved["lab"]["run_distances_m"] == json({distances["R2"], distances["R6"], distances["R15"], distances["R30"]}));
   }
+}
+
+TEST_CASE("pin_on_disc: a lab run not measured is null in the lab record, anything else not a number is refused", "[pin_on_disc][config]") {
+  json c = load_json_file(std::string(REGOCAL_SOURCE_DIR) + "/configs/experiments/pin_on_disc_quick.json");
+  c["lab"]["measured_mass_change_g"]["R2"] = nullptr;  // a simulant sheet without the R2 run
+  const json resolved = canonical_form(c);
+  CHECK(resolved["lab"]["measured_mass_change_g"]["R2"].is_null());
+  CHECK(resolved["lab"]["measured_mass_change_g"]["R30"] == -0.016);
+  c["lab"]["measured_mass_change_g"]["R2"] = "none";
+  REQUIRE_THROWS_WITH(canonical_form(c), Catch::Contains("lab.measured_mass_change_g.R2"));
 }

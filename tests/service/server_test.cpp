@@ -75,7 +75,7 @@ TEST_CASE("docs/openapi.json documents exactly the routes the server answers", "
   std::set<std::pair<std::string, std::string>> served;
   for (const auto& r : server.routes()) served.insert(r);
   CHECK(served == documented);
-  CHECK(served.size() == 26);
+  CHECK(served.size() == 27);
 }
 
 TEST_CASE("a job runs to a result and an identical resubmission is served from the cache", "[service]") {
