@@ -95,14 +95,7 @@ TEST_CASE("a running simulation is cancelled at its next step and nothing is sto
   ScratchDir dir;
   const std::string db = dir.file("store.db");
   TestServer s(db);
-  json c = tiny_settle_config();
-  c["settle"]["max_time_s"] = 100.0;  // minutes of wall time
-  c["settle"]["kinetic_energy_per_particle_J"] = 1e-30;
-  auto r = s.post("/v1/simulations", c);
-  REQUIRE(r);
-  REQUIRE(r->status == 202);
-  const std::string url = json::parse(r->body)["url"];
-  s.wait_until(url, [](const json& j) { return j["state"] == "running" && j["progress"].is_object(); });
+  const std::string url = start_long_simulation(s);
   auto t0 = std::chrono::steady_clock::now();
   auto d = s.del(url);
   REQUIRE(d);

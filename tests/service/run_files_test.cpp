@@ -184,14 +184,7 @@ TEST_CASE("a cancelled run leaves no directory; every run of a calibration and e
   TestServer s(db);
 
   // Cancelled in the middle of its run: nothing is stored, so nothing is kept, not even a partial directory.
-  json long_run = tiny_settle_config();
-  long_run["settle"]["max_time_s"] = 100.0;  // minutes of wall time
-  long_run["settle"]["kinetic_energy_per_particle_J"] = 1e-30;
-  auto r = s.post("/v1/simulations", long_run);
-  REQUIRE(r);
-  REQUIRE(r->status == 202);
-  const std::string url = json::parse(r->body)["url"];
-  s.wait_until(url, [](const json& j) { return j["state"] == "running" && j["progress"].is_object(); });
+  const std::string url = start_long_simulation(s);
   CHECK(entries(root).size() == 1);  // the run's partial directory
   CHECK((*entries(root).begin()).rfind(".partial-", 0) == 0);
   REQUIRE(s.del(url)->status == 202);

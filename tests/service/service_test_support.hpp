@@ -143,6 +143,20 @@ struct TestServer {
   }
 };
 
+// A simulation that runs for minutes once started (a settle held for 100 s of simulated time),
+// posted and followed until it is running: the subject of the cancel tests. Returns its URL.
+inline std::string start_long_simulation(TestServer& s) {
+  json c = tiny_settle_config();
+  c["settle"]["max_time_s"] = 100.0;  // minutes of wall time
+  c["settle"]["kinetic_energy_per_particle_J"] = 1e-30;
+  auto r = s.post("/v1/simulations", c);
+  REQUIRE(r);
+  REQUIRE(r->status == 202);
+  const std::string url = json::parse(r->body)["url"];
+  s.wait_until(url, [](const json& j) { return j["state"] == "running" && j["progress"].is_object(); });
+  return url;
+}
+
 // Value of an unlabelled or labelled sample in Prometheus text ("name" or "name{a=\"b\"}").
 inline double metric(const std::string& text, const std::string& sample) {
   auto pos = text.find("\n" + sample + " ");
