@@ -1,4 +1,4 @@
-// regocal calibrate (JOB.json | --simulant SHEET.json [--fidelity quick|standard]) --db FILE --out DIR
+// regocal calibrate (JOB.json | --simulant SHEET.json [--fidelity quick|standard] [--plan]) --db FILE --out DIR
 //                   [--threads N] [--budget N]
 // Runs the surrogate-accelerated calibration of a job spec (optimizer/calibration.hpp). Every DEM
 // run goes through the database's run cache, so repeated or resumed calibrations reuse runs. With
@@ -23,7 +23,7 @@ namespace regocal::cli {
 namespace {
 
 constexpr const char* kUsage =
-    "calibrate (JOB.json | --simulant SHEET.json [--fidelity quick|standard]) --db FILE --out DIR [--threads N] [--budget N]";
+    "calibrate (JOB.json | --simulant SHEET.json [--fidelity quick|standard] [--plan]) --db FILE --out DIR [--threads N] [--budget N]";
 
 // What a job built from a sheet searches, solves and holds, before it runs.
 void print_sheet_job(const json& job, const std::string& path) {
@@ -65,6 +65,7 @@ int calibrate_command(const Args& args) {
     const std::string job_path = (std::filesystem::path(a.out) / "job.json").string();
     write_text_file(job_path, input.job.dump(2) + "\n");
     print_sheet_job(input.job, job_path);
+    if (a.plan_only) return 0;
   }
   CachedEngine cache(a.db);
 

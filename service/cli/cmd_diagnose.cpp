@@ -1,4 +1,4 @@
-// regocal diagnose (JOB.json | --simulant SHEET.json) --db FILE --out DIR [--threads N] [--transfer-from REPORT.json]
+// regocal diagnose (JOB.json | --simulant SHEET.json [--plan]) --db FILE --out DIR [--threads N] [--transfer-from REPORT.json]
 // Model-gap diagnosis of a diagnosis spec (optimizer/diagnosis/diagnosis.hpp): gap map, effect
 // attribution, held-out shrinkage. Every DEM run goes through the database's run cache.
 // --transfer-from: another diagnosis's diagnosis.json, the source of the spec's `transfers`.
@@ -21,7 +21,7 @@ namespace regocal::cli {
 
 namespace {
 
-constexpr const char* kUsage = "diagnose (JOB.json | --simulant SHEET.json) --db FILE --out DIR [--threads N] [--transfer-from REPORT.json]";
+constexpr const char* kUsage = "diagnose (JOB.json | --simulant SHEET.json [--plan]) --db FILE --out DIR [--threads N] [--transfer-from REPORT.json]";
 
 int diagnose_command(const Args& args) {
   ArgParser p(args);
@@ -33,7 +33,9 @@ int diagnose_command(const Args& args) {
     ensure_directory(a.out);
     const std::string spec_path = (std::filesystem::path(a.out) / "diagnosis_spec.json").string();
     write_text_file(spec_path, input.job.dump(2) + "\n");
-    std::cout << "diagnosis spec built from the sheet: " << spec_path << "\n";
+    std::cout << "diagnosis spec built from the sheet: " << spec_path << " (" << spec.job.targets.size() << " targets, "
+              << spec.job.parameters.size() << " parameters, " << spec.effects.size() << " effects to try)\n";
+    if (a.plan_only) return 0;
   }
   json source;
   if (transfer_from) {

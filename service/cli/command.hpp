@@ -59,6 +59,7 @@ struct CachedJobArgs {
   std::string job, db, out;
   int threads = 0;
   std::string simulant, fidelity;  // --simulant SHEET.json [--fidelity F] instead of JOB (calibrate, diagnose)
+  bool plan_only = false;          // --plan (with --simulant): write the job built from the sheet and stop
 };
 
 // Reads --db, --out and --threads, then the command's own options (`own`, which must read every
@@ -66,7 +67,8 @@ struct CachedJobArgs {
 // required.
 CachedJobArgs read_cached_job_args(ArgParser& p, const std::string& job_name, const std::function<void()>& own = {});
 // The same, with `--simulant SHEET.json` (and, when `fidelity_option`, `--fidelity F`) allowed in
-// place of the positional job: exactly one of the two.
+// place of the positional job: exactly one of the two. `--plan` (with --simulant) asks for the job
+// only: --db is then not needed.
 CachedJobArgs read_job_or_sheet_args(ArgParser& p, const std::string& job_name, bool fidelity_option,
                                      const std::function<void()>& own = {});
 

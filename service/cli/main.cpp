@@ -108,6 +108,8 @@ CachedJobArgs read_job_or_sheet_args(ArgParser& p, const std::string& job_name, 
   a.threads = p.threads();
   const auto simulant = p.option("simulant");
   const auto fidelity = fidelity_option ? p.option("fidelity") : std::nullopt;
+  a.plan_only = p.flag("plan");
+  if (a.plan_only && !simulant) throw UsageError("--plan goes with --simulant SHEET.json (it writes the job built from the sheet)");
   if (own) own();
   const std::vector<std::string> rest = p.positionals();
   if (simulant) {
@@ -119,7 +121,7 @@ CachedJobArgs read_job_or_sheet_args(ArgParser& p, const std::string& job_name, 
     a.job = rest[0];
   }
   a.fidelity = fidelity.value_or("");
-  a.db = required(db, "--db FILE is required");
+  a.db = a.plan_only ? db.value_or("") : required(db, "--db FILE is required");
   a.out = required(out, "--out DIR is required");
   return a;
 }

@@ -275,4 +275,21 @@ if "$REGOCAL" diagnose "$ROOT_DIR/configs/jobs/diagnose_lms1_quick.json" --db "$
 [[ $status == 2 ]] && grep -q "not a diagnosis report" "$tmp/transfer.err" || fail "transfer from a non-report: exit $status, $(cat "$tmp/transfer.err")"
 ok "diagnose --transfer-from refuses a spec without transfers and a non-report (exit 2)"
 
+# --- a new simulant from its sheet: the jobs built and written (--plan), a bad sheet refused naming the field (exit 3) ---
+"$REGOCAL" calibrate --simulant "$ROOT_DIR/configs/simulants/lms1.json" --plan --out "$tmp/plan" > "$tmp/plan.out" 2> "$tmp/err.plan" \
+  || fail "calibrate --simulant --plan: $(cat "$tmp/err.plan")"
+[[ $(jq '.parameters | length' "$tmp/plan/job.json") == 3 && $(jq '.targets | length' "$tmp/plan/job.json") == 3 ]] \
+  && grep -q "not a target: pin lift" "$tmp/plan.out" || fail "the LMS-1 job from its sheet: $(cat "$tmp/plan.out")"
+"$REGOCAL" diagnose --simulant "$ROOT_DIR/configs/simulants/lms1.json" --plan --out "$tmp/dplan" > "$tmp/dplan.out" 2> "$tmp/err.dplan" \
+  || fail "diagnose --simulant --plan: $(cat "$tmp/err.dplan")"
+[[ $(jq '.job.targets | length' "$tmp/dplan/diagnosis_spec.json") == 8 && $(jq '.holdouts | length' "$tmp/dplan/diagnosis_spec.json") == 1 ]] \
+  || fail "the LMS-1 diagnosis spec from its sheet: $(cat "$tmp/dplan.out")"
+jq '.measurements[0].operator = "photo_tangent"' "$ROOT_DIR/configs/simulants/lms1.json" > "$tmp/bad_sheet.json"
+if "$REGOCAL" calibrate --simulant "$tmp/bad_sheet.json" --plan --out "$tmp/badplan" > /dev/null 2> "$tmp/badplan.err"; then status=0; else status=$?; fi
+[[ $status == 3 ]] && grep -q "measurements\[0\].operator" "$tmp/badplan.err" && grep -q "known: bottom_slope, h_over_r" "$tmp/badplan.err" \
+  || fail "a sheet with an unknown operator: exit $status, $(cat "$tmp/badplan.err")"
+if "$REGOCAL" calibrate "$ROOT_DIR/configs/jobs/lms1_quick.json" --plan --out "$tmp/badplan" > /dev/null 2> "$tmp/badplan.err"; then status=0; else status=$?; fi
+[[ $status == 2 ]] || fail "--plan with a job file: exit $status"
+ok "calibrate/diagnose --simulant --plan write the LMS-1 job (3 parameters, 3 targets) and spec (8 targets, 1 hold-out); an unknown operator exits 3 naming the field"
+
 echo "integration: all passed"
