@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <atomic>
 #include <exception>
+#include <filesystem>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <thread>
 #include <vector>
 
@@ -58,6 +60,19 @@ RunContext shared_context(const RunContext& context, int threads_each) {
     };
   }
   return sub;
+}
+
+std::vector<std::string> batch_output_dirs(const std::vector<json>& configs, const std::string& dir) {
+  std::vector<std::string> out(configs.size(), dir);
+  if (dir.empty() || configs.size() <= 1) return out;
+  std::set<std::string> seeds;
+  for (const auto& c : configs) seeds.insert(c.contains("seed") ? c["seed"].dump() : "1");
+  for (std::size_t i = 0; i < configs.size(); ++i) {
+    out[i] = dir + "/" + (seeds.size() == configs.size() ? "seed" + (configs[i].contains("seed") ? configs[i]["seed"].dump() : std::string("1"))
+                                                         : "run" + std::to_string(i));
+    std::filesystem::create_directories(out[i]);
+  }
+  return out;
 }
 
 }  // namespace regocal

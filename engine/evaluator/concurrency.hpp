@@ -5,6 +5,8 @@
 // little from a second thread (1.25-1.4x, docs/benchmarks.md), two runs side by side gain ~2x.
 #include <cstddef>
 #include <functional>
+#include <string>
+#include <vector>
 
 #include "engine/evaluator/evaluator.hpp"
 
@@ -26,5 +28,11 @@ void for_each_concurrently(std::size_t count, std::size_t workers, const std::fu
 // The context for runs that share `context` from several threads: `threads_each` threads and a
 // progress callback serialised by a mutex (callbacks are written for one caller).
 RunContext shared_context(const RunContext& context, int threads_each);
+
+// Where the files of run i of a batch go: a batch shares one output directory, so each run gets a
+// subdirectory (created here), named by its seed when the seeds are distinct (replicates), else by
+// its index; every run gets `dir` itself when it is empty or the batch has one run. Shared by the
+// evaluators that run a batch (the embedded engine, the MPI farm).
+std::vector<std::string> batch_output_dirs(const std::vector<json>& configs, const std::string& dir);
 
 }  // namespace regocal

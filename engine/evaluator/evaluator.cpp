@@ -1,8 +1,5 @@
 #include "engine/evaluator/evaluator.hpp"
 
-#include <filesystem>
-#include <set>
-
 #include "engine/evaluator/concurrency.hpp"
 #include "engine/evaluator/replicates.hpp"
 #include "engine/experiments/experiment.hpp"
@@ -54,23 +51,6 @@ Evaluation EngineEvaluator::evaluate(const json& config, const RunContext& conte
 
 namespace regocal {
 
-namespace {
-// Where the files of run i of a batch go: a batch shares one output directory, so each run gets a
-// subdirectory, named by its seed when the seeds are distinct (replicates), else by its index.
-std::vector<std::string> run_output_dirs(const std::vector<json>& configs, const std::string& dir) {
-  std::vector<std::string> out(configs.size(), dir);
-  if (dir.empty() || configs.size() <= 1) return out;
-  std::set<std::string> seeds;
-  for (const auto& c : configs) seeds.insert(c.contains("seed") ? c["seed"].dump() : "1");
-  for (std::size_t i = 0; i < configs.size(); ++i) {
-    out[i] = dir + "/" + (seeds.size() == configs.size() ? "seed" + (configs[i].contains("seed") ? configs[i]["seed"].dump() : std::string("1"))
-                                                         : "run" + std::to_string(i));
-    std::filesystem::create_directories(out[i]);
-  }
-  return out;
-}
-}  // namespace
-
 json canonical_run_form(const json& config) {
   if (!has_replicates(config)) return canonical_form(config);
   return canonical_replicate_form(config, [](const json& c) { return canonical_form(c); });
@@ -80,7 +60,7 @@ std::vector<Evaluation> EngineEvaluator::evaluate_batch(const std::vector<json>&
   return evaluate_with_replicates(configs, context, [this](const std::vector<json>& singles, const RunContext& c) {
     const ThreadSplit split = split_threads(singles.size(), c);
     const RunContext sub = shared_context(c, split.threads_each);
-    const std::vector<std::string> dirs = run_output_dirs(singles, c.output_dir);
+    const std::vector<std::string> dirs = batch_output_dirs(singles, c.output_dir);
     std::vector<Evaluation> out(singles.size());
     for_each_concurrently(singles.size(), split.workers, [&](std::size_t i) {
       RunContext mine = sub;
