@@ -271,11 +271,12 @@ std::vector<Evaluation> CachedEvaluator::evaluate_batch(const std::vector<json>&
   }
 
   const ThreadSplit split = split_threads(misses.size(), context);
-  const size_t workers = impl_->options.parallel_batch ? split.workers : 1;
+  const size_t slots = impl_->options.inner_slots;
+  const size_t workers = !impl_->options.parallel_batch ? 1 : slots > 0 ? std::min(misses.size(), slots) : split.workers;
   if (workers <= 1) {
     for (size_t i : misses) out[i] = impl_->evaluate_keyed(configs[i], canon[i], keys[i], context);
   } else {
-    const RunContext sub = shared_context(context, split.threads_each);
+    const RunContext sub = shared_context(context, slots > 0 ? context.threads : split.threads_each);
     for_each_concurrently(misses.size(), workers, [&](size_t m) {
       const size_t i = misses[m];
       out[i] = impl_->evaluate_keyed(configs[i], canon[i], keys[i], sub);

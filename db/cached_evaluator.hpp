@@ -36,6 +36,11 @@ struct CachedEvaluatorOptions {
   double heartbeat_interval_s = 5.0;   // how often an owner refreshes its claims
   double stale_after_s = 60.0;         // a claim without heartbeat for this long is abandoned
   bool parallel_batch = true;          // evaluate_batch runs misses concurrently
+  // How many misses of a batch the inner evaluator takes at once. 0 (the default): one per thread
+  // of the context, which the inner runs then share (the embedded engine runs on these cores). An
+  // inner evaluator with runs elsewhere (the MPI farm: one per worker rank) gives its own number;
+  // each of its runs then gets the context's threads unchanged.
+  std::size_t inner_slots = 0;
   // Called once for every inner evaluation this evaluator ran (a miss it owned): stored = true
   // after the run's row committed, false when the evaluation threw or its row could not be
   // stored. Lets whatever the inner evaluator wrote beside the result (regocal serve keeps a run's
@@ -55,7 +60,8 @@ class CachedEvaluator final : public Evaluator {
   Evaluation evaluate(const json& config, const RunContext& context) override;
   // Results in the order of `configs`. Hits are served at once; distinct missing keys are evaluated
   // by min(misses, threads) workers, each given threads / workers threads (context.threads 0 = all
-  // cores); a key repeated within the batch is evaluated once and served cached to the others.
+  // cores), or by min(misses, inner_slots) workers when that is set; a key repeated within the
+  // batch is evaluated once and served cached to the others.
   // The first exception thrown by any evaluation is rethrown after all workers stopped.
   std::vector<Evaluation> evaluate_batch(const std::vector<json>& configs, const RunContext& context) override;
 

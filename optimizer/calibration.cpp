@@ -118,10 +118,11 @@ LoopProblem loop_problem(const CalibrationProblem& pb, Runner& runner, std::stri
   return problem;
 }
 
-// The job's batch size, or by default one point per thread the job may use: the batch's runs go
-// to evaluate_batch together, which runs them side by side.
+// The job's batch size, or the caller's default, or one point per thread the job may use: the
+// batch's runs go to evaluate_batch together, which runs them side by side.
 int batch_size_of(const JobSpec& spec, const CalibrationOptions& options) {
   if (spec.batch_size > 0) return spec.batch_size;
+  if (options.default_batch_size > 0) return options.default_batch_size;
   if (options.threads > 0) return options.threads;
   return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 }

@@ -34,6 +34,9 @@ struct CalibrationProgress {
 
 struct CalibrationOptions {
   int threads = 0;  // passed to every evaluation (0 = all cores)
+  // Points per batch when the job sets no batch_size; 0 = one per thread (`threads`, or the
+  // cores). An evaluator whose runs go elsewhere (the MPI farm) sets one point per worker rank.
+  int default_batch_size = 0;
   std::function<void(const CalibrationProgress&)> progress;
   const std::atomic<bool>* cancel = nullptr;  // stops the loop after the current batch
   bool check_evaluation = true;               // run the DEM at the optimum
