@@ -34,6 +34,10 @@ find_package(OpenSSL REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+# Optional: Open MPI (Debian openmpi-bin, libopenmpi-dev) for `mpirun -np N regocal ...`, the
+# evaluation farm (service/common/mpi_farm.hpp, docs/scale_out.md). Without it the build is as
+# before and a multi-rank launch is refused.
+find_package(MPI COMPONENTS CXX)
 
 enable_testing()
 include(cmake/layering.cmake)

@@ -4,8 +4,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# openmpi-bin and libopenmpi-dev: `mpirun -np N regocal ...`, the evaluation farm (docs/scale_out.md);
+# the build works without them, but CI's farm test would then skip.
 packages=(build-essential cmake pkg-config libeigen3-dev libnlopt-cxx-dev libceres-dev libsqlite3-dev
-          libssl-dev libcpp-httplib-dev nlohmann-json3-dev catch2 sqlite3 curl jq)
+          libssl-dev libcpp-httplib-dev nlohmann-json3-dev catch2 sqlite3 curl jq openmpi-bin libopenmpi-dev)
 installed() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
 missing=()
 for p in "${packages[@]}"; do installed "$p" || missing+=("$p"); done

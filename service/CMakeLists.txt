@@ -9,6 +9,12 @@ else()
   set(_scope INTERFACE)
 endif()
 target_link_libraries(regocal_service ${_scope} regocal_engine regocal_db regocal_optimizer PkgConfig::HTTPLIB)
+# The MPI evaluation farm: only service/common/mpi_*.cpp include <mpi.h>; the definition is
+# private so no other object changes with it (a build without MPI compiles the farm's stub).
+if(MPI_CXX_FOUND)
+  target_compile_definitions(regocal_service PRIVATE REGOCAL_WITH_MPI)
+  target_link_libraries(regocal_service PRIVATE MPI::MPI_CXX)
+endif()
 
 # Each subcommand is one file in cli/ that registers itself; they are compiled straight into the
 # executable so no registration is dropped by the linker.

@@ -6,6 +6,7 @@
 #include "engine/config/config_reader.hpp"
 #include "engine/experiments/experiment.hpp"
 #include "service/cli/command.hpp"
+#include "service/common/mpi_farm.hpp"
 
 namespace regocal::cli {
 
@@ -145,6 +146,10 @@ int main(int argc, char** argv) {
   if (std::getenv("OMP_WAIT_POLICY") == nullptr && setenv("OMP_WAIT_POLICY", "PASSIVE", 1) == 0) {
     execv("/proc/self/exe", argv);
   }
+  // Under mpirun / srun: ranks other than 0 are the evaluation farm's workers and run no command;
+  // rank 0 runs it with the farm behind its run cache (service/common/mpi_farm.hpp).
+  regocal::MpiSession mpi(argc, argv);
+  if (mpi.is_worker()) return mpi.run_worker();
   using namespace regocal::cli;
   auto usage_all = [] {
     std::cerr << "usage: regocal <command> [options]\ncommands:\n";
