@@ -3,11 +3,15 @@
 // Runs the surrogate-accelerated calibration of a job spec (optimizer/calibration.hpp). Every DEM
 // run goes through the database's run cache, so repeated or resumed calibrations reuse runs. With
 // --simulant the job is built from the sheet (service/common/simulant_job.hpp) and written to
-// DIR/job.json first, so it can be read and rerun as `regocal calibrate DIR/job.json`.
+// DIR/job.json first, so it can be read and rerun as `regocal calibrate DIR/job.json`. Under
+// `mpirun -np N` the runs go to the worker ranks (service/common/mpi_farm.hpp, docs/scale_out.md).
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <mutex>
+#include <optional>
+#include <sstream>
 
 #include "engine/io/svg_plot.hpp"
 #include "optimizer/calibration.hpp"
@@ -16,6 +20,7 @@
 #include "service/common/cached_engine.hpp"
 #include "service/common/calibration_output.hpp"
 #include "service/common/job_input.hpp"
+#include "service/common/mpi_farm.hpp"
 #include "service/common/run_output.hpp"
 
 namespace regocal::cli {
@@ -53,6 +58,42 @@ void print_fidelities(const json& f) {
   }
 }
 
+// The one progress line on stderr, redrawn in place by the calibration and by the farm's thread.
+class ProgressLine {
+ public:
+  void set_text(std::string text) {
+    std::lock_guard<std::mutex> g(mutex_);
+    text_ = std::move(text);
+    draw();
+  }
+  void set_farm(const FarmStatus& s) {
+    std::lock_guard<std::mutex> g(mutex_);
+    farm_ = s;
+    if (!text_.empty()) draw();
+  }
+
+ private:
+  void draw() const { std::cerr << "\r" << text_ << (farm_ ? ", " + farm_status_text(*farm_) : std::string()) << "   " << std::flush; }
+  std::mutex mutex_;
+  std::string text_;
+  std::optional<FarmStatus> farm_;
+};
+
+// Listens to the farm for the life of the line (the farm outlives the command).
+struct FarmListenerGuard {
+  FarmListenerGuard(MpiFarmEvaluator* f, ProgressLine& line) : farm(f) {
+    if (!farm) return;
+    line.set_farm(farm->status());
+    farm->set_status_listener([&line](const FarmStatus& s) { line.set_farm(s); });
+  }
+  ~FarmListenerGuard() {
+    if (farm) farm->set_status_listener({});
+  }
+  FarmListenerGuard(const FarmListenerGuard&) = delete;
+  FarmListenerGuard& operator=(const FarmListenerGuard&) = delete;
+  MpiFarmEvaluator* farm;
+};
+
 int calibrate_command(const Args& args) {
   ArgParser p(args);
   int budget = 0;
@@ -70,12 +111,20 @@ int calibrate_command(const Args& args) {
 
   CalibrationOptions options;
   options.threads = a.threads;
-  options.progress = [](const CalibrationProgress& pr) {
-    std::cerr << "\reval " << pr.evaluations << "/" << pr.budget << " (" << pr.cached << " cached"
-              << (pr.failed > 0 ? ", " + std::to_string(pr.failed) + " failed" : std::string()) << "), "
-              << (pr.in_flight > 0 ? std::to_string(pr.in_flight) + " runs in flight, " : std::string()) << "best misfit "
-              << (std::isfinite(pr.best_misfit) ? std::to_string(pr.best_misfit) : std::string("-")) << ", est. time left "
-              << duration_text(pr.seconds_left) << " [" << pr.stage << "]   " << std::flush;
+  ProgressLine line;
+  MpiFarmEvaluator* farm = mpi_farm();
+  // Under mpirun: one point per worker rank when the job sets no batch_size (as one per core in a
+  // single process), and the line shows the ranks busy and idle as they change.
+  if (farm) options.default_batch_size = farm->worker_ranks();
+  const FarmListenerGuard listening(farm, line);
+  options.progress = [&line](const CalibrationProgress& pr) {
+    std::ostringstream o;
+    o << "eval " << pr.evaluations << "/" << pr.budget << " (" << pr.cached << " cached"
+      << (pr.failed > 0 ? ", " + std::to_string(pr.failed) + " failed" : std::string()) << "), "
+      << (pr.in_flight > 0 ? std::to_string(pr.in_flight) + " runs in flight, " : std::string()) << "best misfit "
+      << (std::isfinite(pr.best_misfit) ? std::to_string(pr.best_misfit) : std::string("-")) << ", est. time left "
+      << duration_text(pr.seconds_left) << " [" << pr.stage << "]";
+    line.set_text(o.str());
   };
   CalibrationResult result = calibrate(spec, cache.evaluator(), options);
   std::cerr << "\n";

@@ -14,6 +14,7 @@
 #include "service/cli/command.hpp"
 #include "service/common/calibration_output.hpp"
 #include "service/common/cached_engine.hpp"
+#include "service/common/mpi_farm.hpp"
 #include "service/common/job_input.hpp"
 #include "service/common/run_output.hpp"
 
@@ -49,7 +50,9 @@ int diagnose_command(const Args& args) {
   options.threads = a.threads;
   if (transfer_from) options.transfer_source = &source;
   options.progress = [](const DiagnosisProgress& pr) {
-    std::cerr << "[" << pr.stage << "] " << pr.message << " (" << pr.evaluations << " evaluations, " << pr.cached << " cached)\n";
+    const MpiFarmEvaluator* farm = mpi_farm();  // under mpirun: the worker ranks busy and idle
+    std::cerr << "[" << pr.stage << "] " << pr.message << " (" << pr.evaluations << " evaluations, " << pr.cached << " cached"
+              << (farm ? "; " + farm_status_text(farm->status()) : std::string()) << ")\n";
   };
   DiagnosisReport report = diagnose(spec, cache.evaluator(), options);
   json plot_files = json::object();

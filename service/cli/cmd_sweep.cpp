@@ -54,11 +54,13 @@ int sweep(const Args& args) {
   ctx.progress = terminal_progress();
   EngineEvaluator engine;
   std::optional<CachedEngine> cache;
-  Evaluator* evaluator = &engine;
+  Evaluator* evaluator = &engine_or_farm(engine);
   if (db_path) {
     evaluator = &cache.emplace(*db_path).evaluator();
     spec.use_batch = jobs > 1;  // the cache splits threads among its own workers
   }
+  // Under mpirun the points go to the worker ranks all at once, whatever --jobs says.
+  if (mpi_farm()) spec.use_batch = true;
   std::vector<SweepPoint> points = run_sweep(spec, *evaluator, ctx);
   std::cerr << "\n";
   write_sweep_csv(out_dir + "/sweep.csv", spec, points);

@@ -7,6 +7,7 @@
 #include "db/cached_evaluator.hpp"
 #include "db/database.hpp"
 #include "db/run_store.hpp"
+#include "service/common/cached_engine.hpp"
 #include "service/http/run_files.hpp"
 
 namespace regocal::http {
@@ -202,7 +203,9 @@ void WorkerPool::stop() {
 void WorkerPool::work(int index) {
   const std::string name = options_.name + "/" + std::to_string(index);
   std::unique_ptr<Database> db;
-  EngineEvaluator engine;
+  EngineEvaluator local_engine;
+  // Under mpirun the runs of every job go to the worker ranks (service/common/mpi_farm.hpp).
+  Evaluator& engine = engine_or_farm(local_engine);
   const RunFiles files(options_.run_files_dir);
   while (!stopping_.load()) {
     try {
@@ -243,7 +246,7 @@ void WorkerPool::work(int index) {
       };
       ProgressSink progress(jobs, id);
       SimulatingEvaluator simulating(engine, boundary, options_.limits, metrics_, files, [&] { progress.run_finished(); });
-      CachedEvaluatorOptions cache_options;
+      CachedEvaluatorOptions cache_options = cache_options_for(engine);
       cache_options.after_store = [&files](const std::string& key, bool stored) { stored ? files.commit(key) : files.discard(key); };
       CachedEvaluator cached(*db, simulating, cache_options);
       BoundaryEvaluator outer(cached, boundary, slot.stop, metrics_);
