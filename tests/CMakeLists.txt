@@ -33,3 +33,10 @@ add_test(NAME "service: the web page in headless Chromium lists runs, shows a fi
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/service/web_test.sh $<TARGET_FILE:regocal> ${CMAKE_BINARY_DIR}/web_test_output)
 set_tests_properties("service: the web page in headless Chromium lists runs, shows a finished job's plots and refuses an action without the token"
                      PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+
+# The MPI evaluation farm under mpirun: 3 ranks give a single process's calibration bitwise, and a
+# killed worker does not end the job (skipped, exit 77, without mpirun or in a build without MPI).
+add_test(NAME "service: mpirun -np 3 calibrates bitwise as one process, stores each run once, and survives a killed worker rank"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/service/mpi_farm_test.sh $<TARGET_FILE:regocal>)
+set_tests_properties("service: mpirun -np 3 calibrates bitwise as one process, stores each run once, and survives a killed worker rank"
+                     PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
