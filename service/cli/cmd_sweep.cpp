@@ -2,6 +2,7 @@
 //                [--jobs N] [--threads N] [--db FILE] --out DIR
 // Runs the points through the Evaluator seam: the embedded engine, or with --db the run cache in
 // front of it (a point already simulated with the same canonical config is served from the store).
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <iostream>
@@ -59,8 +60,11 @@ int sweep(const Args& args) {
     evaluator = &cache.emplace(*db_path).evaluator();
     spec.use_batch = jobs > 1;  // the cache splits threads among its own workers
   }
-  // Under mpirun the points go to the worker ranks all at once, whatever --jobs says.
-  if (mpi_farm()) spec.use_batch = true;
+  // Under mpirun one point per worker rank at a time, each failing on its own (as with --jobs).
+  if (const MpiFarmEvaluator* farm = mpi_farm()) {
+    spec.jobs = std::max(spec.jobs, farm->worker_ranks());
+    spec.use_batch = false;
+  }
   std::vector<SweepPoint> points = run_sweep(spec, *evaluator, ctx);
   std::cerr << "\n";
   write_sweep_csv(out_dir + "/sweep.csv", spec, points);

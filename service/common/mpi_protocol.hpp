@@ -24,8 +24,8 @@ namespace regocal::farm {
 enum Tag : int { kTagHello = 1, kTagRun, kTagResult, kTagBeat, kTagCancel, kTagStop, kTagPing };
 
 // How often each side tells the other it is alive. A peer is given up after a silence of
-// liveness_timeout_s (rank 0 on a worker) or 3 x that (a worker on rank 0, whose thread may be
-// slowed by a GP fit but never stops beating while it lives).
+// liveness_timeout_s (REGOCAL_FARM_LIVENESS_S, default 30 s: many beats, so a loaded machine
+// delaying a few does not lose a rank).
 constexpr double kBeatInterval_s = 1.0;
 constexpr double kDefaultLivenessTimeout_s = 30.0;
 

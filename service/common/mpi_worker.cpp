@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <csignal>
 #include <chrono>
 #include <cstdlib>
 #include <iostream>
@@ -126,9 +127,14 @@ json beat_of(RunSlot* slot) {
 
 }  // namespace
 
-// Returns when rank 0 says stop. Ends the process if rank 0 falls silent (it died: nobody will
-// ever read this rank's results, and MPI_Finalize would wait for it forever).
+// Returns when rank 0 says stop. Ends the process if rank 0 falls silent for the liveness timeout
+// (it died: nobody will ever read this rank's results, and MPI_Finalize would wait for it forever;
+// rank 0 pings from a thread that does nothing else that takes long).
 int worker_loop(int threads, double liveness_timeout_s) {
+  // mpirun passes a SIGTERM or SIGINT on to every rank. Rank 0 decides what a stop means (serve
+  // finishes the runs in flight, which are here); a worker leaves when rank 0 says so or falls silent.
+  std::signal(SIGTERM, SIG_IGN);
+  std::signal(SIGINT, SIG_IGN);
   Outbox out;
   out.send(0, kTagHello, {{"pid", static_cast<long>(getpid())}, {"host", host_name()}, {"threads", threads}});
   std::unique_ptr<RunSlot> slot;
@@ -160,7 +166,7 @@ int worker_loop(int threads, double liveness_timeout_s) {
       out.send(0, kTagBeat, beat_of(slot.get()));
       last_beat = t;
     }
-    if (t - last_heard > 3.0 * liveness_timeout_s) {
+    if (t - last_heard > liveness_timeout_s) {
       std::cerr << "regocal worker: rank 0 silent for " << t - last_heard << " s; leaving\n";
       std::_Exit(1);
     }

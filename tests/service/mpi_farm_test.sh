@@ -43,7 +43,9 @@ settle_job "mpi farm" mpi-test 6 0.9 0.3 |
   jq '.batch_size = 2 | .experiments.settle.replicates = {count: 2}' >"$tmp/job.json"
 
 # The numbers of a result.json: every number in it but the runs' wall-clock times (`wall_s`).
+# (mpirun --enable-recovery exits 0 whatever rank 0 returned: the result file is the evidence.)
 numbers() {
+  [[ -f "$1/result.json" ]] || fail "no $1/result.json"
   jq -S '[paths(numbers) as $p | select(($p | index("wall_s")) == null) | {key: ($p | map(tostring) | join(".")), value: getpath($p)}]' \
     "$1/result.json"
 }
