@@ -4,7 +4,9 @@
 #  (a) `mpirun -np 3` (rank 0 + 2 workers) gives bitwise the numbers of result.json of a single
 #      process, and stores the same runs, each exactly once;
 #  (b) with one worker killed (kill -9) in the middle of the job, the job goes on (its run is
-#      retried on the other rank) and the result is still the single process's.
+#      retried on the other rank) and the result is still the single process's;
+#  (c) `regocal serve` under `mpirun -np 2` runs a submitted job on its worker rank: the same
+#      result and runs again.
 #
 # usage: tests/service/mpi_farm_test.sh path/to/regocal   (needs mpirun and jq; exit 77 = skipped)
 set -euo pipefail
@@ -22,6 +24,7 @@ if ! ldd "$REGOCAL" | grep -q libmpi; then
 fi
 tmp=$(mktemp -d)
 mpirun_pid=""
+export REGOCAL_TOKEN=mpi-token
 cleanup() {
   if [[ -n "$mpirun_pid" ]] && kill -0 "$mpirun_pid" 2>/dev/null; then kill -KILL "$mpirun_pid"; fi
   rm -rf "$tmp"
@@ -34,7 +37,7 @@ ok() { echo "ok: $*"; }
 # (Open MPI 4.1; without them mpirun aborts the job). A short liveness timeout so the lost rank is
 # noticed in seconds; the ranks run one thread each.
 export OMP_WAIT_POLICY=PASSIVE REGOCAL_FARM_LIVENESS_S=3
-MPIRUN=(mpirun --oversubscribe --allow-run-as-root --enable-recovery --mca orte_abort_on_non_zero_status 0 --bind-to none -np 3)
+MPIRUN=(mpirun --oversubscribe --allow-run-as-root --enable-recovery --mca orte_abort_on_non_zero_status 0 --bind-to none)
 
 source "$(dirname "${BASH_SOURCE[0]}")/client_helpers.sh"
 # Budget 6 points in batches of 2, each point 2 common seeds (q x S = 4 single runs per batch);
@@ -42,12 +45,14 @@ source "$(dirname "${BASH_SOURCE[0]}")/client_helpers.sh"
 settle_job "mpi farm" mpi-test 6 0.9 0.3 |
   jq '.batch_size = 2 | .experiments.settle.replicates = {count: 2}' >"$tmp/job.json"
 
-# The numbers of a result.json: every number in it but the runs' wall-clock times (`wall_s`).
-# (mpirun --enable-recovery exits 0 whatever rank 0 returned: the result file is the evidence.)
+# The numbers of a result.json: every number in it but how each run was done, its wall-clock time
+# (`wall_s`) and the threads it had (`threads`: a worker's share of its node's cores), which
+# change nothing else (docs/engine.md). (mpirun --enable-recovery exits 0 whatever rank 0
+# returned: the result file is the evidence.)
 numbers() {
   [[ -f "$1/result.json" ]] || fail "no $1/result.json"
-  jq -S '[paths(numbers) as $p | select(($p | index("wall_s")) == null) | {key: ($p | map(tostring) | join(".")), value: getpath($p)}]' \
-    "$1/result.json"
+  jq -S '[paths(numbers) as $p | select(($p | index("wall_s")) == null and ($p | index("threads")) == null)
+          | {key: ($p | map(tostring) | join(".")), value: getpath($p)}]' "$1/result.json"
 }
 # The keys of the stored runs, one a line, sorted (a key twice would show as a repeated line).
 stored() { "$REGOCAL" runs list --db "$1" --limit 10000 | jq -r .key | sort; }
@@ -61,7 +66,7 @@ runs=$(wc -l <"$tmp/single.keys")
 [[ $runs -ge 12 ]] || fail "the single process stored $runs runs, expected at least 12 (6 points x 2 seeds)"
 
 # (a) three ranks.
-"${MPIRUN[@]}" "$REGOCAL" calibrate "$tmp/job.json" --db "$tmp/farm.db" --out "$tmp/farm" >"$tmp/farm.out" 2>"$tmp/farm.err" ||
+"${MPIRUN[@]}" -np 3 "$REGOCAL" calibrate "$tmp/job.json" --db "$tmp/farm.db" --out "$tmp/farm" >"$tmp/farm.out" 2>"$tmp/farm.err" ||
   fail "3-rank calibration failed"
 grep -q "ranks 2 busy" "$tmp/farm.err" || fail "the progress line never showed two ranks busy"
 numbers "$tmp/farm" >"$tmp/farm.numbers"
@@ -72,7 +77,7 @@ diff "$tmp/single.keys" "$tmp/farm.keys" >&2 || fail "3-rank run cache holds oth
 ok "3 ranks: result.json numbers bitwise equal to a single process ($(jq length "$tmp/farm.numbers") numbers), the same $runs runs stored once each"
 
 # (b) three ranks, worker rank 1 killed once it runs something.
-"${MPIRUN[@]}" "$REGOCAL" calibrate "$tmp/job.json" --db "$tmp/kill.db" --out "$tmp/kill" >"$tmp/kill.out" 2>"$tmp/kill.err" &
+"${MPIRUN[@]}" -np 3 "$REGOCAL" calibrate "$tmp/job.json" --db "$tmp/kill.db" --out "$tmp/kill" >"$tmp/kill.out" 2>"$tmp/kill.err" &
 mpirun_pid=$!
 victim=""
 for _ in $(seq 1 300); do
@@ -90,3 +95,21 @@ diff "$tmp/single.numbers" "$tmp/kill.numbers" >&2 || fail "result.json numbers 
 stored "$tmp/kill.db" >"$tmp/kill.keys"
 diff "$tmp/single.keys" "$tmp/kill.keys" >&2 || fail "after the killed rank the run cache holds other runs than the single process's"
 ok "worker rank 1 killed mid-job: reported ($(grep -o 'farm: rank 1 [^;]*lost[^$]*' "$tmp/kill.err" | head -n 1)), the job went on, the same result and runs"
+
+# (c) the server under mpirun: its job's runs go to the worker rank.
+"${MPIRUN[@]}" -np 2 "$REGOCAL" serve --db "$tmp/serve.db" --port 0 --workers 1 >"$tmp/serve.out" 2>"$tmp/serve.err" &
+mpirun_pid=$!
+for _ in $(seq 1 300); do [[ -s "$tmp/serve.out" ]] && break; sleep 0.1; done
+url=$(head -n 1 "$tmp/serve.out")
+[[ "$url" == http://127.0.0.1:* ]] || fail "the server under mpirun did not print its URL (got '$url')"
+"$REGOCAL" submit "$tmp/job.json" --server "$url" --wait --out "$tmp/served" >"$tmp/submit.out" 2>"$tmp/submit.err" || fail "the served job failed"
+grep -q "farm: rank 1 ready" "$tmp/serve.err" || fail "the server had no worker rank"
+numbers "$tmp/served" >"$tmp/served.numbers"
+diff "$tmp/single.numbers" "$tmp/served.numbers" >&2 || fail "the served job's result.json numbers differ from the single process's"
+stored "$tmp/serve.db" >"$tmp/serve.keys"
+diff "$tmp/single.keys" "$tmp/serve.keys" >&2 || fail "the server's run cache holds other runs than the single process's"
+kill -TERM "$mpirun_pid"
+wait "$mpirun_pid" || true  # mpirun exits 1 after a SIGTERM it passed on; the server's log says how it stopped
+mpirun_pid=""
+grep -q "regocal serve: stopped" "$tmp/serve.err" || fail "the server under mpirun did not stop cleanly on SIGTERM"
+ok "serve under mpirun -np 2: the submitted job ran on the worker rank, the same result and runs; SIGTERM stopped it cleanly"
