@@ -1,6 +1,8 @@
 #include <catch2/catch.hpp>
 
+#include <condition_variable>
 #include <fstream>
+#include <mutex>
 #include <map>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -337,6 +339,33 @@ TEST_CASE("evaluate_batch keeps order, serves hits and repeats, and splits threa
   CHECK_THROWS_AS(cache.evaluate_batch({test::toy_config(6.0), bad, test::toy_config(7.0)}, ctx), SimulationError);
   CHECK(scalar(db, "SELECT count(*) FROM runs WHERE json_extract(inputs, '$.x_m') = 5.0") == 0);
   CHECK(scalar(db, "SELECT count(*) FROM run_claims") == 0);
+}
+
+TEST_CASE("inner_slots: a batch's misses run that many at once, each with the context's threads (the MPI farm's ranks)") {
+  Database db(":memory:");
+  test::CountingEvaluator inner;
+  CachedEvaluatorOptions o = toy_options();
+  o.inner_slots = 3;
+  CachedEvaluator cache(db, inner, o);
+  // Every evaluation waits until all three have started: they can only finish if the cache runs
+  // them at once, which one thread (ctx.threads = 1) would not without inner_slots.
+  std::mutex m;
+  std::condition_variable cv;
+  int started = 0;
+  bool all_at_once = true;
+  inner.during = [&] {
+    std::unique_lock<std::mutex> g(m);
+    ++started;
+    cv.notify_all();
+    if (!cv.wait_for(g, std::chrono::seconds(30), [&] { return started >= 3; })) all_at_once = false;
+  };
+  RunContext ctx;
+  ctx.threads = 1;
+  auto out = cache.evaluate_batch({test::toy_config(1.0), test::toy_config(2.0), test::toy_config(3.0)}, ctx);
+  REQUIRE(out.size() == 3);
+  CHECK(all_at_once);
+  CHECK(inner.calls() == 3);
+  CHECK(inner.threads_seen() == std::set<int>{1});  // not split: the runs' threads are the inner's business
 }
 
 TEST_CASE("replicates: each single-seed run is cached on its own; the replicate key covers the seed set") {

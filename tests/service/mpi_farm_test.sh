@@ -5,7 +5,7 @@
 #      process, and stores the same runs, each exactly once;
 #  (b) with one worker killed (kill -9) in the middle of the job, the job goes on (its run is
 #      retried on the other rank) and the result is still the single process's;
-#  (c) `regocal serve` under `mpirun -np 2` runs a submitted job on its worker rank: the same
+#  (c) `regocal serve` under `mpirun -np 3` runs a submitted job on its worker ranks: the same
 #      result and runs again.
 #
 # usage: tests/service/mpi_farm_test.sh path/to/regocal   (needs mpirun and jq; exit 77 = skipped)
@@ -96,14 +96,14 @@ stored "$tmp/kill.db" >"$tmp/kill.keys"
 diff "$tmp/single.keys" "$tmp/kill.keys" >&2 || fail "after the killed rank the run cache holds other runs than the single process's"
 ok "worker rank 1 killed mid-job: reported ($(grep -o 'farm: rank 1 [^;]*lost[^$]*' "$tmp/kill.err" | head -n 1)), the job went on, the same result and runs"
 
-# (c) the server under mpirun: its job's runs go to the worker rank.
-"${MPIRUN[@]}" -np 2 "$REGOCAL" serve --db "$tmp/serve.db" --port 0 --workers 1 >"$tmp/serve.out" 2>"$tmp/serve.err" &
+# (c) the server under mpirun: its job's runs go to the worker ranks.
+"${MPIRUN[@]}" -np 3 "$REGOCAL" serve --db "$tmp/serve.db" --port 0 --workers 1 >"$tmp/serve.out" 2>"$tmp/serve.err" &
 mpirun_pid=$!
 for _ in $(seq 1 300); do [[ -s "$tmp/serve.out" ]] && break; sleep 0.1; done
 url=$(head -n 1 "$tmp/serve.out")
 [[ "$url" == http://127.0.0.1:* ]] || fail "the server under mpirun did not print its URL (got '$url')"
-"$REGOCAL" submit "$tmp/job.json" --server "$url" --wait --out "$tmp/served" >"$tmp/submit.out" 2>"$tmp/submit.err" || fail "the served job failed"
-grep -q "farm: rank 1 ready" "$tmp/serve.err" || fail "the server had no worker rank"
+"$REGOCAL" submit "$tmp/job.json" --server "$url" --wait --poll-s 0.2 --out "$tmp/served" >"$tmp/submit.out" 2>"$tmp/submit.err" || fail "the served job failed"
+grep -q "farm: rank 2 ready" "$tmp/serve.err" || fail "the server had no worker ranks"
 numbers "$tmp/served" >"$tmp/served.numbers"
 diff "$tmp/single.numbers" "$tmp/served.numbers" >&2 || fail "the served job's result.json numbers differ from the single process's"
 stored "$tmp/serve.db" >"$tmp/serve.keys"
@@ -112,4 +112,4 @@ kill -TERM "$mpirun_pid"
 wait "$mpirun_pid" || true  # mpirun exits 1 after a SIGTERM it passed on; the server's log says how it stopped
 mpirun_pid=""
 grep -q "regocal serve: stopped" "$tmp/serve.err" || fail "the server under mpirun did not stop cleanly on SIGTERM"
-ok "serve under mpirun -np 2: the submitted job ran on the worker rank, the same result and runs; SIGTERM stopped it cleanly"
+ok "serve under mpirun -np 3: the submitted job ran on the worker ranks, the same result and runs; SIGTERM stopped it cleanly"
