@@ -2,6 +2,7 @@
 //                [--jobs N] [--threads N] [--db FILE] --out DIR
 // Runs the points through the Evaluator seam: the embedded engine, or with --db the run cache in
 // front of it (a point already simulated with the same canonical config is served from the store).
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <iostream>
@@ -54,10 +55,15 @@ int sweep(const Args& args) {
   ctx.progress = terminal_progress();
   EngineEvaluator engine;
   std::optional<CachedEngine> cache;
-  Evaluator* evaluator = &engine;
+  Evaluator* evaluator = &engine_or_farm(engine);
   if (db_path) {
     evaluator = &cache.emplace(*db_path).evaluator();
     spec.use_batch = jobs > 1;  // the cache splits threads among its own workers
+  }
+  // Under mpirun one point per worker rank at a time, each failing on its own (as with --jobs).
+  if (const MpiFarmEvaluator* farm = mpi_farm()) {
+    spec.jobs = std::max(spec.jobs, farm->worker_ranks());
+    spec.use_batch = false;
   }
   std::vector<SweepPoint> points = run_sweep(spec, *evaluator, ctx);
   std::cerr << "\n";
