@@ -310,13 +310,16 @@ json diagnosis_spec_from_sheet(const SimulantSheet& s, const json& recipe) {
   json probes = json::array();
   for (const auto& p : d["probes"]) {
     if (!job["experiments"].contains(p["experiment"].get<std::string>())) continue;
+    // A probe watches a field no target reads; a sheet that measures it has made it a target.
+    const bool measured = std::any_of(targets.begin(), targets.end(), [&](const PlannedTarget& t) { return t.field == p["field"]; });
+    if (measured) continue;
     json q = p;
     q.erase("test");
     probes.push_back(q);
   }
   if (!probes.empty()) spec["probes"] = probes;
   if (json h = diagnosis_holdouts(d["holdout"], targets); !h.empty()) spec["holdouts"] = h;
-  for (const char* k : {"seeds", "max_effects", "max_refits", "refit_budget"}) spec[k] = d[k];
+  for (const char* k : {"seeds", "max_effects", "max_refits", "refit_budget", "effects"}) spec[k] = d[k];
   plan["tests"] = tests;
   plan["targets"] = measurement_plan(targets, d["sigma_from_replicates"]);
   plan["measurements_left_out"] = left_out;

@@ -286,7 +286,7 @@ ok "diagnose --transfer-from refuses a spec without transfers and a non-report (
   || fail "the LMS-1 diagnosis spec from its sheet: $(cat "$tmp/dplan.out")"
 jq '.measurements[0].operator = "photo_tangent"' "$ROOT_DIR/configs/simulants/lms1.json" > "$tmp/bad_sheet.json"
 if "$REGOCAL" calibrate --simulant "$tmp/bad_sheet.json" --plan --out "$tmp/badplan" > /dev/null 2> "$tmp/badplan.err"; then status=0; else status=$?; fi
-[[ $status == 3 ]] && grep -q "measurements\[0\].operator" "$tmp/badplan.err" && grep -q "known: bottom_slope, h_over_r" "$tmp/badplan.err" \
+[[ $status == 3 ]] && grep -q "measurements\[0\].operator" "$tmp/badplan.err" && grep -q "known: bottom_slope, h_over_r, top_slope" "$tmp/badplan.err" \
   || fail "a sheet with an unknown operator: exit $status, $(cat "$tmp/badplan.err")"
 if "$REGOCAL" calibrate "$ROOT_DIR/configs/jobs/lms1_quick.json" --plan --out "$tmp/badplan" > /dev/null 2> "$tmp/badplan.err"; then status=0; else status=$?; fi
 [[ $status == 2 ]] || fail "--plan with a job file: exit $status"

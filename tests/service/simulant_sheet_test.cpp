@@ -150,7 +150,17 @@ TEST_CASE("the shipped sheets give the shipped diagnosis specs in substance", "[
     CHECK(built.max_effects == shipped.max_effects);
     CHECK(built.max_refits == shipped.max_refits);
     CHECK(built.refit_budget == 12);
-    CHECK(built.effects.size() == shipped.effects.size());
+    REQUIRE(built.effects.size() == shipped.effects.size());
+    for (size_t e = 0; e < shipped.effects.size(); ++e) {
+      INFO(shipped.effects[e].name);
+      CHECK(built.effects[e].name == shipped.effects[e].name);
+      CHECK(built.effects[e].parameters[0].lower == shipped.effects[e].parameters[0].lower);
+      CHECK(built.effects[e].parameters[0].upper == shipped.effects[e].parameters[0].upper);
+    }
+    // The cohesion effect's range is scaled to the heap's 1.6 mm grains (configs/simulant_jobs.json).
+    auto cohesion = std::find_if(built.effects.begin(), built.effects.end(), [](const Effect& e) { return e.name == "cohesion"; });
+    REQUIRE(cohesion != built.effects.end());
+    CHECK(cohesion->parameters[0].upper == 0.045);
   }
 }
 
@@ -219,7 +229,7 @@ TEST_CASE("a bad simulant sheet is refused naming the field", "[service][simulan
   require_refused(one_measurement_sheet(m), "measurements[0].test", "known: pin_on_disc, repose_cylinder_lift");
   m = kHoverR;
   m["operator"] = "photo_tangent";
-  require_refused(one_measurement_sheet(m), "measurements[0].operator", "known: bottom_slope, h_over_r");
+  require_refused(one_measurement_sheet(m), "measurements[0].operator", "known: bottom_slope, h_over_r, top_slope");
   m = kHoverR;
   m["unit"] = "rad";
   require_refused(one_measurement_sheet(m), "measurements[0].unit", "read in deg");
