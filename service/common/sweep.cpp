@@ -134,7 +134,8 @@ void write_sweep_csv(const std::string& path, const SweepSpec& spec, const std::
   o << ",heap_height_m,base_radius_m,particles_kept,particles_lost,steps,simulated_s,wall_s,cached,error\n";
   for (const auto& p : points) {
     const json& r = p.result;
-    o << value_text(p.value) << "," << p.seed << "," << (r.value("valid", false) ? 1 : 0);
+    // A failed point has no result (null): its row says so in `error`, with empty numbers.
+    o << value_text(p.value) << "," << p.seed << "," << (r.is_object() && r.value("valid", false) ? 1 : 0);
     const json angles = r.is_object() ? r.value("angles_deg", json::object()) : json::object();
     for (const char* a : kAngles) o << "," << number_or_nan(angles, a);
     if (r.is_object()) {
