@@ -39,4 +39,4 @@ set_tests_properties("service: the web page in headless Chromium lists runs, sho
 add_test(NAME "service: mpirun -np 3 calibrates bitwise as one process, stores each run once, and survives a killed worker rank"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/service/mpi_farm_test.sh $<TARGET_FILE:regocal>)
 set_tests_properties("service: mpirun -np 3 calibrates bitwise as one process, stores each run once, and survives a killed worker rank"
-                     PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+                     PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180)

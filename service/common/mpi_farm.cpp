@@ -272,13 +272,24 @@ struct MpiFarmEvaluator::Impl {
 
   // Tells every rank to leave its loop (lost ones too: a slow rank must not wait for ever), then
   // waits a little for the sends to go out.
+  // A rank lost during the job: MPI_Finalize would wait for it for ever (it does on Open MPI 4.1:
+  // seen in CI), so the surviving ranks are told to leave without it.
+  bool lost_any() {
+    std::lock_guard<std::mutex> g(mutex);
+    for (std::size_t r = 1; r < ranks.size(); ++r) {
+      if (ranks[r].state == WorkerRank::State::lost) return true;
+    }
+    return false;
+  }
+
   void stop() {
     {
       std::lock_guard<std::mutex> g(mutex);
       stopping = true;
     }
     thread.join();
-    for (std::size_t r = 1; r < ranks.size(); ++r) out.send(static_cast<int>(r), farm::kTagStop, json::object());
+    const json stop_body = {{"finalize", !lost_any()}};
+    for (std::size_t r = 1; r < ranks.size(); ++r) out.send(static_cast<int>(r), farm::kTagStop, stop_body);
     // Sends to lost ranks may never complete; only the live ranks' stops are waited for.
     for (int i = 0; i < 500; ++i) {
       out.progress();
@@ -441,11 +452,17 @@ MpiSession::MpiSession(int& argc, char**& argv) {
 
 MpiSession::~MpiSession() {
   if (!active_) return;
+  bool finalize = true;
   if (the_farm) {
+    finalize = !the_farm->impl_->lost_any();
     the_farm->impl_->stop();
     the_farm.reset();
   }
-  MPI_Finalize();
+  if (finalize) {
+    MPI_Finalize();
+  } else {
+    std::cerr << "regocal: a worker rank was lost; leaving without MPI_Finalize (it would wait for the lost rank)\n";
+  }
 }
 
 int MpiSession::run_worker() { return farm::worker_loop(worker_threads, liveness_timeout_s); }

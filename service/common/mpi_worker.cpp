@@ -9,6 +9,7 @@
 #include <atomic>
 #include <csignal>
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <iostream>
 #include <mutex>
@@ -139,7 +140,7 @@ int worker_loop(int threads, double liveness_timeout_s) {
   out.send(0, kTagHello, {{"pid", static_cast<long>(getpid())}, {"host", host_name()}, {"threads", threads}});
   std::unique_ptr<RunSlot> slot;
   double last_heard = now_s(), last_beat = 0.0;
-  bool stop = false;
+  bool stop = false, finalize = true;
   while (!stop) {
     while (auto m = receive(0)) {
       last_heard = now_s();
@@ -154,6 +155,7 @@ int worker_loop(int threads, double liveness_timeout_s) {
         slot->cancel = true;
       } else if (m->tag == kTagStop) {
         stop = true;
+        finalize = m->body.value("finalize", true);
       }
     }
     if (slot && slot->done) {
@@ -178,6 +180,10 @@ int worker_loop(int threads, double liveness_timeout_s) {
     slot->thread.join();
   }
   for (int i = 0; i < 500 && !out.empty(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  if (!finalize) {  // a rank was lost: MPI_Finalize would wait for it (rank 0 says so in the stop)
+    std::fflush(nullptr);
+    std::_Exit(0);
+  }
   return 0;
 }
 
