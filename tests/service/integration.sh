@@ -154,7 +154,8 @@ run_dirs=$(find "$DB.files" -mindepth 1 -maxdepth 1 -type d -regextype egrep -re
 rkey=$(get /v1/runs?limit=1 | jq -r '.runs[0].key')
 [[ $(get "/v1/simulations/$rkey/files" | jq -r '[.files[].name] | join(",")') == "particles.csv,particles.vtk,walls.vtk" ]] \
   || fail "run $rkey files: $(get "/v1/simulations/$rkey/files")"
-get "/v1/simulations/$rkey/files/particles.vtk" | head -1 | grep -q '^# vtk DataFile Version' || fail "run $rkey particles.vtk"
+get "/v1/simulations/$rkey/files/particles.vtk" > "$tmp/particles.vtk" || fail "download of run $rkey particles.vtk"
+head -1 "$tmp/particles.vtk" | grep -q '^# vtk DataFile Version' || fail "run $rkey particles.vtk"
 expect 400 --path-as-is "$url/v1/simulations/$rkey/files/../../store.db"
 ok "run files: one directory per stored run ($run_dirs), no partial one after the SIGKILL; listed and downloaded"
 

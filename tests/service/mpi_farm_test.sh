@@ -18,7 +18,8 @@ if ! command -v mpirun >/dev/null; then
   echo "SKIP: no mpirun (Debian package openmpi-bin, installed by scripts/setup.sh)"
   exit 77
 fi
-if ! ldd "$REGOCAL" | grep -q libmpi; then
+# (grep without -q: under pipefail an early-exiting grep -q can SIGPIPE ldd and read as "no match")
+if ! ldd "$REGOCAL" | grep libmpi >/dev/null; then
   echo "SKIP: $REGOCAL was built without MPI (libopenmpi-dev was missing at configure time)"
   exit 77
 fi
@@ -82,7 +83,7 @@ mpirun_pid=$!
 victim=""
 for _ in $(seq 1 300); do
   victim=$(sed -n 's/.*farm: rank 1 ready (pid \([0-9]*\).*/\1/p' "$tmp/kill.err" | head -n 1)
-  [[ -n $victim ]] && tr '\r' '\n' <"$tmp/kill.err" | grep -q "ranks 2 busy" && break
+  [[ -n $victim ]] && tr '\r' '\n' <"$tmp/kill.err" | grep "ranks 2 busy" >/dev/null && break
   sleep 0.1
 done
 [[ -n $victim ]] || fail "rank 1 never said it was ready"
