@@ -1,6 +1,14 @@
 # Sourced by integration.sh and web_test.sh (which set REGOCAL and url): what both need to drive
 # the client against a live server.
 
+# $tmp: a scratch directory removed at exit; $pid: the server under test, killed at exit if it
+# still runs (set it once the server is started).
+make_scratch_dir() {
+  tmp=$(mktemp -d)
+  pid=""
+  trap 'if [[ -n "$pid" ]] && kill -0 "$pid" 2>/dev/null; then kill -KILL "$pid"; fi; rm -rf "$tmp"' EXIT
+}
+
 # A tiny calibration job (60 grains settling for T s per evaluation, friction searched against a
 # packing target), as JSON on stdout.  settle_job NAME SIMULANT BUDGET [TARGET=0.5] [T=0.1]
 settle_job() {

@@ -13,13 +13,8 @@ REGOCAL=${1:-build/service/regocal}
 [[ -x "$REGOCAL" ]] || { echo "no regocal binary at '$REGOCAL'" >&2; exit 2; }
 REGOCAL="$(cd "$(dirname "$REGOCAL")" && pwd)/$(basename "$REGOCAL")"  # the client step runs from another folder
 ROOT_DIR="$(cd "$(dirname "$0")/../.." && pwd)"
-tmp=$(mktemp -d)
-pid=""
-cleanup() {
-  if [[ -n "$pid" ]] && kill -0 "$pid" 2>/dev/null; then kill -KILL "$pid"; fi
-  rm -rf "$tmp"
-}
-trap cleanup EXIT
+source "$(dirname "${BASH_SOURCE[0]}")/client_helpers.sh"
+make_scratch_dir
 export REGOCAL_TOKEN=integration-token
 AUTH=(-H "Authorization: Bearer $REGOCAL_TOKEN")
 DB="$tmp/store.db"
@@ -63,7 +58,6 @@ stored_runs() { "$REGOCAL" runs list --db "$DB" --limit 10000 2>/dev/null | wc -
 # energy threshold is never reached, so every evaluation runs that long), friction
 # against a packing fraction of $3 (default 0.5; 0.9 is never reached, so the job does not
 # converge early and runs long enough to be cancelled or killed).
-source "$(dirname "${BASH_SOURCE[0]}")/client_helpers.sh"
 job() { settle_job "integration settle" "$2" "$1" "${3:-0.5}" "${4:-0.1}"; }
 
 submit() {  # prints "status body"

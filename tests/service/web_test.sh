@@ -16,13 +16,8 @@ if [[ -z "$CHROMIUM" ]]; then
 fi
 mkdir -p "$OUT"
 OUT=$(cd "$OUT" && pwd)
-tmp=$(mktemp -d)
-pid=""
-cleanup() {
-  if [[ -n "$pid" ]] && kill -0 "$pid" 2>/dev/null; then kill -KILL "$pid"; fi
-  rm -rf "$tmp"
-}
-trap cleanup EXIT
+source "$(dirname "${BASH_SOURCE[0]}")/client_helpers.sh"
+make_scratch_dir
 fail() { echo "FAIL: $*" >&2; [[ -f "$tmp/err" ]] && cat "$tmp/err" >&2; exit 1; }
 ok() { echo "ok: $*"; }
 
@@ -34,7 +29,6 @@ url=$(head -n 1 "$tmp/out")
 [[ "$url" == http://127.0.0.1:* ]] || fail "server did not print its URL (got '$url')"
 
 # A tiny calibration (60 grains settling for T s per evaluation), submitted with the client.
-source "$(dirname "${BASH_SOURCE[0]}")/client_helpers.sh"
 job() { settle_job "web settle" web-test "$1" "$2" "$3"; }
 job 4 0.5 0.1 >"$tmp/done.json"
 "$REGOCAL" submit "$tmp/done.json" --server "$url" --wait --out "$tmp/done" --poll-s 0.2 >"$tmp/s1" 2>>"$tmp/err" || fail "finished job"
