@@ -10,7 +10,8 @@ else()
 endif()
 target_link_libraries(regocal_service ${_scope} regocal_engine regocal_db regocal_optimizer PkgConfig::HTTPLIB)
 # The MPI evaluation farm: only service/common/mpi_*.cpp include <mpi.h>; the definition is
-# private so no other object changes with it (a build without MPI compiles the farm's stub).
+# private so no other object changes with it. MPI is optional: without it the same files compile
+# to a session that never starts a farm (mpi_farm() is null) and refuses a multi-rank launch.
 if(MPI_CXX_FOUND)
   target_compile_definitions(regocal_service PRIVATE REGOCAL_WITH_MPI)
   target_link_libraries(regocal_service PRIVATE MPI::MPI_CXX)

@@ -282,13 +282,15 @@ struct MpiFarmEvaluator::Impl {
     return false;
   }
 
-  void stop() {
+  // Returns whether the ranks may call MPI_Finalize (no rank was lost).
+  bool stop() {
     {
       std::lock_guard<std::mutex> g(mutex);
       stopping = true;
     }
     thread.join();
-    const json stop_body = {{"finalize", !lost_any()}};
+    const bool finalize = !lost_any();
+    const json stop_body = {{"finalize", finalize}};
     for (std::size_t r = 1; r < ranks.size(); ++r) out.send(static_cast<int>(r), farm::kTagStop, stop_body);
     // Sends to lost ranks may never complete; only the live ranks' stops are waited for.
     for (int i = 0; i < 500; ++i) {
@@ -299,6 +301,7 @@ struct MpiFarmEvaluator::Impl {
       if (!live_pending) break;
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
+    return finalize;
   }
 
   RunPtr submit(const json& config, const std::string& output_dir) {
@@ -454,8 +457,7 @@ MpiSession::~MpiSession() {
   if (!active_) return;
   bool finalize = true;
   if (the_farm) {
-    finalize = !the_farm->impl_->lost_any();
-    the_farm->impl_->stop();
+    finalize = the_farm->impl_->stop();
     the_farm.reset();
   }
   if (finalize) {
