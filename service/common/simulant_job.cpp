@@ -4,6 +4,7 @@
 #include <cmath>
 #include <set>
 
+#include "optimizer/job_spec.hpp"
 #include "service/http/experiment_library.hpp"
 
 namespace regocal {
@@ -114,9 +115,9 @@ double held_value(const json& job, const std::string& experiment, const std::str
   if (job["fixed"].contains(experiment)) {
     for (auto it = job["fixed"][experiment].begin(); it != job["fixed"][experiment].end(); ++it) apply_override(config, it.key(), it.value());
   }
-  json v = config;
-  for (const auto& part : split_dotted_key(key)) v = v.at(part);
-  return v.get<double>();
+  const json* v = find_result_field(config, key);  // the job spec's dotted lookup
+  if (!v || !v->is_number()) throw ConfigError("", "recipe key '" + key + "' is not a number in the shipped '" + experiment + "' config");
+  return v->get<double>();
 }
 
 // Which recipe parameters the targets determine. Each target pays for one searched parameter it is
