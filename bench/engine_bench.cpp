@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/evaluator/concurrency.hpp"
 #include "engine/materials/material_table.hpp"
 #include "engine/particles/insertion.hpp"
 #include "engine/system/system.hpp"
@@ -83,6 +84,7 @@ Sample run_case(const std::string& name, int threads, long steps) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  regocal::reexec_with_openmp_wait_policy(argv);  // as the product does (engine/evaluator/concurrency.hpp)
   const std::vector<std::string> known = {"cylinder_5000", "box_20000", "box_100000"};
   std::vector<std::string> cases = known;
   std::vector<int> threads = {1, 2};

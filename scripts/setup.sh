@@ -6,8 +6,11 @@ cd "$(dirname "$0")/.."
 
 # openmpi-bin and libopenmpi-dev: `mpirun -np N regocal ...`, the evaluation farm (docs/scale_out.md);
 # the build works without them, but CI's farm test would then skip.
+# liggghts: the LIGGGHTS 3.8 backend ("engine": "liggghts", docs/scale_out.md) and the peer engine of
+# bench/ (its tests need it: tests/engine/liggghts_backend_test.cpp).
 packages=(build-essential cmake pkg-config libeigen3-dev libnlopt-cxx-dev libceres-dev libsqlite3-dev
-          libssl-dev libcpp-httplib-dev nlohmann-json3-dev catch2 sqlite3 curl jq openmpi-bin libopenmpi-dev)
+          libssl-dev libcpp-httplib-dev nlohmann-json3-dev catch2 sqlite3 curl jq openmpi-bin libopenmpi-dev
+          liggghts)
 installed() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
 missing=()
 for p in "${packages[@]}"; do installed "$p" || missing+=("$p"); done

@@ -31,7 +31,10 @@ declare -A engine_may=(
   [readout]="core config io"
   # Experiments implement the seam's canonical form and take its RunContext.
   [experiments]="core config contact materials neighbor particles walls wear system io readout engine/evaluator/evaluator.hpp"
-  [evaluator]="core config contact materials neighbor particles walls wear system io readout experiments"
+  # The LIGGGHTS backend reads the repose experiment's config and result (repose_config.hpp), the
+  # read-outs and the output writers, and is an Evaluator (with replicates and batch directories).
+  [liggghts]="core config contact materials neighbor particles walls wear system io readout experiments engine/evaluator/evaluator.hpp engine/evaluator/replicates.hpp engine/evaluator/concurrency.hpp"
+  [evaluator]="core config contact materials neighbor particles walls wear system io readout experiments liggghts"
 )
 
 is_api() {

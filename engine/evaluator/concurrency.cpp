@@ -1,7 +1,12 @@
 #include "engine/evaluator/concurrency.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
+#include <chrono>
+#include <cstdlib>
+#include <fstream>
 #include <exception>
 #include <filesystem>
 #include <memory>
@@ -73,6 +78,32 @@ std::vector<std::string> batch_output_dirs(const std::vector<json>& configs, con
     std::filesystem::create_directories(out[i]);
   }
   return out;
+}
+
+namespace {
+
+// Runnable tasks on the machine besides the reader, from /proc/loadavg ("0.52 0.58 0.59 2/345
+// 12345": 2 runnable now, the reader one of them); -1 when it cannot be read.
+int other_runnable_tasks() {
+  std::ifstream in("/proc/loadavg");
+  double l1, l5, l15;
+  char slash;
+  int running = 0, total = 0;
+  if (!(in >> l1 >> l5 >> l15 >> running >> slash >> total)) return -1;
+  return running - 1;
+}
+
+}  // namespace
+
+void reexec_with_openmp_wait_policy(char** argv) {
+  if (std::getenv("OMP_WAIT_POLICY") != nullptr || std::getenv("GOMP_SPINCOUNT") != nullptr) return;
+  bool busy = false;
+  for (int i = 0; i < 5 && !busy; ++i) {
+    if (i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    busy = other_runnable_tasks() != 0;  // unreadable counts as busy: the safe choice
+  }
+  const int set = busy ? setenv("OMP_WAIT_POLICY", "PASSIVE", 1) : setenv("GOMP_SPINCOUNT", "10000000", 1);
+  if (set == 0) execv("/proc/self/exe", argv);
 }
 
 }  // namespace regocal

@@ -35,4 +35,20 @@ RunContext shared_context(const RunContext& context, int threads_each);
 // evaluators that run a batch (the embedded engine, the MPI farm).
 std::vector<std::string> batch_output_dirs(const std::vector<json>& configs, const std::string& dir);
 
+// How this process's OpenMP threads wait for each other. libgomp reads OMP_WAIT_POLICY and
+// GOMP_SPINCOUNT once, when the library loads (before main), so a program chooses by setting one
+// and re-executing itself (same PID, same arguments) first thing in main. Measured
+// (docs/benchmarks.md, "Two threads"):
+//  - when nothing else is runnable on the machine, threads that spin up to 1e7 times (~0.27 s here)
+//    before sleeping run the 5,000-grain cylinder 1.9-2x faster on 2 threads than on 1, against
+//    ~1.5x when they sleep at once (PASSIVE): a run does ~5 fork/joins per step, and waking a
+//    sleeping thread costs more than the work between them; an idle thread still sleeps 0.27 s
+//    after the last run, so an idle server burns nothing;
+//  - when anything else is runnable, spinning holds the core the partner thread needs (9-17x the
+//    CPU of a 2-thread repose run at load 10, docs/repose.md): PASSIVE.
+// "Anything else runnable" is read from /proc/loadavg's count of runnable tasks, sampled 5 times
+// over 40 ms at start. Does nothing when the user set either variable (their choice stands), or
+// when re-executing fails (the library's default is kept); otherwise does not return.
+void reexec_with_openmp_wait_policy(char** argv);
+
 }  // namespace regocal

@@ -3,9 +3,15 @@
 #include "engine/evaluator/concurrency.hpp"
 #include "engine/evaluator/replicates.hpp"
 #include "engine/experiments/experiment.hpp"
+#include "engine/liggghts/liggghts_evaluator.hpp"
 #include "engine/system/simulation_setup.hpp"
 
 namespace regocal {
+
+json canonical_form(const json& config) {
+  if (names_liggghts(config)) return liggghts_canonical_form(config);
+  return canonical_experiment_form(config);
+}
 
 std::vector<Evaluation> Evaluator::evaluate_batch(const std::vector<json>& configs, const RunContext& context) {
   std::vector<Evaluation> out;
@@ -42,6 +48,7 @@ json run_with_blow_up_retries(const json& config, const RunContext& context, con
 
 Evaluation EngineEvaluator::evaluate(const json& config, const RunContext& context) {
   if (has_replicates(config)) return evaluate_batch({config}, context).front();
+  if (names_liggghts(config)) return LiggghtsEvaluator().evaluate(config, context);
   Evaluation e;
   e.result = run_with_blow_up_retries(config, context, [](const json& c, const RunContext& ctx) { return run_experiment(c, ctx); });
   return e;

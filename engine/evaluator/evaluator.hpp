@@ -34,7 +34,7 @@ struct RunContext {
 // a run's result is in it; nothing else is (not the thread count: results do not depend on it, see
 // docs/engine.md; not output paths). The run cache keys on it (db/CachedEvaluator). Throws
 // ConfigError naming the field for a bad config, on field "experiment" for an unknown experiment.
-// Implemented by the experiments (engine/experiments/experiment.cpp).
+// A config with "engine": "liggghts" adds the backend and its version (engine/liggghts/).
 json canonical_form(const json& config);
 
 struct Evaluation {
@@ -67,7 +67,9 @@ json run_with_blow_up_retries(const json& config, const RunContext& context, con
 // optimizer/ only ever hold an Evaluator&.
 // A config with "replicates" runs each seed (engine/evaluator/replicates.hpp); a batch runs side by
 // side on the cores (engine/evaluator/concurrency.hpp), each run's files in a subdirectory of
-// context.output_dir (seed<N> for replicates).
+// context.output_dir (seed<N> for replicates). A config with "engine": "liggghts" is handed to the
+// LIGGGHTS backend (LiggghtsEvaluator, engine/liggghts/liggghts_evaluator.hpp), so every caller of
+// this evaluator (CLI, service, run cache, MPI farm workers) runs it without knowing which engine does.
 class EngineEvaluator final : public Evaluator {
  public:
   Evaluation evaluate(const json& config, const RunContext& context) override;

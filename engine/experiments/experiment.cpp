@@ -27,11 +27,34 @@ const Experiment& find_experiment(const std::string& name) {
   throw ConfigError("experiment", "unknown experiment '" + name + "'; must be one of " + names);
 }
 
-json canonical_form(const json& config) {
+namespace {
+
+// The backend fields of a config ("engine", "liggghts"; engine/liggghts/liggghts_evaluator.hpp),
+// checked. "engine": "regocal" is the default and is dropped, so it keys the same run as no field.
+json without_default_engine(const json& config) {
+  json c = config;
+  auto engine = c.find("engine");
+  if (engine != c.end()) {
+    if (!engine->is_string() || (*engine != "regocal" && *engine != "liggghts")) {
+      throw ConfigError("engine", "must be one of 'regocal' (the embedded engine, the default), 'liggghts'");
+    }
+    if (*engine == "liggghts") {
+      throw ConfigError("engine", "the embedded engine does not run a \"liggghts\" config: it goes through "
+                                  "LiggghtsEvaluator (engine/liggghts/), which EngineEvaluator hands it to");
+    }
+    c.erase("engine");
+  }
+  if (c.contains("liggghts")) throw ConfigError("liggghts", "goes only with \"engine\": \"liggghts\"");
+  return c;
+}
+
+}  // namespace
+
+json canonical_experiment_form(const json& config) {
   if (!config.is_object()) throw ConfigError("", "config must be a JSON object");
   auto it = config.find("experiment");
   if (it == config.end() || !it->is_string()) throw ConfigError("experiment", "is required (a string)");
-  json resolved = find_experiment(it->get<std::string>()).resolve(config);
+  json resolved = find_experiment(it->get<std::string>()).resolve(without_default_engine(config));
   resolved["experiment"] = it->get<std::string>();
   resolved["engine_version"] = kEngineVersion;
   return resolved;
@@ -39,14 +62,16 @@ json canonical_form(const json& config) {
 
 RunCost estimate_run_cost(const json& config) {
   json c = config;
-  c.erase("engine_version");  // a canonical form may come in: its version is not a config field
-  json resolved = canonical_form(c);
+  // A canonical form may come in (its version is not a config field); a LIGGGHTS run costs the
+  // same particle-steps as the embedded engine's of the same experiment fields.
+  for (const char* backend_field : {"engine_version", "engine", "liggghts"}) c.erase(backend_field);
+  json resolved = canonical_experiment_form(c);
   resolved.erase("engine_version");
   return find_experiment(resolved["experiment"].get<std::string>()).cost(resolved);
 }
 
 json run_experiment(const json& config, const RunContext& context) {
-  json resolved = canonical_form(config);
+  json resolved = canonical_experiment_form(config);
   const Experiment& e = find_experiment(resolved["experiment"].get<std::string>());
   RunContext ctx = context;
   if (ctx.threads <= 0) ctx.threads = omp_get_num_procs();

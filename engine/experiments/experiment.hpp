@@ -43,6 +43,11 @@ json resolve_by_reading(const json& config) {
   return resolved;
 }
 
+// The canonical form of a config the embedded engine runs (canonical_form of evaluator.hpp for
+// every config without "engine": "liggghts"): the experiment's resolved config plus "experiment"
+// and "engine_version"; "engine": "regocal" (the default) is dropped. ConfigError naming the field.
+json canonical_experiment_form(const json& config);
+
 // All experiments the engine knows ("box_settle", "repose", "pin_on_disc", ...).
 const std::vector<Experiment>& experiments();
 // Throws ConfigError on field "experiment" when the name is unknown.
@@ -53,7 +58,7 @@ const Experiment& find_experiment(const std::string& name);
 // canonical_form for a bad config. Reads the config as the run will, without running the setup.
 RunCost estimate_run_cost(const json& config);
 
-// Runs a config (canonicalising it first) and returns result.json's content. Every result carries
+// Runs a config with the embedded engine (canonicalising it first) and returns result.json's content. Every result carries
 // engine_version, experiment, particles, steps, simulated_s, wall_s and threads.
 json run_experiment(const json& config, const RunContext& context);
 

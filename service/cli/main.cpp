@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include "engine/config/config_reader.hpp"
+#include "engine/evaluator/concurrency.hpp"
 #include "engine/experiments/experiment.hpp"
 #include "service/cli/command.hpp"
 #include "service/common/mpi_farm.hpp"
@@ -140,14 +141,9 @@ std::vector<std::string> ArgParser::positionals() {
 }  // namespace regocal::cli
 
 int main(int argc, char** argv) {
-  // libgomp reads OMP_WAIT_POLICY once, when the library loads (before main). Its default spins at
-  // every barrier, and with more runnable threads than cores (a shared machine, a sweep with --jobs)
-  // a spinning thread holds the core its partner needs: 9-17x the CPU for a 2-thread repose run at
-  // load 10 (docs/repose.md). Unless the user chose a policy, re-execute once with PASSIVE (same
-  // PID, same arguments); execv returns only on failure, and then the default policy is kept.
-  if (std::getenv("OMP_WAIT_POLICY") == nullptr && setenv("OMP_WAIT_POLICY", "PASSIVE", 1) == 0) {
-    execv("/proc/self/exe", argv);
-  }
+  // The OpenMP wait policy for this machine: spin when nothing else runs, else sleep at once
+  // (engine/evaluator/concurrency.hpp). Re-executes once, before anything else happens.
+  regocal::reexec_with_openmp_wait_policy(argv);
   // Under mpirun / srun: ranks other than 0 are the evaluation farm's workers and run no command;
   // rank 0 runs it with the farm behind its run cache (service/common/mpi_farm.hpp).
   regocal::MpiSession mpi(argc, argv);

@@ -25,7 +25,7 @@ ok() { echo "ok: $*"; }
 
 start_server() {
   run=$((run + 1))
-  # The first server starts without OMP_WAIT_POLICY: the CLI must set PASSIVE itself (main.cpp).
+  # The first server starts without OMP_WAIT_POLICY: the CLI must choose a policy itself (main.cpp).
   local envargs=()
   [[ $run == 1 ]] && envargs=(-u OMP_WAIT_POLICY)
   env "${envargs[@]}" "$REGOCAL" serve --db "$DB" --port 0 --workers 1 --threads-per-job 1 >"$tmp/out.$run" 2>"$tmp/err.$run" &
@@ -67,9 +67,11 @@ submit() {  # prints "status body"
 start_server
 [[ $(get /v1/health | jq -r .status) == ok ]] || fail health
 ok "server up at $url"
-tr '\0' '\n' < "/proc/$pid/environ" | grep -qx 'OMP_WAIT_POLICY=PASSIVE' \
-  || fail "started without OMP_WAIT_POLICY, the server does not run with PASSIVE"
-ok "started without OMP_WAIT_POLICY, the server re-executed itself with OMP_WAIT_POLICY=PASSIVE (same PID)"
+# Its choice (engine/evaluator/concurrency.hpp): a bounded spin on an idle machine, PASSIVE when
+# anything else is runnable (here, usually: the other tests).
+policy=$(tr '\0' '\n' < "/proc/$pid/environ" | grep -x -e 'OMP_WAIT_POLICY=PASSIVE' -e 'GOMP_SPINCOUNT=10000000' || true)
+[[ -n $policy ]] || fail "started without OMP_WAIT_POLICY, the server set neither PASSIVE nor its bounded spin"
+ok "started without OMP_WAIT_POLICY, the server re-executed itself with $policy (same PID)"
 
 # --- submit, poll, result ---
 code=$(submit "$(job 3 itest)")
