@@ -20,7 +20,7 @@ json.dump(c, open(sys.argv[1] + "/regocal.json", "w"), indent=1)
 c["engine"] = "liggghts"
 json.dump(c, open(sys.argv[1] + "/liggghts.json", "w"), indent=1)
 PY
-echo "# $(date -u +%FT%TZ) $(nproc) cores, $(lscpu | sed -n 's/Model name: *//p'), $(liggghts -h 2>/dev/null | sed -n 1p)"
+echo "# $(date -u +%FT%TZ) $(nproc) cores, $(lscpu | sed -n 's/Model name: *//p'), $(liggghts -log none -h 2>/dev/null | sed -n 1p)"
 echo "| seed | engine | h/r deg | surface cone deg | bottom deg | column packing | grains kept | wall s | LIGGGHTS loop particle-steps/s | load before |"
 echo "|---|---|---|---|---|---|---|---|---|---|"
 for s in $seeds; do
