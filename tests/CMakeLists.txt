@@ -4,6 +4,14 @@ set(engine_LIB regocal_engine)
 set(db_LIB regocal_db)
 set(optimizer_LIB regocal_optimizer)
 set(service_LIB regocal_service)
+# CTest starts the costliest tests first under -j. Its cost data keys on a test's name up to the
+# first space (ours have spaces), so it learns nothing: each room gets a cost instead, highest for
+# the optimizer's (its engine twins and diagnosis matrices run 2-5 min), so those start at once
+# rather than last, when they would run alone on one core.
+set(optimizer_COST 100)
+set(engine_COST 50)
+set(service_COST 20)
+set(db_COST 1)
 foreach(room engine db optimizer service)
   file(GLOB_RECURSE ROOM_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${room}/*_test.cpp)
   if(ROOM_TESTS)
@@ -12,7 +20,7 @@ foreach(room engine db optimizer service)
     target_include_directories(test_${room} PRIVATE ${PROJECT_SOURCE_DIR})
     target_link_libraries(test_${room} PRIVATE ${${room}_LIB} Catch2::Catch2)
     target_compile_definitions(test_${room} PRIVATE REGOCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-    catch_discover_tests(test_${room} TEST_PREFIX "${room}: " PROPERTIES TIMEOUT 900)
+    catch_discover_tests(test_${room} TEST_PREFIX "${room}: " PROPERTIES TIMEOUT 900 COST ${${room}_COST})
   endif()
 endforeach()
 # Service tests that drive the command line as a user does (regocal calibrate --simulant ...).

@@ -256,13 +256,16 @@ TEST_CASE("liggghts seeds and output: primes per seed, the log's stages and loop
 }
 
 TEST_CASE("liggghts backend: a LIGGGHTS repose read by our operators is within 2 deg of the embedded engine's (mean of 3 seeds)", "[liggghts][slow]") {
-  // The quick fidelity (d 1.6 mm, ~2,800 grains in the lab's 20 x 30 mm tube), dry. One heap's h/r
-  // scatters ~1.2 deg between seeds (docs/repose.md), so a mean of 3 has ~0.7 deg and the
-  // difference of two such means ~1 deg: 2 deg is two standard errors, and a real difference in
-  // the physics (a rolling model or a restitution mapped wrongly moves h/r by several degrees,
-  // docs/repose.md) fails it. Measured (20 Dec 2026, seeds 1-3): h/r LIGGGHTS 3.8 20.59 (21.16, 21.48,
-  // 19.13), ours 21.32 (21.41, 22.59, 19.96) deg; packing 0.564 / 0.561.
+  // The quick fidelity (d 1.6 mm, ~2,800 grains in the lab's 20 x 30 mm tube), dry, lifted at
+  // 0.02 m/s (inside the lab's 0.008-0.1 m/s) rather than 0.01 to halve the lift's steps for CI's
+  // time. One heap's h/r scatters ~1.2 deg between seeds (docs/repose.md), so a mean of 3 has ~0.7 deg
+  // and the difference of two such means ~1 deg: 2 deg is two standard errors, and a real difference
+  // in the physics (a rolling model or a restitution mapped wrongly moves h/r by several degrees,
+  // docs/repose.md) fails it. Measured (20 Dec 2026, seeds 1-3): h/r LIGGGHTS 3.8 12.77 (13.75, 12.28,
+  // 12.27), ours 12.50 (11.08, 12.90, 13.53) deg; packing 0.563 / 0.561. At 0.01 m/s (docs/scale_out.md):
+  // 20.59 against 21.32.
   json config = quick_dry_config();
+  config["lift"]["speed_m_s"] = 0.02;
   config["replicates"] = {{"count", 3}};
   EngineEvaluator evaluator;  // hands the liggghts config to LiggghtsEvaluator, as the product does
   RunContext ctx;             // all cores: the 3 seeds of each engine run side by side
