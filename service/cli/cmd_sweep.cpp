@@ -33,6 +33,9 @@ int sweep(const Args& args) {
   const std::string out_dir = required(out, "--out DIR is required");
   SweepSpec spec;
   spec.param = required(param, "--param dotted.key is required");
+  // Every point runs at the sweep's seeds (--seeds, default the config's own), which set "seed"
+  // last: a swept seed would be overwritten and every point would be the same run.
+  if (spec.param == "seed") throw UsageError("--param seed is not swept (every point runs at --seeds); use --seeds 1,2,3");
   const std::string value_list = required(values, "--values a,b,c is required");
 
   spec.base_config = load_json_file(config_path);

@@ -271,6 +271,12 @@ if "$REGOCAL" diagnose "$ROOT_DIR/configs/jobs/diagnose_lms1_quick.json" --db "$
   > /dev/null 2> "$tmp/transfer.err"; then status=0; else status=$?; fi
 [[ $status == 2 ]] && grep -q "not a diagnosis report" "$tmp/transfer.err" || fail "transfer from a non-report: exit $status, $(cat "$tmp/transfer.err")"
 ok "diagnose --transfer-from refuses a spec without transfers and a non-report (exit 2)"
+# --- regocal sweep --param seed: refused (every point runs at --seeds), not eight copies of one run ---
+if "$REGOCAL" sweep "$ROOT_DIR/configs/experiments/box_settle.json" --param seed --values 1,2 --out "$tmp/sweep_seed" \
+  > /dev/null 2> "$tmp/sweep.err"; then status=0; else status=$?; fi
+[[ $status == 2 ]] && grep -q "use --seeds" "$tmp/sweep.err" && [[ ! -e "$tmp/sweep_seed" ]] \
+  || fail "sweep --param seed: exit $status, $(cat "$tmp/sweep.err")"
+ok "sweep --param seed is refused naming --seeds (exit 2), nothing written"
 
 # --- a new simulant from its sheet: the jobs built and written (--plan), a bad sheet refused naming the field (exit 3) ---
 "$REGOCAL" calibrate --simulant "$ROOT_DIR/configs/simulants/lms1.json" --plan --out "$tmp/plan" > "$tmp/plan.out" 2> "$tmp/err.plan" \
