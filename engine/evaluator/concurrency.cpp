@@ -97,11 +97,14 @@ int other_runnable_tasks() {
 
 void reexec_with_openmp_wait_policy(char** argv) {
   if (std::getenv("OMP_WAIT_POLICY") != nullptr || std::getenv("GOMP_SPINCOUNT") != nullptr) return;
-  bool busy = false;
-  for (int i = 0; i < 5 && !busy; ++i) {
-    if (i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    busy = other_runnable_tasks() != 0;  // unreadable counts as busy: the safe choice
+  // A task that keeps a core busy is runnable at every sample; the other end of a shell pipeline
+  // starting beside us (| awk) or a parent shell is runnable at one or two. Unreadable counts as busy.
+  int busy_samples = 0;
+  for (int i = 0; i < 5; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    busy_samples += other_runnable_tasks() != 0;
   }
+  const bool busy = busy_samples >= 3;
   const int set = busy ? setenv("OMP_WAIT_POLICY", "PASSIVE", 1) : setenv("GOMP_SPINCOUNT", "10000000", 1);
   if (set == 0) execv("/proc/self/exe", argv);
 }

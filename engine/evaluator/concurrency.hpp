@@ -47,7 +47,8 @@ std::vector<std::string> batch_output_dirs(const std::vector<json>& configs, con
 //  - when anything else is runnable, spinning holds the core the partner thread needs (9-17x the
 //    CPU of a 2-thread repose run at load 10, docs/repose.md): PASSIVE.
 // "Anything else runnable" is read from /proc/loadavg's count of runnable tasks, sampled 5 times
-// over 40 ms at start. Does nothing when the user set either variable (their choice stands), or
+// over 50 ms at start: busy when another task is runnable in at least 3 samples (a process that
+// holds a core is runnable in all; a pipeline's other end starting beside us in one or two). Does nothing when the user set either variable (their choice stands), or
 // when re-executing fails (the library's default is kept); otherwise does not return.
 void reexec_with_openmp_wait_policy(char** argv);
 
