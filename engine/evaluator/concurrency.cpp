@@ -80,6 +80,20 @@ std::vector<std::string> batch_output_dirs(const std::vector<json>& configs, con
   return out;
 }
 
+std::vector<Evaluation> evaluate_side_by_side(const std::vector<json>& singles, const RunContext& context,
+                                              const SingleRun& run_one) {
+  const ThreadSplit split = split_threads(singles.size(), context);
+  const RunContext sub = shared_context(context, split.threads_each);
+  const std::vector<std::string> dirs = batch_output_dirs(singles, context.output_dir);
+  std::vector<Evaluation> out(singles.size());
+  for_each_concurrently(singles.size(), split.workers, [&](std::size_t i) {
+    RunContext mine = sub;
+    mine.output_dir = dirs[i];
+    out[i] = run_one(singles[i], mine);
+  });
+  return out;
+}
+
 namespace {
 
 // Runnable tasks on the machine besides the reader, from /proc/loadavg ("0.52 0.58 0.59 2/345

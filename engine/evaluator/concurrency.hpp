@@ -35,6 +35,13 @@ RunContext shared_context(const RunContext& context, int threads_each);
 // evaluators that run a batch (the embedded engine, the MPI farm).
 std::vector<std::string> batch_output_dirs(const std::vector<json>& configs, const std::string& dir);
 
+// The batch step of an evaluator that runs locally: the single-seed configs side by side on the
+// context's threads (split_threads, shared_context), each through `run_one` with its own output
+// directory (batch_output_dirs). EngineEvaluator and LiggghtsEvaluator both run their batches here.
+using SingleRun = std::function<Evaluation(const json& config, const RunContext& context)>;
+std::vector<Evaluation> evaluate_side_by_side(const std::vector<json>& singles, const RunContext& context,
+                                              const SingleRun& run_one);
+
 // How this process's OpenMP threads wait for each other. libgomp reads OMP_WAIT_POLICY and
 // GOMP_SPINCOUNT once, when the library loads (before main), so a program chooses by setting one
 // and re-executing itself (same PID, same arguments) first thing in main. Measured

@@ -65,16 +65,7 @@ json canonical_run_form(const json& config) {
 
 std::vector<Evaluation> EngineEvaluator::evaluate_batch(const std::vector<json>& configs, const RunContext& context) {
   return evaluate_with_replicates(configs, context, [this](const std::vector<json>& singles, const RunContext& c) {
-    const ThreadSplit split = split_threads(singles.size(), c);
-    const RunContext sub = shared_context(c, split.threads_each);
-    const std::vector<std::string> dirs = batch_output_dirs(singles, c.output_dir);
-    std::vector<Evaluation> out(singles.size());
-    for_each_concurrently(singles.size(), split.workers, [&](std::size_t i) {
-      RunContext mine = sub;
-      mine.output_dir = dirs[i];
-      out[i] = evaluate(singles[i], mine);
-    });
-    return out;
+    return evaluate_side_by_side(singles, c, [this](const json& config, const RunContext& mine) { return evaluate(config, mine); });
   });
 }
 

@@ -234,21 +234,16 @@ json liggghts_canonical_form(const json& config) {
 }
 
 Evaluation LiggghtsEvaluator::evaluate(const json& config, const RunContext& context) {
-  if (has_replicates(config)) {
-    return evaluate_with_replicates({config}, context, [](const std::vector<json>& singles, const RunContext& c) {
-      const std::vector<std::string> dirs = batch_output_dirs(singles, c.output_dir);
-      std::vector<Evaluation> out(singles.size());
-      for (std::size_t i = 0; i < singles.size(); ++i) {
-        RunContext mine = c;
-        mine.output_dir = dirs[i];
-        out[i].result = run_with_blow_up_retries(singles[i], mine, run_single);
-      }
-      return out;
-    }).front();
-  }
+  if (has_replicates(config)) return evaluate_batch({config}, context).front();
   Evaluation e;
   e.result = run_with_blow_up_retries(config, context, run_single);
   return e;
+}
+
+std::vector<Evaluation> LiggghtsEvaluator::evaluate_batch(const std::vector<json>& configs, const RunContext& context) {
+  return evaluate_with_replicates(configs, context, [this](const std::vector<json>& singles, const RunContext& c) {
+    return evaluate_side_by_side(singles, c, [this](const json& config, const RunContext& mine) { return evaluate(config, mine); });
+  });
 }
 
 }  // namespace regocal

@@ -34,6 +34,8 @@ class LiggghtsEvaluator final : public Evaluator {
   // fields the embedded engine's repose result has. SimulationError when LIGGGHTS fails (with its
   // last lines), blows up (a non-finite or too fast particle: safety.max_speed_m_s) or is cancelled.
   Evaluation evaluate(const json& config, const RunContext& context) override;
+  // Side by side on the context's threads, one LIGGGHTS process (of liggghts.ranks ranks) per run.
+  std::vector<Evaluation> evaluate_batch(const std::vector<json>& configs, const RunContext& context) override;
 };
 
 }  // namespace regocal

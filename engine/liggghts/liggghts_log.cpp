@@ -10,7 +10,7 @@ namespace regocal {
 
 namespace {
 
-// "key value key value ..." after the first `skip` words.
+// The number after `key` in "REGOCAL ... key value key value ..."; `fallback` when absent.
 double field(const std::vector<std::string>& w, const std::string& key, double fallback = 0) {
   for (std::size_t i = 0; i + 1 < w.size(); ++i)
     if (w[i] == key) return std::strtod(w[i + 1].c_str(), nullptr);
