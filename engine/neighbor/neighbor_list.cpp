@@ -126,7 +126,8 @@ void build_half_list(const Particles& p, const CellGrid& g, const std::vector<st
   }
   for (std::size_t i = 0; i < n; ++i) out.row_start[i + 1] = out.row_start[i] + row_count[i];
   out.partner.resize(out.row_start[n]);
-  out.history.assign(out.row_start[n], ContactHistory{});
+  out.contact.assign(out.row_start[n], kNoContact);
+  out.history.clear();
   for (int t = 0; t < n_threads; ++t) {
     const std::size_t begin = n * t / n_threads;
     if (begin < n) std::copy(block_partners[t].begin(), block_partners[t].end(), out.partner.begin() + out.row_start[begin]);
@@ -134,10 +135,12 @@ void build_half_list(const Particles& p, const CellGrid& g, const std::vector<st
 }
 
 // Step 4: carry contact histories over: new pair (i, j) was old pair (order[i], order[j]), stored in
-// the row of the smaller old index; when the pair flipped, the history changes sign.
+// the row of the smaller old index; when the pair flipped, the history changes sign. The search runs
+// in parallel; the histories are then copied in new pair order, so the pool follows the list.
 void carry_histories(const PairList& old, const std::vector<std::uint32_t>& order, int n_threads, PairList& out) {
-  if (old.partner.empty()) return;
+  if (old.history.in_use() == 0) return;
   const std::size_t n = out.row_start.size() - 1;
+  std::vector<std::uint32_t> old_slot(out.partner.size(), kNoContact);
 #pragma omp parallel for schedule(static) num_threads(n_threads)
   for (std::size_t i = 0; i < n; ++i) {
     for (std::uint32_t k = out.row_start[i]; k < out.row_start[i + 1]; ++k) {
@@ -146,16 +149,22 @@ void carry_histories(const PairList& old, const std::vector<std::uint32_t>& orde
       if (a + 1 >= old.row_start.size()) continue;
       for (std::uint32_t m = old.row_start[a]; m < old.row_start[a + 1]; ++m) {
         if (old.partner[m] != b) continue;
-        ContactHistory h = old.history[m];
-        if (oi > oj) {
-          h.tangential_spring_m = -h.tangential_spring_m;
-          h.rolling_torque_Nm = -h.rolling_torque_Nm;
-        }
-        out.history[k] = h;
+        old_slot[k] = old.contact[m];
         break;
       }
     }
   }
+  out.history.reserve(old.history.in_use());
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::uint32_t k = out.row_start[i]; k < out.row_start[i + 1]; ++k) {
+      if (old_slot[k] == kNoContact) continue;
+      ContactHistory h = old.history[old_slot[k]];
+      if (order[i] > order[out.partner[k]]) {
+        h.tangential_spring_m = -h.tangential_spring_m;
+        h.rolling_torque_Nm = -h.rolling_torque_Nm;
+      }
+      out.contact[k] = out.history.acquire(h);
+    }
 }
 
 // Step 5: incoming pairs per particle, in ascending pair order.

@@ -7,12 +7,13 @@
 #include <vector>
 
 #include "engine/contact/contact_force.hpp"
+#include "engine/contact/contact_pool.hpp"
 #include "engine/core/cache_line_allocator.hpp"
 #include "engine/particles/particles.hpp"
 
 namespace regocal {
 
-static_assert(sizeof(ContactHistory) == kCacheLine_bytes, "a pair history fills one cache line (PairList::history)");
+static_assert(sizeof(ContactHistory) == kCacheLine_bytes, "a contact history fills one cache line (PairList::history)");
 
 // Pairs (i, j > i) within r_i + r_j + cutoff_extra, as compressed rows, and for each particle the
 // pairs in which it is the second member (so forces are gathered in a fixed order, without atomics:
@@ -20,8 +21,11 @@ static_assert(sizeof(ContactHistory) == kCacheLine_bytes, "a pair history fills 
 struct PairList {
   std::vector<std::uint32_t> row_start;       // N + 1
   std::vector<std::uint32_t> partner;         // j of each pair
-  // Per pair; spring defined for v_i - v_j. A history is 64 bytes: on cache lines, one miss each.
-  std::vector<ContactHistory, CacheLineAllocator<ContactHistory>> history;
+  // Per pair: its slot in `history` while in contact, else kNoContact (contact_pool.hpp).
+  std::vector<std::uint32_t> contact;
+  // The histories of the pairs in contact (spring defined for v_i - v_j), 64 bytes each, on cache
+  // lines; after a rebuild they lie in pair order, so the pair pass reads them in sequence.
+  ContactPool<ContactHistory> history;
   std::vector<std::uint32_t> incoming_start;  // N + 1
   std::vector<std::uint32_t> incoming_pair;   // pair indices, ascending
   std::size_t size() const { return partner.size(); }

@@ -30,6 +30,19 @@ void System::rebuild_mesh_candidates(double reach_extra_m) {
     for (std::size_t i = 0; i < n; ++i) std::copy(cand[i].begin(), cand[i].end(), l.triangles.begin() + l.start[i]);
     l.per_particle.assign(n, {});
     l.offset_at_build = w.mesh.offset_m;
+    // Slots for the particles with candidates, packed in particle order, carried over where held.
+    std::vector<MeshSlot> packed;
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::uint32_t old = l.slot_block[i];
+      l.slot_block[i] = kNoContact;
+      if (l.start[i] == l.start[i + 1]) continue;
+      l.slot_block[i] = static_cast<std::uint32_t>(packed.size());
+      if (old != kNoContact)
+        packed.insert(packed.end(), l.slots.begin() + old, l.slots.begin() + old + kMeshSlots);
+      else
+        packed.resize(packed.size() + kMeshSlots);
+    }
+    l.slots.swap(packed);
   }
 }
 
@@ -45,11 +58,8 @@ void System::add_mesh_forces(StepStats& tally) {
       MeshLists& l = mesh_lists_[m];
       auto& records = l.per_particle[i];
       records.clear();
-      MeshSlot* slots = &l.slots[i * kMeshSlots];
-      if (l.start[i] == l.start[i + 1]) {
-        free_unkept_slots(slots, nullptr);
-        continue;
-      }
+      if (l.start[i] == l.start[i + 1]) continue;  // no candidates, no slots (rebuild_mesh_candidates)
+      MeshSlot* slots = &l.slots[l.slot_block[i]];
       const std::span<const int> cand(l.triangles.data() + l.start[i], l.start[i + 1] - l.start[i]);
       sphere_mesh_contacts(mw.mesh, cand, p.position_m[i], r_i, range_m_, mesh_contacts, mw.one_sided);
       bool kept[kMeshSlots] = {false, false, false, false, false, false};

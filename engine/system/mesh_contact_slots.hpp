@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "engine/contact/contact_force.hpp"
+#include "engine/contact/contact_pool.hpp"
 #include "engine/core/vec3.hpp"
 
 namespace regocal {
@@ -32,7 +33,11 @@ struct MeshParticleContact {  // per contact, for the serial reduction onto the 
 struct MeshLists {
   std::vector<std::uint32_t> start;  // CSR rows of `triangles`, one per particle
   std::vector<int> triangles;
-  std::vector<MeshSlot> slots;  // kMeshSlots per particle
+  // Per particle: the first of its kMeshSlots slots in `slots`, or kNoContact. Only particles with
+  // candidate triangles have slots (the others cannot touch the mesh until the next list build),
+  // packed in particle order at every build.
+  std::vector<std::uint32_t> slot_block;
+  std::vector<MeshSlot> slots;
   std::vector<std::vector<MeshParticleContact>> per_particle;
   Vec3 offset_at_build;
 };

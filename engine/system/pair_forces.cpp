@@ -1,8 +1,10 @@
 // Pass 1 of the force computation (docs/engine.md, "Parallel and deterministic"): every listed pair
-// once, its force and torque added to the first particle, the reaction stored per pair; and the
+// once, its force and torque added to the first particle, the reaction stored per contact; and the
 // first step of pass 2, which gathers those reactions onto the second particles in pair order.
+// Histories and reactions are kept only for pairs in contact (engine/contact/contact_pool.hpp).
 #include <algorithm>
 #include <cmath>
+#include <omp.h>
 
 #include "engine/system/system.hpp"
 
@@ -12,12 +14,14 @@ void System::add_pair_forces(StepStats& tally) {
   Particles& p = particles_;
   const std::size_t n = p.size();
   const double dt = settings_.time_step_s;
-  const PairList& pl = neighbors_.pairs();
-  auto& hist = neighbors_.pairs().history;
+  PairList& pl = neighbors_.pairs();
+  pair_events_.resize(settings_.threads);
+  pair_began_reaction_.resize(settings_.threads);
   std::size_t contacts = 0;
   double max_ratio = 0;
 #pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(+ : contacts) reduction(max : max_ratio)
   for (std::size_t i = 0; i < n; ++i) {
+    const int thread = omp_get_thread_num();
     Vec3 f_i{}, t_i{};
     const Vec3 x_i = p.position_m[i], v_i = p.velocity_m_s[i], w_i = p.angular_velocity_rad_s[i];
     const double r_i = p.radius_m[i], m_i = 1.0 / p.inv_mass_1_kg[i];
@@ -27,9 +31,9 @@ void System::add_pair_forces(StepStats& tally) {
       const double r_j = p.radius_m[j];
       const double dist2 = norm2(d);
       const double touch = r_i + r_j + range_m_;
-      // pair_active_ holds last step's contact state (a byte per pair), so idle neighbour pairs never
-      // touch their 64-byte history.
-      if (dist2 >= touch * touch && !pair_active_[k]) continue;
+      // Idle neighbour pairs cost their distance and a slot index: no history is read for them.
+      const std::uint32_t slot = pl.contact[k];
+      if (dist2 >= touch * touch && slot == kNoContact) continue;
       const double dist = std::sqrt(dist2);
       ContactGeometry g;
       g.normal = d * (1.0 / dist);
@@ -47,8 +51,10 @@ void System::add_pair_forces(StepStats& tally) {
         g.rolling_inertia_kg_m2 = ri_i * ri_j / (ri_i + ri_j);
       }
       ContactForce cf;
-      if (!contact_force(law, g, hist[k], dt, cf)) {
-        pair_active_[k] = 0;
+      ContactHistory fresh;  // a contact that begins now starts from the empty history
+      ContactHistory& h = slot != kNoContact ? pl.history[slot] : fresh;
+      if (!contact_force(law, g, h, dt, cf)) {
+        if (slot != kNoContact) pair_events_[thread].ended.push_back(k);
         continue;
       }
       ++contacts;
@@ -56,12 +62,22 @@ void System::add_pair_forces(StepStats& tally) {
       const Vec3 n_x_ft = cross(g.normal, cf.tangential_force_N);
       f_i += cf.force_N;
       t_i += cf.rolling_torque_Nm - a_i * n_x_ft;
-      pair_active_[k] = 1;
-      pair_reaction_[k] = {-cf.force_N, -cf.rolling_torque_Nm - a_j * n_x_ft};
+      const Reaction reaction{-cf.force_N, -cf.rolling_torque_Nm - a_j * n_x_ft};
+      if (slot != kNoContact) {
+        pair_reaction_[slot] = reaction;
+      } else {
+        pair_events_[thread].began.emplace_back(k, h);
+        pair_began_reaction_[thread].push_back(reaction);
+      }
     }
     p.force_N[i] = f_i;
     p.torque_N_m[i] = t_i;
   }
+  apply_contact_events(pair_events_, pl.contact, pl.history, [&](std::size_t t, std::size_t k, std::uint32_t s) {
+    if (s >= pair_reaction_.size()) pair_reaction_.resize(pl.history.capacity());
+    pair_reaction_[s] = pair_began_reaction_[t][k];
+  });
+  for (auto& r : pair_began_reaction_) r.clear();
   tally.contacts += contacts;
   tally.max_overlap_ratio = std::max(tally.max_overlap_ratio, max_ratio);
 }
@@ -74,10 +90,10 @@ void System::gather_pair_reactions() {
   for (std::size_t i = 0; i < n; ++i) {
     Vec3 f = p.force_N[i], t = p.torque_N_m[i];
     for (std::uint32_t q = pl.incoming_start[i]; q < pl.incoming_start[i + 1]; ++q) {
-      const std::uint32_t k = pl.incoming_pair[q];
-      if (!pair_active_[k]) continue;
-      f += pair_reaction_[k].force_N;
-      t += pair_reaction_[k].torque_N_m;
+      const std::uint32_t s = pl.contact[pl.incoming_pair[q]];
+      if (s == kNoContact) continue;
+      f += pair_reaction_[s].force_N;
+      t += pair_reaction_[s].torque_N_m;
     }
     p.force_N[i] = f;
     p.torque_N_m[i] = t;

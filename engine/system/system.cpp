@@ -53,7 +53,7 @@ System::System(MaterialTable materials, SystemSettings settings)
 
 int System::add_plane(const PlaneWall& w) {
   planes_.push_back(w);
-  plane_history_.emplace_back(particles_.size());
+  plane_history_.emplace_back().slot.assign(particles_.size(), kNoContact);
   plane_particle_force_.emplace_back();
   plane_force_.emplace_back();
   needs_rebuild_ = true;
@@ -62,7 +62,7 @@ int System::add_plane(const PlaneWall& w) {
 
 int System::add_cylinder(const CylinderWall& w) {
   cylinders_.push_back(w);
-  cylinder_history_.emplace_back(particles_.size());
+  cylinder_history_.emplace_back().slot.assign(particles_.size(), kNoContact);
   needs_rebuild_ = true;
   return static_cast<int>(cylinders_.size()) - 1;
 }
@@ -101,20 +101,17 @@ void System::rebuild_lists(const std::vector<char>* remove) {
       if (materials_.has_pair(a, b)) range_m_ = std::max(range_m_, contact_range_m(materials_.pair(a, b), r_max));
   if (settings_.skin_m <= 0) settings_.skin_m = 0.5 * r_max;
   const double extra = settings_.skin_m + range_m_;
-  // Histories are per particle before the re-order; grow them for particles added since.
-  for (auto& h : plane_history_) h.resize(p.size());
-  for (auto& h : cylinder_history_) h.resize(p.size());
-  for (auto& l : mesh_lists_) l.slots.resize(p.size() * kMeshSlots);
 
   const std::vector<std::uint32_t> order = neighbors_.rebuild(p, remove, extra, settings_.threads);
-  for (auto& h : plane_history_) apply_order(h, order);
-  for (auto& h : cylinder_history_) apply_order(h, order);
-  for (auto& l : mesh_lists_) apply_order(l.slots, order, kMeshSlots);
+  for (auto* walls : {&plane_history_, &cylinder_history_})
+    for (auto& h : *walls) {
+      h.reorder(order);
+      h.events.resize(settings_.threads);
+    }
+  for (auto& l : mesh_lists_) l.slot_block = reordered_slots(l.slot_block, order);  // packed by the candidates below
   const std::size_t n = p.size();
   position_at_build_ = p.position_m;
-  pair_reaction_.assign(neighbors_.pairs().size(), Reaction{});
-  pair_active_.resize(neighbors_.pairs().size());
-  for (std::size_t k = 0; k < pair_active_.size(); ++k) pair_active_[k] = neighbors_.pairs().history[k].touching;
+  pair_reaction_.assign(neighbors_.pairs().history.capacity(), Reaction{});
   for (auto& f : plane_particle_force_) f.assign(n, Vec3{});
 
   rebuild_mesh_candidates(extra);
@@ -151,6 +148,7 @@ void System::compute_forces() {
   }
   stats_.contacts = contacts;
   stats_.max_overlap_ratio = max_ratio;
+  apply_wall_contact_events();
   sum_plane_forces();
   sum_mesh_contacts();
   check_overlaps(max_ratio);
@@ -246,7 +244,8 @@ EnergyBreakdown System::energy() const {
       const PairLaw& law = materials_.pair(p.material[i], p.material[j]);
       const double R = p.radius_m[i] * p.radius_m[j] / (p.radius_m[i] + p.radius_m[j]);
       const double spring_N_m = mindlin_tangential_stiffness_N_m(law.effective_shear_Pa, hertz_contact_radius_m(R, ov));
-      e.elastic_J += hertz_elastic_energy_J(law.effective_youngs_Pa, R, ov) + 0.5 * spring_N_m * norm2(pl.history[k].tangential_spring_m);
+      const double spring2 = pl.contact[k] == kNoContact ? 0.0 : norm2(pl.history[pl.contact[k]].tangential_spring_m);
+      e.elastic_J += hertz_elastic_energy_J(law.effective_youngs_Pa, R, ov) + 0.5 * spring_N_m * spring2;
     }
   for (std::size_t w = 0; w < planes_.size(); ++w)
     for (std::size_t i = 0; i < p.size(); ++i) {
@@ -263,11 +262,16 @@ double System::bytes_per_particle() const {
   double bytes = 0;
   bytes += particles_.size() * (5 * sizeof(Vec3) + 3 * sizeof(double) + sizeof(std::uint16_t) + sizeof(std::uint32_t));
   const PairList& pl = neighbors_.pairs();
-  bytes += pl.partner.size() * (sizeof(std::uint32_t) * 2 + sizeof(ContactHistory) + sizeof(Reaction) + 1);
+  bytes += pl.partner.size() * sizeof(std::uint32_t) * 3;  // partner, incoming_pair, contact
+  bytes += pl.history.capacity() * sizeof(ContactHistory) + pair_reaction_.size() * sizeof(Reaction);
   bytes += (pl.row_start.size() + pl.incoming_start.size()) * sizeof(std::uint32_t);
   bytes += position_at_build_.size() * sizeof(Vec3);
-  for (const auto& h : plane_history_) bytes += h.size() * sizeof(ContactHistory);
-  for (const auto& h : cylinder_history_) bytes += h.size() * sizeof(ContactHistory);
+  for (const auto* walls : {&plane_history_, &cylinder_history_})
+    for (const auto& h : *walls) bytes += h.slot.size() * sizeof(std::uint32_t) + h.pool.capacity() * sizeof(ContactHistory);
+  for (const MeshLists& l : mesh_lists_) {
+    bytes += (l.start.size() + l.triangles.size()) * sizeof(std::uint32_t) + l.slots.size() * sizeof(MeshSlot);
+    for (const auto& r : l.per_particle) bytes += sizeof(r) + r.capacity() * sizeof(MeshParticleContact);
+  }
   return bytes / n;
 }
 

@@ -140,6 +140,7 @@ class System {
   void add_gravity();
   // Serial, ordered reductions after pass 2 (deterministic).
   void sum_plane_forces();                      // wall_forces.cpp
+  void apply_wall_contact_events();             // wall_forces.cpp: contacts begun / ended in pass 2
   void sum_mesh_contacts();                     // mesh_contact_slots.cpp: mesh force, wear records
 
   // Safety (safety_checks.cpp).
@@ -156,15 +157,18 @@ class System {
   std::vector<std::unique_ptr<MeshWall>> meshes_;
   std::vector<MeshSearchGrid> mesh_grids_;
 
-  // Per-pair reaction (force and torque on the second particle of each pair), read in pass 2 only
-  // where pair_active_ says the pair was in contact: idle neighbour pairs cost one byte per step.
+  // Per pair in contact, by its history slot (PairList::contact): the reaction (force and torque on
+  // the second particle), read in pass 2. Contacts that begin or end in pass 1 are recorded per
+  // thread and applied after it (contact_pool.hpp), with the reactions of the begun ones.
   struct Reaction {
     Vec3 force_N, torque_N_m;
   };
   std::vector<Reaction> pair_reaction_;
-  std::vector<std::uint8_t> pair_active_;
-  // Per particle and wall: contact histories (planes, cylinders) and measured plane forces.
-  std::vector<std::vector<ContactHistory>> plane_history_, cylinder_history_;
+  std::vector<ContactEvents<ContactHistory>> pair_events_;
+  std::vector<std::vector<Reaction>> pair_began_reaction_;
+  // Per wall: the histories of its contacts with particles (planes, cylinders; contact_pool.hpp),
+  // and per particle and measuring plane its force.
+  std::vector<ParticleWallHistories> plane_history_, cylinder_history_;
   std::vector<std::vector<Vec3>> plane_particle_force_;
   std::vector<Vec3> plane_force_;
   // Mesh walls: candidate triangles per particle (CSR) and per-feature histories (fixed slots).

@@ -125,6 +125,19 @@ TEST_CASE("a settled packing stays at rest: no creep from the contact history", 
   CHECK(kinetic_energy_J(s.particles()) / s.particles().size() < 1e-11);
 }
 
+TEST_CASE("a packing in a six-walled box holds histories only for its contacts: half the bytes of a dense layout", "[system][memory]") {
+  // 400 grains settling for 0.3 s among six planes (~3.9 listed pairs and ~1.9 pair contacts per
+  // grain). A dense history per listed pair and per particle and wall (64 bytes each, plus a
+  // 48-byte reaction per pair) held ~1,030 bytes per particle here, 6 x 64 of them for the walls;
+  // the pooled layout holds ~500: 174 of state, 12 per listed pair, 112 per pair contact, 4 per
+  // particle and wall, 64 per wall contact.
+  System s = settled_box(1, 5, 0.3);
+  REQUIRE(s.stats().contacts > s.particles().size());  // a packing, not a gas
+  CHECK(s.bytes_per_particle() < 520);
+  // The count covers the contacts' histories: at least 64 bytes per contact in force.
+  CHECK(s.bytes_per_particle() * s.particles().size() > 64.0 * s.stats().contacts);
+}
+
 TEST_CASE("results are bitwise identical for the same seed and independent of the thread count", "[system][determinism]") {
   System a = settled_box(1, 9, 0.05);
   System b = settled_box(1, 9, 0.05);
