@@ -12,10 +12,19 @@ set(optimizer_COST 100)
 set(engine_COST 50)
 set(service_COST 20)
 set(db_COST 1)
+# Build time (CI's budget, docs/benchmarks.md "Build time"): Catch2's main (~30 s of compiler)
+# is compiled once for the four binaries, Catch2 and nlohmann-json (2 and 3-6 s per file) are
+# parsed once per binary through a precompiled header instead of once per test file, and the test
+# files are compiled at -O1: -O3 doubled their compile time (golden_forces_test 15 s against 7 s)
+# while the work they drive runs in the libraries, which stay at -O3.
+add_library(regocal_catch_main OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/catch_main.cpp)
+target_link_libraries(regocal_catch_main PRIVATE Catch2::Catch2)
 foreach(room engine db optimizer service)
   file(GLOB_RECURSE ROOM_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${room}/*_test.cpp)
   if(ROOM_TESTS)
-    add_executable(test_${room} ${CMAKE_CURRENT_SOURCE_DIR}/catch_main.cpp ${ROOM_TESTS})
+    add_executable(test_${room} $<TARGET_OBJECTS:regocal_catch_main> ${ROOM_TESTS})
+    target_precompile_headers(test_${room} PRIVATE <catch2/catch.hpp> <nlohmann/json.hpp> <string> <vector>)
+    target_compile_options(test_${room} PRIVATE -O1)
     # Tests may reach into their room's internals (tests/<room>/...), so they see the whole tree.
     target_include_directories(test_${room} PRIVATE ${PROJECT_SOURCE_DIR})
     target_link_libraries(test_${room} PRIVATE ${${room}_LIB} Catch2::Catch2)
