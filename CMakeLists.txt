@@ -20,11 +20,13 @@ set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 add_compile_options(-Wall -Wextra -Wpedantic)
-# GCC 12 reports std::string's operator+ as out of bounds (GCC PR 105651, fixed in GCC 13) once
-# <string> arrives through a precompiled header (the targets' target_precompile_headers): a false
-# positive inside libstdc++, so that one warning is off for GCC 12 only.
+# GCC 12 reports std::string's operator+ as writing out of bounds (GCC PR 105651, fixed in GCC 13).
+# The false positive lies inside libstdc++, where it is normally silenced as a system header, but
+# GCC 12 loses that silence for code that came through a precompiled header (the targets'
+# target_precompile_headers: checked on db/job_store.cpp, 3 warnings with the PCH, 0 without, also
+# with `#pragma GCC system_header` around it). So its three forms are off for GCC 12 only.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
-  add_compile_options(-Wno-array-bounds)
+  add_compile_options(-Wno-array-bounds -Wno-stringop-overflow -Wno-stringop-overread)
 endif()
 # No -ffast-math: reproducibility and IEEE semantics matter more than the last few percent.
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG -march=x86-64-v2")
