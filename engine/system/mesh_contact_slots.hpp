@@ -55,12 +55,11 @@ inline int claim_mesh_slot(MeshSlot* slots, bool* kept, int feature_id) {
   return slot;
 }
 
-// Frees the slots not marked in `kept` (all of them when `kept` is null). A free slot always holds
-// MeshSlot{} (a claimed slot is only ever reset to it), so only slots in use are written: most
-// particles are far from every mesh and their slots cost a read, not 6 x 72 bytes of stores a step.
+// Frees the slots not marked in `kept`. A free slot always holds MeshSlot{} (a claimed slot is only
+// ever reset to it), so only slots in use are written, not 6 x 72 bytes of stores a step.
 inline void free_unkept_slots(MeshSlot* slots, const bool* kept) {
   for (int s = 0; s < kMeshSlots; ++s)
-    if (slots[s].feature >= 0 && !(kept && kept[s])) slots[s] = MeshSlot{};
+    if (slots[s].feature >= 0 && !kept[s]) slots[s] = MeshSlot{};
 }
 
 }  // namespace regocal
