@@ -15,8 +15,6 @@ void System::add_pair_forces(StepStats& tally) {
   const std::size_t n = p.size();
   const double dt = settings_.time_step_s;
   PairList& pl = neighbors_.pairs();
-  pair_events_.resize(settings_.threads);
-  pair_began_reaction_.resize(settings_.threads);
   std::size_t contacts = 0;
   double max_ratio = 0;
 #pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(+ : contacts) reduction(max : max_ratio)

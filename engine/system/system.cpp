@@ -9,18 +9,6 @@
 namespace regocal {
 
 namespace {
-
-template <class T>
-void apply_order(std::vector<T>& v, const std::vector<std::uint32_t>& order, std::size_t stride = 1) {
-  std::vector<T> out(order.size() * stride);
-  for (std::size_t k = 0; k < order.size(); ++k)
-    for (std::size_t s = 0; s < stride; ++s) out[k * stride + s] = v[order[k] * stride + s];
-  v.swap(out);
-}
-
-}  // namespace
-
-namespace {
 bool invalid(std::string* why, const std::string& reason) {
   if (why) *why = reason;
   return false;
@@ -103,11 +91,14 @@ void System::rebuild_lists(const std::vector<char>* remove) {
   const double extra = settings_.skin_m + range_m_;
 
   const std::vector<std::uint32_t> order = neighbors_.rebuild(p, remove, extra, settings_.threads);
+  // Each thread of a force pass records the contacts it begins and ends (contact_pool.hpp).
   for (auto* walls : {&plane_history_, &cylinder_history_})
     for (auto& h : *walls) {
       h.reorder(order);
       h.events.resize(settings_.threads);
     }
+  pair_events_.resize(settings_.threads);
+  pair_began_reaction_.resize(settings_.threads);
   for (auto& l : mesh_lists_) l.slot_block = reordered_slots(l.slot_block, order);  // packed by the candidates below
   const std::size_t n = p.size();
   position_at_build_ = p.position_m;

@@ -43,7 +43,6 @@ json sigma_note(const SheetMeasurement& m, const std::string& rule) {
   return m.sigma_from == "range" ? "half the range" : "the sheet's sigma";
 }
 
-
 // The sheet's material data, conditions and (pin) lab record for one experiment of the job.
 json fixed_for(const SimulantSheet& s, const json& recipe, const std::string& test) {
   const json& rule = recipe["tests"][test];
