@@ -2,10 +2,12 @@
 # Times every compile of a clean build (docs/benchmarks.md, "Build time"): configures a fresh build
 # directory whose compiler launcher logs each file's seconds, builds with -j$(nproc), and prints the
 # wall time, the summed compiler time per room and the slowest files.
-#   bash bench/build_times.sh [BUILD_DIR]      (default /tmp/regocal_build_times; removed first)
+#   bash bench/build_times.sh [BUILD_DIR [SOURCE_TREE]]
+# BUILD_DIR defaults to /tmp/regocal_build_times (removed first); SOURCE_TREE to this checkout (give
+# another, e.g. a `git worktree` of an older commit, to compare the two).
 set -euo pipefail
-src=$(cd "$(dirname "$0")/.." && pwd)
 dir=${1:-/tmp/regocal_build_times}
+src=$(cd "${2:-$(dirname "$0")/..}" && pwd)
 rm -rf "$dir"
 mkdir -p "$dir"
 log=$dir/compile_times.txt

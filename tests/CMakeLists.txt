@@ -15,7 +15,7 @@ set(db_COST 1)
 # Build time (CI's budget, docs/benchmarks.md "Build time"): Catch2's main (~30 s of compiler)
 # is compiled once for the four binaries, Catch2 and nlohmann-json (2 and 3-6 s per file) are
 # parsed once per binary through a precompiled header instead of once per test file, and the test
-# files are compiled at -O1: -O3 doubled their compile time (golden_forces_test 15 s against 7 s)
+# files are compiled at -O1: -O3 doubled their compile time (golden_forces_test.cpp 15 s against 7 s)
 # while the work they drive runs in the libraries, which stay at -O3.
 add_library(regocal_catch_main OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/catch_main.cpp)
 target_link_libraries(regocal_catch_main PRIVATE Catch2::Catch2)
