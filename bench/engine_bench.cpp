@@ -1,12 +1,14 @@
 // regocal_bench: times the DEM engine on dense systems with the contact model LIGGGHTS runs in
 // bench/liggghts/ (Hertz-Mindlin + tangential history + EPSD rolling, same material and step):
 //   cylinder_5000: 5,000 spheres (d = 1 mm) settling in a 20 mm tube, 20,000 steps
+//   cylinder_5000_jkr: the same with JKR adhesion between grains (surface energy 0.005 J/m^2, the
+//                  calibrated LHS-1 range Bond-scaled to 1 mm): the contact law of every shipped job
 //   box_20000:     20,000 spheres settling in a 20 x 20 mm box, 10,000 steps
 //   box_100000:    100,000 spheres settling in a 50 x 40 mm box (the same column height), 1,000 steps:
 //                  with box_20000, shows whether the cost and the memory grow linearly in N
 // Prints particle-steps per second at each thread count (median of the repeats) and bytes per
 // particle, as a Markdown table for docs/benchmarks.md. Usage:
-//   regocal_bench [--case cylinder_5000|box_20000|box_100000|all] [--threads 1,2] [--repeats 3] [--steps N]
+//   regocal_bench [--case cylinder_5000|cylinder_5000_jkr|box_20000|box_100000|all] [--threads 1,2] [--repeats 3] [--steps N]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -27,9 +29,10 @@ namespace {
 
 const double kRadius = 5e-4, kDensity = 2500, kE = 1e7, kNu = 0.25;
 
-MaterialTable bench_materials() {
+MaterialTable bench_materials(double surface_energy_J_m2) {
   json m = {{"grain", {{"density_kg_m3", kDensity}, {"youngs_modulus_Pa", kE}, {"poisson_ratio", kNu}}}};
   json p = {{"grain-grain", {{"restitution", 0.5}, {"sliding_friction", 0.5}, {"rolling_friction", 0.1}}}};
+  if (surface_energy_J_m2 > 0) p["grain-grain"]["surface_energy_J_m2"] = surface_energy_J_m2;
   return MaterialTable::from_config(FieldReader(m, "materials", nullptr), FieldReader(p, "pairs", nullptr));
 }
 
@@ -38,10 +41,10 @@ System make_case(const std::string& name, int threads) {
   s.time_step_s = 0.2 * rayleigh_time_step_s(kRadius, kDensity, kE / (2 * (1 + kNu)), kNu);
   s.skin_m = 0.5 * kRadius;
   s.threads = threads;
-  System sys(bench_materials(), s);
+  System sys(bench_materials(name == "cylinder_5000_jkr" ? 0.005 : 0.0), s);
   PlaneWall floor;
   sys.add_plane(floor);
-  if (name == "cylinder_5000") {
+  if (name == "cylinder_5000" || name == "cylinder_5000_jkr") {
     insert_particles(sys.particles(), InsertionRegion::cylinder(0, 0, 0.010, 0.0, 0.040), 5000,
                      SizeDistribution::monodisperse(kRadius), 0, kDensity, 32452843, "count");
     CylinderWall c;
@@ -85,7 +88,7 @@ Sample run_case(const std::string& name, int threads, long steps) {
 
 int main(int argc, char** argv) {
   regocal::reexec_with_openmp_wait_policy(argv);  // as the product does (engine/evaluator/concurrency.hpp)
-  const std::vector<std::string> known = {"cylinder_5000", "box_20000", "box_100000"};
+  const std::vector<std::string> known = {"cylinder_5000", "cylinder_5000_jkr", "box_20000", "box_100000"};
   std::vector<std::string> cases = known;
   std::vector<int> threads = {1, 2};
   int repeats = 3;
@@ -115,7 +118,7 @@ int main(int argc, char** argv) {
     } else if (a == "--steps") {
       steps_override = std::stol(next());
     } else {
-      std::fprintf(stderr, "usage: regocal_bench [--case cylinder_5000|box_20000|box_100000|all] [--threads 1,2] [--repeats 3] [--steps N]\n");
+      std::fprintf(stderr, "usage: regocal_bench [--case cylinder_5000|cylinder_5000_jkr|box_20000|box_100000|all] [--threads 1,2] [--repeats 3] [--steps N]\n");
       return 2;
     }
   }
@@ -126,7 +129,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "regocal_bench: unknown case '%s'\n", c.c_str());
       return 2;
     }
-    const long steps = steps_override > 0 ? steps_override : (c == "cylinder_5000" ? 20000 : c == "box_20000" ? 10000 : 1000);
+    const long steps = steps_override > 0 ? steps_override : (c.rfind("cylinder_5000", 0) == 0 ? 20000 : c == "box_20000" ? 10000 : 1000);
     for (int t : threads) {
       std::vector<Sample> s;
       for (int r = 0; r < repeats; ++r) s.push_back(run_case(c, t, steps));
