@@ -28,6 +28,10 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   add_compile_options(-Wno-array-bounds -Wno-stringop-overflow -Wno-stringop-overread)
 endif()
+# The headers every target precompiles (parsed once per target, not once per file; tests/CMakeLists.txt
+# and docs/benchmarks.md "Build time" say why); targets add their own heavy ones (Eigen, Catch2).
+# Not httplib.h: in a precompiled header it breaks Eigen.
+set(REGOCAL_PCH_HEADERS <nlohmann/json.hpp> <string> <vector>)
 # No -ffast-math: reproducibility and IEEE semantics matter more than the last few percent.
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG -march=x86-64-v2")
 

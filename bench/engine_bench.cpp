@@ -29,6 +29,9 @@ namespace {
 
 const double kRadius = 5e-4, kDensity = 2500, kE = 1e7, kNu = 0.25;
 
+// The cylinder cases (cylinder_5000, cylinder_5000_jkr) share their geometry and step count.
+bool cylinder_case(const std::string& name) { return name.rfind("cylinder_5000", 0) == 0; }
+
 MaterialTable bench_materials(double surface_energy_J_m2) {
   json m = {{"grain", {{"density_kg_m3", kDensity}, {"youngs_modulus_Pa", kE}, {"poisson_ratio", kNu}}}};
   json p = {{"grain-grain", {{"restitution", 0.5}, {"sliding_friction", 0.5}, {"rolling_friction", 0.1}}}};
@@ -44,7 +47,7 @@ System make_case(const std::string& name, int threads) {
   System sys(bench_materials(name == "cylinder_5000_jkr" ? 0.005 : 0.0), s);
   PlaneWall floor;
   sys.add_plane(floor);
-  if (name == "cylinder_5000" || name == "cylinder_5000_jkr") {
+  if (cylinder_case(name)) {
     insert_particles(sys.particles(), InsertionRegion::cylinder(0, 0, 0.010, 0.0, 0.040), 5000,
                      SizeDistribution::monodisperse(kRadius), 0, kDensity, 32452843, "count");
     CylinderWall c;
@@ -129,7 +132,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "regocal_bench: unknown case '%s'\n", c.c_str());
       return 2;
     }
-    const long steps = steps_override > 0 ? steps_override : (c.rfind("cylinder_5000", 0) == 0 ? 20000 : c == "box_20000" ? 10000 : 1000);
+    const long steps = steps_override > 0 ? steps_override : (cylinder_case(c) ? 20000 : c == "box_20000" ? 10000 : 1000);
     for (int t : threads) {
       std::vector<Sample> s;
       for (int r = 0; r < repeats; ++r) s.push_back(run_case(c, t, steps));

@@ -2,7 +2,7 @@
 file(GLOB_RECURSE DB_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 if(DB_SOURCES)
   add_library(regocal_db STATIC ${DB_SOURCES})
-  target_precompile_headers(regocal_db PRIVATE <nlohmann/json.hpp> <string> <vector>)
+  target_precompile_headers(regocal_db PRIVATE ${REGOCAL_PCH_HEADERS})
   set(_scope PUBLIC)
 else()
   add_library(regocal_db INTERFACE)

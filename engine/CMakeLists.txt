@@ -2,8 +2,7 @@
 # SQLite, HTTP or optimisation. One concept per file pair; sources are picked up by folder.
 file(GLOB_RECURSE ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(regocal_engine STATIC ${ENGINE_SOURCES})
-# Parsed once per library, not per file (build time: tests/CMakeLists.txt says why).
-target_precompile_headers(regocal_engine PRIVATE <nlohmann/json.hpp> <string> <vector>)
+target_precompile_headers(regocal_engine PRIVATE ${REGOCAL_PCH_HEADERS})
 target_include_directories(regocal_engine PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(regocal_engine PUBLIC REGOCAL_ENGINE_VERSION="${REGOCAL_ENGINE_VERSION}")
 target_link_libraries(regocal_engine PUBLIC nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)

@@ -2,7 +2,7 @@
 file(GLOB_RECURSE OPT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 if(OPT_SOURCES)
   add_library(regocal_optimizer STATIC ${OPT_SOURCES})
-  target_precompile_headers(regocal_optimizer PRIVATE <nlohmann/json.hpp> <Eigen/Dense> <string> <vector>)
+  target_precompile_headers(regocal_optimizer PRIVATE ${REGOCAL_PCH_HEADERS} <Eigen/Dense>)
   set(_scope PUBLIC)
 else()
   add_library(regocal_optimizer INTERFACE)

@@ -3,7 +3,7 @@ file(GLOB_RECURSE SERVICE_LIB_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_D
      ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cpp)
 if(SERVICE_LIB_SOURCES)
   add_library(regocal_service STATIC ${SERVICE_LIB_SOURCES})
-  target_precompile_headers(regocal_service PRIVATE <nlohmann/json.hpp> <string> <vector>)
+  target_precompile_headers(regocal_service PRIVATE ${REGOCAL_PCH_HEADERS})
   set(_scope PUBLIC)
 else()
   add_library(regocal_service INTERFACE)
@@ -23,7 +23,7 @@ endif()
 file(GLOB CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(regocal ${CLI_SOURCES})
 target_link_libraries(regocal PRIVATE regocal_service)
-target_precompile_headers(regocal PRIVATE <nlohmann/json.hpp> <string> <vector>)
+target_precompile_headers(regocal PRIVATE ${REGOCAL_PCH_HEADERS})
 
 # Files the server ships inside the binary, so that what it serves cannot be redirected to a path
 # on disk: the experiment library (configs/experiments/*.json, the names of {"config_ref": NAME}),

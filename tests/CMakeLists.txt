@@ -23,7 +23,7 @@ foreach(room engine db optimizer service)
   file(GLOB_RECURSE ROOM_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${room}/*_test.cpp)
   if(ROOM_TESTS)
     add_executable(test_${room} $<TARGET_OBJECTS:regocal_catch_main> ${ROOM_TESTS})
-    target_precompile_headers(test_${room} PRIVATE <catch2/catch.hpp> <nlohmann/json.hpp> <string> <vector>)
+    target_precompile_headers(test_${room} PRIVATE ${REGOCAL_PCH_HEADERS} <catch2/catch.hpp>)
     target_compile_options(test_${room} PRIVATE -O1)
     # Tests may reach into their room's internals (tests/<room>/...), so they see the whole tree.
     target_include_directories(test_${room} PRIVATE ${PROJECT_SOURCE_DIR})
