@@ -27,6 +27,11 @@ using detail::kIterationSeedStride;
 using detail::kMonteCarloSeedOffset;
 using detail::kOutputSeedStride;
 
+// Step 5's probe rounds per run: each costs two points; three let the standard error along one
+// direction shrink by ~2x (four more points near the incumbent at lengthening steps) on a budget
+// of 20-40 points, and stop a direction the targets truly do not see from eating the budget.
+constexpr int kMaxProbeRounds = 3;
+
 // The successful evaluations (the failed ones are kept apart: they never reach a surrogate).
 struct Data {
   std::vector<Eigen::VectorXd> x, y;
@@ -95,6 +100,10 @@ class BayesLoop {
       if (confident_converged()) {
         // Convergence only at an incumbent whose own scatter is in the pooled floor.
         if (noise_replicates_ > 0 && nearest_site(incumbent_point()).second >= kMinSeparation && remeasure(iteration_)) {
+          if (!report()) result_.stop_reason = "cancelled";
+          continue;
+        }
+        if (probe_undetermined()) {
           if (!report()) result_.stop_reason = "cancelled";
           continue;
         }
@@ -282,6 +291,38 @@ class BayesLoop {
     return detail::confident_converged(problem_, options_, result_.noise_variance, data_.misfit[static_cast<size_t>(incumbent_)], sd);
   }
 
+  // 5. Where the surrogates leave a parameter undetermined at the incumbent: a pair of points at
+  // +-h along its least-known direction, refitted on; false (nothing run) when the parameters are
+  // determined, the rounds or the budget are spent, or both points would repeat tried ones. h is the
+  // standard error along the direction (a probe within it measures nothing the noise does not
+  // hide; one much beyond it measures the slope elsewhere), kept to [0.1, 0.25] of the box and
+  // lengthened by half each round (a second round at the same h adds points where the first were).
+  bool probe_undetermined() {
+    if (!problem_.determined || probe_rounds_ >= kMaxProbeRounds) return false;
+    const Determination det = problem_.determined(
+        [this](const Eigen::VectorXd& x, Eigen::VectorXd& m, Eigen::VectorXd& s) { predict_all(gps_, x, m, s); }, incumbent_point(),
+        result_.noise_variance);
+    if (det.determined || det.direction.size() != d_ || !(det.direction.norm() > 0.0)) return false;
+    if (options_.budget - evaluations_done() < 2) return false;
+    const double h = std::clamp(det.direction_sd, 0.1, 0.25) * (1.0 + 0.5 * probe_rounds_);
+    std::vector<Eigen::VectorXd> pts, tried = tried_points();
+    for (double sign : {1.0, -1.0}) {
+      Eigen::VectorXd p = (incumbent_point() + sign * h * det.direction.normalized()).cwiseMax(0.0).cwiseMin(1.0);
+      if (distance_to(tried, p) >= kMinSeparation) {
+        pts.push_back(p);
+        tried.push_back(p);
+      }
+    }
+    ++probe_rounds_;
+    if (pts.empty()) return false;
+    const size_t from = data_.x.size();
+    add(pts, problem_.evaluate(pts), false);
+    result_.probe_points += static_cast<int>(pts.size());
+    best_ = refit(iteration_);
+    record_history(from);
+    return true;
+  }
+
   // 3. A batch of up to `count` points by the kriging believer: each chosen point is added to the
   // surrogates at its predicted mean before the next is chosen.
   std::vector<Eigen::VectorXd> believer_batch(int count) {
@@ -327,7 +368,11 @@ class BayesLoop {
     if (best_ < stall_reference_ - tolerance) {
       stall_reference_ = best_;
       stalled_ = 0;
-    } else if (++stalled_ >= options_.stall_iterations) {
+    } else if (++stalled_ >= options_.stall_iterations && !probe_undetermined()) {
+      // A stall with a parameter undetermined probes first (step 5; measured on the engine twin:
+      // the misfit's expected improvement stalled at 51 of 88 runs with the surface energy's
+      // stderr at 0.9 of its log range): each further iteration without improvement probes again
+      // until the rounds are spent.
       result_.stop_reason = "stalled";
     }
   }
@@ -370,6 +415,7 @@ class BayesLoop {
   std::vector<Eigen::VectorXd> noise_sites_, noise_at_site_;
   double stall_reference_ = 0.0;
   int stalled_ = 0, iteration_ = 0;
+  int probe_rounds_ = 0;  // step 5's rounds so far
 };
 
 }  // namespace

@@ -10,7 +10,13 @@
 //     NLopt (GN_DIRECT_L globally, LN_BOBYQA polish), q points per batch by the kriging believer
 //     (each chosen point is added to the surrogates at its predicted mean before the next is chosen);
 //  4. stop when the incumbent's misfit is within the measurement uncertainty and the surrogates are
-//     confident there, when the budget is spent, or when improvement stalls.
+//     confident there, when the budget is spent, or when improvement stalls;
+//  5. with a determination rule (LoopProblem::determined): where step 4's misfit rule holds, or
+//     improvement has stalled, but the surrogates leave a parameter undetermined, probe the incumbent's least-known direction, a
+//     pair of points at +-h along it (h: its standard error, 0.1-0.25 of the box, longer each
+//     round), then refit and test again; up to kMaxProbeRounds rounds, after which "converged" or
+//     "stalled" is declared with the parameter left undetermined (the result names it). The probes measure
+//     the slope the standard error is made of, where the search would not look.
 // A failed evaluation (Observation::failure) is recorded and counted against the budget, kept out
 // of the surrogates and never requested again; the loop goes on. Only a start in which fewer than
 // two points succeed ends it (SimulationError naming the first failure: the runs, not the loop,
@@ -62,6 +68,15 @@ struct CheapFidelity {
   bool enabled() const { return static_cast<bool>(evaluate); }
 };
 
+// Whether the data determine the parameters at a point (LoopProblem::determined) and, where they
+// do not, the direction of the unit box they know least (unit length; zero where no direction of
+// the searched coordinates is to blame) with its standard error along it (unit-box units).
+struct Determination {
+  bool determined = true;
+  Eigen::VectorXd direction;
+  double direction_sd = 0.0;
+};
+
 struct LoopProblem {
   int dimension = 0;  // the search space is [0, 1]^dimension
   int outputs = 1;
@@ -81,6 +96,17 @@ struct LoopProblem {
   // Optional, per output: largest noise variance at the incumbent under which "converged" may be
   // declared (where one run scatters by several sigma, a misfit under the threshold is luck).
   Eigen::VectorXd noise_limit;
+  // Optional: whether the data determine the parameters at u, given the surrogates' prediction
+  // there (`predict(u, mean, sd)`) and the noise floor: the caller's rule (the calibration asks for
+  // every searched parameter to meet the `determined` rule of its result). Where the misfit is
+  // within its threshold but this does not hold, the loop probes before it declares "converged"
+  // (step 5 above): a misfit within the threshold along a direction the targets do not pin down is
+  // one point of a valley, not its answer, and the misfit's expected improvement does not look
+  // along the valley (measured on the engine twin: it stalled there). Empty, and in the two-fidelity
+  // loop (no shipped job has a cheap fidelity yet): the misfit alone decides.
+  std::function<Determination(const std::function<void(const Eigen::VectorXd&, Eigen::VectorXd&, Eigen::VectorXd&)>& predict,
+                              const Eigen::VectorXd& u, const Eigen::VectorXd& noise_variance)>
+      determined;
   // Optional: a cheap fidelity (then `evaluate` and `replicate` are not used: cheap.evaluate runs
   // both fidelities, and the noise floors come from the observations or the given floor).
   CheapFidelity cheap;
@@ -140,6 +166,7 @@ struct LoopResult {
   Eigen::MatrixXd failed_points;   // failed evaluations x dimension (unit box)
   std::vector<std::string> failures;  // the message of each failed evaluation
   int iterations = 0;
+  int probe_points = 0;  // points evaluated by step 5's probes (in points/outputs, not replicates)
   // Two-fidelity loops only (empty otherwise): the cheap evaluations (y NaN where not measured),
   // their noise floor per output, and the cost spent in expensive evaluations (failed ones
   // included). points/outputs/misfits above are the expensive evaluations.

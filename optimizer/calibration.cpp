@@ -1,6 +1,8 @@
 #include "optimizer/calibration.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <map>
 #include <thread>
@@ -76,6 +78,63 @@ struct SurrogateOptimum {
   std::string covariance_note;
 };
 
+// Whether the surrogates determine every searched parameter at u, by the rule the result reports
+// (parameter_determined): the Gauss-Newton covariance of step 2's whitened residuals (the linear
+// parameters profiled as columns of their own, sigma_eff^2 = sigma^2 + alpha^2 noise), the mean
+// gradients by central differences of the prediction (the loop's surrogates may be co-kriged, so
+// no analytic gradient is assumed). Where a parameter is not determined, the direction to probe is
+// the searched block's largest-variance eigenvector (the valley the targets leave open), or, where
+// J'J is singular (an eigenvalue at 1e-12 of the largest), the searched part of its null vector.
+Determination searched_parameters_determined(const JobSpec& spec, const CalibrationProblem& pb, const std::vector<int>& searched,
+                                             const std::function<void(const Eigen::VectorXd&, Eigen::VectorXd&, Eigen::VectorXd&)>& predict,
+                                             const Eigen::VectorXd& u, const Eigen::VectorXd& noise) {
+  const int d = pb.d, m = pb.m, nl = pb.linear();
+  Determination out;
+  if (d == 0) return out;
+  Eigen::VectorXd mean, sd, up_mean, down_mean;
+  predict(u, mean, sd);
+  const std::vector<double> alpha = pb.misfit.scales(mean);
+  Eigen::VectorXd scale(m), sigma_eff(m);
+  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(m, d + nl);
+  for (int j = 0; j < m; ++j) {
+    const int l = pb.misfit.linear_of[static_cast<size_t>(j)];
+    scale(j) = l >= 0 ? alpha[static_cast<size_t>(l)] : 1.0;
+    sigma_eff(j) = std::sqrt(pb.sigma(j) * pb.sigma(j) + scale(j) * scale(j) * noise(j));
+    if (l >= 0) J(j, d + l) = mean(j) / sigma_eff(j);
+  }
+  constexpr double kStep = 1e-4;  // of the unit box
+  for (int k = 0; k < d; ++k) {
+    Eigen::VectorXd up = u, down = u;
+    up(k) = std::min(1.0, u(k) + kStep);
+    down(k) = std::max(0.0, u(k) - kStep);
+    predict(up, up_mean, sd);
+    predict(down, down_mean, sd);
+    for (int j = 0; j < m; ++j) J(j, k) = scale(j) * (up_mean(j) - down_mean(j)) / (up(k) - down(k)) / sigma_eff(j);
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(J.transpose() * J);
+  const Eigen::VectorXd& lambda = eig.eigenvalues();  // ascending
+  if (!(lambda(0) > 1e-12 * lambda(lambda.size() - 1))) {
+    out.determined = false;
+    out.direction = eig.eigenvectors().col(0).head(d);
+    out.direction_sd = std::numeric_limits<double>::infinity();
+    if (out.direction.norm() > 1e-6) out.direction.normalize(); else out.direction.setZero();
+    return out;
+  }
+  const Eigen::MatrixXd cov = eig.eigenvectors() * lambda.cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
+  for (int k = 0; k < d; ++k) {
+    const ParameterSpec& p = spec.parameters[static_cast<size_t>(searched[static_cast<size_t>(k)])];
+    ParameterEstimate e{.name = p.name, .unit = p.unit, .lower = p.lower, .upper = p.upper, .linear = false, .log_scale = p.log_scale};
+    e.value = from_unit(p, u(k));
+    e.stderr_ = unit_derivative(interval_of(p), u(k)) * std::sqrt(std::max(0.0, cov(k, k)));
+    if (!parameter_determined(e)) out.determined = false;
+  }
+  if (out.determined) return out;
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> block(cov.topLeftCorner(d, d));
+  out.direction = block.eigenvectors().col(d - 1);
+  out.direction_sd = std::sqrt(std::max(0.0, block.eigenvalues()(d - 1)));
+  return out;
+}
+
 // The Bayesian loop's problem: chi^2 with linear parameters profiled, the noise-aware threshold
 // and the DEM runs through the runner.
 LoopProblem loop_problem(const CalibrationProblem& pb, Runner& runner, std::string& stage) {
@@ -100,6 +159,11 @@ LoopProblem loop_problem(const CalibrationProblem& pb, Runner& runner, std::stri
     stage = "search";
     return observations;
   };
+  if (runner.spec().probe_undetermined) {
+    problem.determined = [&pb, &runner](const auto& predict, const Eigen::VectorXd& u, const Eigen::VectorXd& noise) {
+      return searched_parameters_determined(runner.spec(), pb, runner.searched, predict, u, noise);
+    };
+  }
   problem.replicate = [&runner](const Eigen::VectorXd& u, int r) {
     std::vector<int> offsets;
     for (int i = 1; i <= r; ++i) offsets.push_back(i);
@@ -163,6 +227,7 @@ SurrogateOptimum run_search(const JobSpec& spec, const CalibrationProblem& pb, R
   out.stop_reason = loop.stop_reason;
   out.batch_size = lo.batch_size;
   out.noise_source = loop.noise_source;
+  out.probe_points = loop.probe_points;
   SurrogateOptimum opt;
   opt.noise_variance = loop.noise_variance;
   opt.gps = loop.surrogates;

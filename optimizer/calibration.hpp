@@ -98,6 +98,7 @@ struct CalibrationResult {
   json fidelity;
   int batch_size = 0;        // points per iteration the loop used (the job's, or the cores)
   std::string noise_source;  // where the noise floor came from: "replicates", "noise sites", "given"
+  int probe_points = 0;      // loop points spent probing an undetermined direction (job field probe_undetermined)
   int evaluations_failed = 0;
   json failures = json::array();  // {stage, experiment, parameters, seed_offset, message} per failed run
   // Jobs with a cheap fidelity (null otherwise): each fidelity's points, the cost spent (in

@@ -48,6 +48,7 @@ json to_json(const CalibrationResult& r) {
   j["failures"] = r.failures;
   j["batch_size"] = r.batch_size;
   j["noise_source"] = r.noise_source;
+  j["probe_points"] = r.probe_points;
   if (!r.fidelities.is_null()) j["fidelities"] = r.fidelities;
   j["misfit"] = r.misfit;
   j["misfit_surrogate"] = r.surrogate_misfit;

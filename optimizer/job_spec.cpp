@@ -277,6 +277,7 @@ void read_run_settings(const FieldReader& root, JobSpec& spec, const std::map<st
   spec.noise_seeds = static_cast<int>(root.integer("noise_seeds", 0, 100, 0));
   if (root.has("noise_seed_key")) spec.noise_seed_key = root.text("noise_seed_key");
   if (root.has("batch_size")) spec.batch_size = static_cast<int>(root.integer("batch_size", 1, 256));
+  spec.probe_undetermined = root.boolean("probe_undetermined", true);
   if (spec.noise_seeds == 0) return;
   for (const auto& id : target_experiments(spec)) {
     const json merged = merged_config(spec, id);

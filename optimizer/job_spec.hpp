@@ -92,6 +92,11 @@ struct JobSpec {
   // caller limits them: the loop's points then depend on the machine, the results of each point
   // do not (the cache serves them to any machine).
   int batch_size = 0;
+  // "probe_undetermined" (default true): where the misfit is within its threshold but the
+  // surrogates leave a searched parameter undetermined (calibration.hpp, parameter_determined),
+  // the loop probes along the least-known direction before it declares "converged" (bayes_loop.hpp,
+  // step 5: up to 3 rounds of 2 points); false: the misfit within its threshold is enough.
+  bool probe_undetermined = true;
   CheapFidelitySpec cheap_fidelity;  // "cheap_fidelity": {"relative_cost": 0.1, "experiments": {"repose": {...}}}
 };
 

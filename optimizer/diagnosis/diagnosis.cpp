@@ -69,6 +69,9 @@ void Diagnosis::find_incumbent(DiagnosisReport& rep) {
   }
   progress("base", "calibrating the base model");
   JobSpec job = spec_.job;
+  // The diagnosis compares models by their misfit; whether the targets determine a parameter is
+  // its report's business (the incumbent's standard errors), not a reason to spend the budget.
+  job.probe_undetermined = false;
   for (size_t i = 0; i < n_; ++i) job.targets[i].field = "_obs." + obs_key(i);
   for (const auto& id : target_experiments(job)) job.experiments[id][kBlock] = diag_block(id, {});
   CalibrationResult r = calibrate(job, layer_, calibration_options());

@@ -368,6 +368,7 @@ void read_refit(const CalibrationResult& r, size_t base_parameters, const Effect
 FitOutcome Diagnosis::refit(const std::vector<std::string>& effects, const std::vector<size_t>& fit_targets, const std::string& stage) {
   EffectValues null_values;
   JobSpec job = refit_job(spec_, layer_, effects, fit_targets, sig_, null_values);
+  job.probe_undetermined = false;  // a refit is scored by its misfit (as the base calibration, diagnosis.cpp)
   for (const auto& id : target_experiments(spec_.job)) job.experiments[id][kBlock] = diag_block(id, null_values);
   progress(stage, "refit with " + (effects.empty() ? std::string("no effect") : effects.back()));
   CalibrationResult r = calibrate(job, layer_, calibration_options());

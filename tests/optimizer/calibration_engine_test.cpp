@@ -301,7 +301,7 @@ namespace {
 std::string twin_summary(const CalibrationResult& r) {
   std::ostringstream out;
   out << "engine twin: stop " << r.stop_reason << ", " << r.evaluations_simulated << " evaluations, misfit " << r.misfit << " (surrogate "
-      << r.surrogate_misfit << ", threshold " << r.misfit_threshold << ")";
+      << r.surrogate_misfit << ", threshold " << r.misfit_threshold << "), " << r.probe_points << " probe points";
   for (const auto& p : r.parameters) out << "; " << p.name << " = " << p.value << " +- " << p.stderr_;
   for (const auto& t : r.residuals) out << "; " << t.name << " target " << t.measured << " check " << t.simulated << " noise_sd " << t.noise_sd;
   // Each surrogate's length scales (unit box): a short one makes its slope at the optimum unreliable.
@@ -353,13 +353,21 @@ void check_wear_coefficient(const ParameterEstimate& k, const Truth& truth) {
 // run's misfit 42.7 (its cohesive h/r 20.3 against 12.7: an outlier heap). Noise floor measured by
 // the loop: dry h/r 1.38 deg, cohesive h/r 1.84 deg, cohesive base radius 2.4 mm, R30 8.9e-5 g.
 // docs/calibration.md "Recovery test with the engine (twin)".
+// Measured 21 Dec with the loop's probes (bayes_loop.hpp step 5) and the budget at 88 (at 52 the
+// probes had no room): stalled after 41 runs, 2 probe points; friction 0.213 +- 0.059, surface
+// energy 0.0297 +- 0.0022 J/m^2. At loop seeds 2-4 (REGOCAL_TWIN_LOOP_SEED) it still fails: on
+// an honest error 2 % over the quarter-range limit (seed 2) and on overconfident surface-energy
+// errors (3, 4): docs/calibration.md, "Probing the direction the targets leave open".
 TEST_CASE("engine twin: friction, surface energy and wear coefficient are recovered", "[calibration][engine][engine_twin]") {
   const int threads = threads_from_env();
   const Truth truth;
   MemoEvaluator ev;
   json targets = twin_targets(ev, truth, threads);
-  const int budget = 52;  // DEM evaluations, 3 per point (the pin's are cached after the first), the check included
-  JobSpec spec = parse_job_spec(twin_job(targets, budget, 1), ".");
+  const int budget = 88;  // DEM evaluations, 3 per point (the pin's are cached after the first), the check included
+  // REGOCAL_TWIN_LOOP_SEED (default 1) runs the same test at another seed of the loop's design and
+  // acquisition, to check that a pass is not one lucky draw (docs/calibration.md, "Is a pass luck?").
+  const char* loop_seed = std::getenv("REGOCAL_TWIN_LOOP_SEED");
+  JobSpec spec = parse_job_spec(twin_job(targets, budget, loop_seed ? std::strtoul(loop_seed, nullptr, 10) : 1), ".");
   CalibrationResult r = calibrate_twin(spec, ev, threads);
   INFO(twin_summary(r));
   CHECK(r.evaluations_simulated <= budget);
