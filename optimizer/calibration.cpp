@@ -76,7 +76,29 @@ struct SurrogateOptimum {
   Eigen::MatrixXd covariance_unit;  // over [searched u..., linear alpha...]
   Eigen::MatrixXd jacobian_scaled;  // whitened residuals over the same, alpha scaled to its range
   std::string covariance_note;
+  // Per coordinate of the covariance: whether it has a component (> 0.1) in a direction the
+  // targets do not constrain at all (J's null space). Only set when J is rank-deficient: then the
+  // covariance is a pseudo-inverse whose standard errors along that direction are meaningless.
+  std::vector<bool> in_null_space;
 };
+
+// Which coordinates a rank-deficient J leaves unconstrained (SurrogateOptimum::in_null_space):
+// right singular vectors of a singular value <= 1e-6 of the largest (J'J's 1e-12 of the pseudo-
+// inverse), and every direction beyond J's rows.
+std::vector<bool> null_space_coordinates(const Eigen::MatrixXd& J) {
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(J, Eigen::ComputeFullV);
+  const Eigen::VectorXd& s = svd.singularValues();
+  const Eigen::Index n = J.cols();
+  std::vector<bool> out(static_cast<size_t>(n), false);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const bool null = i >= s.size() || !(s(i) > 1e-6 * (s.size() ? s(0) : 0.0));
+    if (!null) continue;
+    for (Eigen::Index k = 0; k < n; ++k) {
+      if (std::abs(svd.matrixV()(k, i)) > 0.1) out[static_cast<size_t>(k)] = true;
+    }
+  }
+  return out;
+}
 
 // Whether the surrogates determine every searched parameter at u, by the rule the result reports
 // (parameter_determined): the Gauss-Newton covariance of step 2's whitened residuals (the linear
@@ -327,6 +349,7 @@ void fit_on_surrogates(const CalibrationProblem& pb, SurrogateOptimum& opt) {
   for (int k = 0; k < nl; ++k) opt.alpha[static_cast<size_t>(k)] = fit.solution(d + k);
   opt.covariance_unit = fit.covariance;
   opt.covariance_note = fit.covariance_note;
+  if (fit.rank_deficient) opt.in_null_space = null_space_coordinates(fit.jacobian);
   opt.jacobian_scaled = fit.jacobian;
   for (int k = 0; k < nl; ++k) opt.jacobian_scaled.col(d + k) *= (upper(d + k) - lower(d + k));  // alpha on its range
 }
@@ -386,6 +409,9 @@ void estimate_parameters(const JobSpec& spec, const CalibrationProblem& pb, cons
       e.at_bound = opt.u_opt(k) <= 1e-9 || opt.u_opt(k) >= 1.0 - 1e-9;
     }
     e.determined = parameter_determined(e);
+    const size_t coordinate = p.linear ? static_cast<size_t>(d) + static_cast<size_t>(std::find(linear_params.begin(), linear_params.end(), static_cast<int>(i)) - linear_params.begin())
+                                       : static_cast<size_t>(std::find(searched.begin(), searched.end(), static_cast<int>(i)) - searched.begin());
+    if (coordinate < opt.in_null_space.size() && opt.in_null_space[coordinate]) e.determined = false;
     out.parameters.push_back(e);
   }
   out.covariance_note = d > 0 ? opt.covariance_note : "only linear parameters: standard errors from the weighted least-squares fit";
