@@ -13,6 +13,7 @@
 #include "optimizer/least_squares.hpp"
 #include "optimizer/linear_parameter.hpp"
 #include "optimizer/ridge_breaker.hpp"
+#include "optimizer/surrogate_posterior.hpp"
 #include "optimizer/unit_box.hpp"
 
 namespace regocal {
@@ -100,60 +101,28 @@ std::vector<bool> null_space_coordinates(const Eigen::MatrixXd& J) {
   return out;
 }
 
-// Whether the surrogates determine every searched parameter at u, by the rule the result reports
-// (parameter_determined): the Gauss-Newton covariance of step 2's whitened residuals (the linear
-// parameters profiled as columns of their own, sigma_eff^2 = sigma^2 + alpha^2 noise), the mean
-// gradients by central differences of the prediction (the loop's surrogates may be co-kriged, so
-// no analytic gradient is assumed). Where a parameter is not determined, the direction to probe is
-// the searched block's largest-variance eigenvector (the valley the targets leave open), or, where
-// J'J is singular (an eigenvalue at 1e-12 of the largest), the searched part of its null vector.
+// Whether the surrogates determine every searched parameter, by the rule the result reports
+// (parameter_determined) and the same errors as the result (the surrogate posterior, step 2): at
+// the loop's incumbent u, with the loop's surrogates and noise floor. Where one is not determined,
+// the direction to probe is the posterior's longest axis (the valley the targets leave open) and
+// its sd along it.
 Determination searched_parameters_determined(const JobSpec& spec, const CalibrationProblem& pb, const std::vector<int>& searched,
                                              const std::function<void(const Eigen::VectorXd&, Eigen::VectorXd&, Eigen::VectorXd&)>& predict,
                                              const Eigen::VectorXd& u, const Eigen::VectorXd& noise) {
-  const int d = pb.d, m = pb.m, nl = pb.linear();
   Determination out;
-  if (d == 0) return out;
-  Eigen::VectorXd mean, sd, up_mean, down_mean;
-  predict(u, mean, sd);
-  const std::vector<double> alpha = pb.misfit.scales(mean);
-  Eigen::VectorXd scale(m), sigma_eff(m);
-  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(m, d + nl);
-  for (int j = 0; j < m; ++j) {
-    const int l = pb.misfit.linear_of[static_cast<size_t>(j)];
-    scale(j) = l >= 0 ? alpha[static_cast<size_t>(l)] : 1.0;
-    sigma_eff(j) = std::sqrt(pb.sigma(j) * pb.sigma(j) + scale(j) * scale(j) * noise(j));
-    if (l >= 0) J(j, d + l) = mean(j) / sigma_eff(j);
-  }
-  constexpr double kStep = 1e-4;  // of the unit box
-  for (int k = 0; k < d; ++k) {
-    Eigen::VectorXd up = u, down = u;
-    up(k) = std::min(1.0, u(k) + kStep);
-    down(k) = std::max(0.0, u(k) - kStep);
-    predict(up, up_mean, sd);
-    predict(down, down_mean, sd);
-    for (int j = 0; j < m; ++j) J(j, k) = scale(j) * (up_mean(j) - down_mean(j)) / (up(k) - down(k)) / sigma_eff(j);
-  }
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(J.transpose() * J);
-  const Eigen::VectorXd& lambda = eig.eigenvalues();  // ascending
-  if (!(lambda(0) > 1e-12 * lambda(lambda.size() - 1))) {
-    out.determined = false;
-    out.direction = eig.eigenvectors().col(0).head(d);
-    out.direction_sd = std::numeric_limits<double>::infinity();
-    if (out.direction.norm() > 1e-6) out.direction.normalize(); else out.direction.setZero();
-    return out;
-  }
-  const Eigen::MatrixXd cov = eig.eigenvectors() * lambda.cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
-  for (int k = 0; k < d; ++k) {
+  if (pb.d == 0) return out;
+  const detail::PosteriorMoments post = detail::surrogate_posterior(pb.misfit, pb.sigma, noise, predict, pb.d);
+  for (int k = 0; k < pb.d; ++k) {
     const ParameterSpec& p = spec.parameters[static_cast<size_t>(searched[static_cast<size_t>(k)])];
     ParameterEstimate e{.name = p.name, .unit = p.unit, .lower = p.lower, .upper = p.upper, .linear = false, .log_scale = p.log_scale};
     e.value = from_unit(p, u(k));
-    e.stderr_ = unit_derivative(interval_of(p), u(k)) * std::sqrt(std::max(0.0, cov(k, k)));
+    e.stderr_ = unit_derivative(interval_of(p), u(k)) * std::sqrt(post.covariance(k, k));
     if (!parameter_determined(e)) out.determined = false;
   }
   if (out.determined) return out;
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> block(cov.topLeftCorner(d, d));
-  out.direction = block.eigenvectors().col(d - 1);
-  out.direction_sd = std::sqrt(std::max(0.0, block.eigenvalues()(d - 1)));
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> axes(post.covariance);
+  out.direction = axes.eigenvectors().col(pb.d - 1);
+  out.direction_sd = std::sqrt(std::max(0.0, axes.eigenvalues()(pb.d - 1)));
   return out;
 }
 
@@ -301,6 +270,39 @@ void describe_discrepancy(const JobSpec& spec, const SurrogateOptimum& opt, Cali
   out.fidelities["targets"] = targets;
 }
 
+// The searched parameters' covariance from the surrogate posterior (surrogate_posterior.hpp)
+// instead of Ceres's (J'J)^-1 of the means; the linear parameters keep theirs, and each
+// searched-linear cross term keeps its Gauss-Newton correlation at the new sds.
+void use_posterior_errors(const CalibrationProblem& pb, SurrogateOptimum& opt) {
+  const int d = pb.d;
+  if (d == 0) return;
+  const detail::PosteriorMoments post = detail::surrogate_posterior(
+      pb.misfit, pb.sigma, opt.noise_variance,
+      [&opt](const Eigen::VectorXd& u, Eigen::VectorXd& mean, Eigen::VectorXd& sd) {
+        const Eigen::Index m = static_cast<Eigen::Index>(opt.gps.size());
+        mean.resize(m);
+        sd.resize(m);
+        for (Eigen::Index j = 0; j < m; ++j) {
+          const GpPrediction p = opt.gps[static_cast<size_t>(j)].predict(u);
+          mean(j) = p.mean;
+          sd(j) = std::sqrt(p.variance);
+        }
+      },
+      d);
+  Eigen::MatrixXd& cov = opt.covariance_unit;
+  const Eigen::Index n = cov.rows();
+  for (Eigen::Index k = 0; k < d; ++k) {
+    const double ratio = std::sqrt(post.covariance(k, k)) / std::sqrt(std::max(cov(k, k), 1e-300));
+    for (Eigen::Index l = d; l < n; ++l) {
+      cov(k, l) *= ratio;
+      cov(l, k) *= ratio;
+    }
+  }
+  cov.topLeftCorner(d, d) = post.covariance;
+  opt.covariance_note += "; the searched parameters' errors: the covariance of the surrogate posterior (likelihood with the surrogates' "
+                         "variance, uniform prior on the box, " + std::to_string(post.grid_points) + " grid points), not (J'J)^-1";
+}
+
 // Step 2: Ceres on the surrogate means over [u (searched), alpha = k / k0 (linear)], from the
 // incumbent: moves the optimum and gives its covariance and Jacobian.
 void fit_on_surrogates(const CalibrationProblem& pb, SurrogateOptimum& opt) {
@@ -350,6 +352,7 @@ void fit_on_surrogates(const CalibrationProblem& pb, SurrogateOptimum& opt) {
   opt.covariance_unit = fit.covariance;
   opt.covariance_note = fit.covariance_note;
   if (fit.rank_deficient) opt.in_null_space = null_space_coordinates(fit.jacobian);
+  use_posterior_errors(pb, opt);
   opt.jacobian_scaled = fit.jacobian;
   for (int k = 0; k < nl; ++k) opt.jacobian_scaled.col(d + k) *= (upper(d + k) - lower(d + k));  // alpha on its range
 }

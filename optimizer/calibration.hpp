@@ -4,8 +4,11 @@
 //  1. searched parameters: Bayesian loop (optimizer/bayes_loop.hpp) on chi^2 = sum(((sim_i - t_i)/s_i)^2)
 //     with one GP per target; linear parameters (`"solve": "linear"`) are profiled out in closed
 //     form inside the misfit (optimizer/linear_parameter.hpp), never searched;
-//  2. Ceres least squares on the surrogate means from the incumbent -> values, covariance,
-//     standard errors, correlations, ridge diagnosis with the target that would break the ridge;
+//  2. Ceres least squares on the surrogate means from the incumbent -> values, the Jacobian and
+//     the ridge diagnosis with the target that would break the ridge; the searched parameters'
+//     standard errors and correlations from the surrogate posterior (surrogate_posterior.hpp: the
+//     targets' likelihood with the surrogates' own variance in it, summed over the box), the
+//     linear parameters' from their closed-form solve;
 //  3. a check evaluation of the DEM at the optimum, reported beside the surrogate prediction; the
 //     linear parameters are solved from its simulated fields.
 #include <Eigen/Dense>
