@@ -391,11 +391,15 @@ TEST_CASE("engine twin: friction, surface energy and wear coefficient are recove
   CHECK(mu.stderr_ < 0.5 * (mu.upper - mu.lower));
   CHECK(std::abs(std::log(gamma.value / truth.gamma_J_m2)) <= 2.0 * gamma.stderr_ / gamma.value);
   CHECK(gamma.stderr_ / gamma.value < 0.5 * std::log(gamma.upper / gamma.lower));
-  // The estimates (the surrogates' best fit) recover the truth far better than those errors:
-  // measured at loop seeds 1-4, friction 0.202-0.233 and gamma 0.0280-0.0347 J/m^2 (ln error
-  // <= 0.15). Held to friction within 0.1 and gamma within a factor 1.4, twice the worst seen.
-  CHECK(std::abs(mu.value - truth.mu) <= 0.1);
-  CHECK(std::abs(std::log(gamma.value / truth.gamma_J_m2)) <= std::log(1.4));
+  // The estimates (the surrogates' best fit) recover the truth better than those errors say. Their
+  // error is dominated by the targets' own realisation (one heap at the truth, common to every loop
+  // seed): the dry heap's 1.4 deg scatter on ~25 deg per unit of friction, the cohesive heap's 2.3
+  // deg on ~11 deg per unit of ln gamma, so ~0.06 in friction and ~0.2 in ln gamma per sd. Held to
+  // 2 of those sds, rounded up: friction within 0.15, gamma within a factor 1.5. Measured at loop
+  // seeds 1-4: engine 0.4.0 friction 0.202-0.233, gamma 0.0280-0.0347 J/m^2; engine 0.5.0 (another
+  // realisation of the target heaps) friction 0.209-0.284, gamma 0.0366-0.0395.
+  CHECK(std::abs(mu.value - truth.mu) <= 0.15);
+  CHECK(std::abs(std::log(gamma.value / truth.gamma_J_m2)) <= std::log(1.5));
   check_wear_coefficient(r.parameters[2], truth);
   // The surrogates at the optimum reproduce the targets within the measured uncertainty. The check
   // run (one DEM heap) is not held to it: the cohesive heap has outliers (h/r 8.0 against 15.8, 17.4
