@@ -11,7 +11,10 @@ project(regocal VERSION 0.1.0 LANGUAGES CXX)
 #        new read-outs (angles_deg.surface_cone, column bulk density, pin work fractions, cof peak,
 #        mass change between runs); gravity from the config in the fill; replicates; the repose
 #        fidelities are d 1.6 mm (quick) and 1.0 mm (standard) from the noise/cost table.
-set(REGOCAL_ENGINE_VERSION "regocal-engine-0.4.0")
+# 0.5.0: the JKR contact radius by Halley's method from the warm start with an a-posteriori stop,
+#        the JKR force at the root without a division or square root, the pair's effective mass in
+#        one division (rounding-level changes; docs/benchmarks.md, "The JKR solve").
+set(REGOCAL_ENGINE_VERSION "regocal-engine-0.5.0")
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "build type" FORCE)

@@ -82,11 +82,12 @@ struct ElasticNormal {
       h = ContactHistory{};
       return false;
     }
-    out.contact_radius_m = jkr_contact_radius_from_coefficient_m(g.overlap_m, g.radius_eff_m, law.jkr_radius_coefficient_sqrt_m,
-                                                                 h.touching ? h.jkr_contact_radius_m : 0.0);
+    const double x = jkr_sqrt_contact_radius_from_coefficient_m05(g.overlap_m, g.radius_eff_m, law.jkr_radius_coefficient_sqrt_m,
+                                                                  h.touching ? h.jkr_contact_radius_m : 0.0);
+    out.contact_radius_m = x * x;
     h.jkr_contact_radius_m = out.contact_radius_m;
-    out.force_N = jkr_normal_force_from_coefficient_N(out.contact_radius_m, g.radius_eff_m, law.effective_youngs_Pa,
-                                                      law.jkr_adhesion_coefficient_N_m1_5);
+    out.force_N = jkr_normal_force_at_root_N(x, g.overlap_m, law.jkr_radius_coefficient_sqrt_m, law.effective_youngs_Pa,
+                                             law.jkr_adhesion_coefficient_N_m1_5);
   }
   h.touching = 1;
   return true;

@@ -15,13 +15,22 @@
 namespace regocal {
 
 // The JKR contact radius for overlap d (may be negative down to -d_sep): the root of
-// x^4/R - c x - d = 0 with x = sqrt(a), c = sqrt(2 pi w / E*), on the stable branch. The function is
-// convex in x, so Newton's method from a start right of the root converges monotonically.
+// x^4/R - c x - d = 0 with x = sqrt(a), c = sqrt(2 pi w / E*), on the stable branch. The solvers
+// work on R times that function, g(x) = x^4 - C x - D with C = c R, D = d R (the same root), which
+// costs one division per iteration instead of three.
 //
-// `previous_radius_m` (> 0) is the contact radius of the same contact at the last step: the radius
-// changes little per step, so Newton started there needs one or two iterations instead of ~8 from
-// the cold start. A warm start on the stable branch can only leave it when the contact is about to
-// separate (f' -> 0); then the cold start is used.
+// `previous_radius_m` (> 0) is the contact radius of the same contact at the last step. The radius
+// changes little per step, so an iteration started there converges in a few steps; Halley's method
+// (cubic convergence; g'' = 12 x^2 and g''' = 24 x cost a few multiplications) needs 2.0 iterations
+// per call on the repose heap where Newton needed 3.6 (docs/benchmarks.md, "The JKR solve"). Without
+// a warm start, or when the warm start fails (it can only leave the stable branch, g' -> 0, when the
+// contact is about to separate), Newton runs from a start right of the root: g is convex in x, so
+// from there it converges monotonically.
+//
+// When to stop: each method estimates the error its last step left, from its order of convergence
+// (Newton e ~ g'' s^2 / (2 g'); Halley e ~ |3 g''^2 - 2 g' g'''| |s|^3 / (12 g'^2)), and stops when
+// twice that is below 1e-15 x. Testing the step itself (|s| <= 1e-13 x, engine 0.4.0) cost one
+// more iteration, which only confirmed the answer. The estimates are compared without a division.
 //
 // The pair-law constants c and sqrt(pi gamma E*) have their own functions: make_pair_law stores them
 // in the PairLaw (pair_law.hpp), so the contact loop does not pay a division and two square roots per
@@ -31,33 +40,58 @@ inline double jkr_radius_coefficient_sqrt_m(double effective_youngs_Pa, double s
   return std::sqrt(2.0 * M_PI * w / effective_youngs_Pa);
 }
 
+// One iteration of each solver on g(x) = x^4 - C x - D. Each returns false where x is off the stable
+// branch (g' <= 0) or, for Halley, where its step is undefined; `converged` says the step left an
+// error below the tolerance above.
+struct JkrQuartic {
+  double C, D;
+  [[gnu::always_inline]] bool newton_step(double& x, bool& converged) const {
+    const double x2 = x * x, x3 = x2 * x;
+    const double g = x3 * x - C * x - D, gp = 4.0 * x3 - C;
+    if (!(gp > 0)) return false;
+    const double step = g / gp;
+    x -= step;
+    converged = 12.0 * x2 * (step * step) <= 1e-15 * x * gp;  // 2 e <= 1e-15 x
+    return true;
+  }
+  [[gnu::always_inline]] bool halley_step(double& x, bool& converged) const {
+    const double x2 = x * x, x3 = x2 * x;
+    const double g = x3 * x - C * x - D, gp = 4.0 * x3 - C, gpp = 12.0 * x2;
+    const double den = gp * gp - 0.5 * g * gpp;
+    if (!(gp > 0) || !(den > 0)) return false;
+    const double step = g * gp / den;
+    const double error_coefficient = std::abs(3.0 * gpp * gpp - 48.0 * x * gp);  // |3 g''^2 - 2 g' g'''|
+    x -= step;
+    converged = error_coefficient * (std::abs(step) * step * step) <= 6e-15 * x * (gp * gp);  // 2 e <= 1e-15 x
+    return true;
+  }
+};
+
+// x = sqrt(a), the root itself: the force below needs it, and a = x^2.
+inline double jkr_sqrt_contact_radius_from_coefficient_m05(double overlap_m, double radius_eff_m, double c,
+                                                           double previous_radius_m) {
+  const JkrQuartic q{c * radius_eff_m, overlap_m * radius_eff_m};
+  bool converged = false;
+  double x = 0;
+  if (previous_radius_m > 0) {
+    x = std::sqrt(previous_radius_m);
+    for (int it = 0; it < 6 && !converged; ++it)
+      if (!q.halley_step(x, converged)) break;
+    if (converged && x > 0) return x;
+  }
+  const double xa = std::cbrt(c * radius_eff_m);  // root for d = 0
+  const double xb = std::sqrt(std::sqrt(radius_eff_m * std::max(overlap_m, 0.0)));
+  // (xa + xb)^4 / R >= c (xa + xb) + d: right of the root, where Newton converges monotonically.
+  x = xa + xb;
+  converged = false;
+  for (int it = 0; it < 60 && !converged; ++it)
+    if (!q.newton_step(x, converged)) break;
+  return x;
+}
+
 inline double jkr_contact_radius_from_coefficient_m(double overlap_m, double radius_eff_m, double c,
                                                     double previous_radius_m) {
-  auto newton = [&](double x, int max_iterations, bool& ok) {
-    for (int it = 0; it < max_iterations; ++it) {
-      const double x3 = x * x * x;
-      const double f = x3 * x / radius_eff_m - c * x - overlap_m;
-      const double fp = 4.0 * x3 / radius_eff_m - c;
-      if (!(fp > 0)) break;  // left the stable branch
-      const double step = f / fp;
-      x -= step;
-      if (std::abs(step) <= 1e-13 * x) {
-        ok = x > 0;
-        return x;
-      }
-    }
-    ok = false;
-    return x;
-  };
-  bool ok = false;
-  double x = 0;
-  if (previous_radius_m > 0) x = newton(std::sqrt(previous_radius_m), 6, ok);
-  if (!ok) {
-    const double xa = std::cbrt(c * radius_eff_m);  // root for d = 0
-    const double xb = std::sqrt(std::sqrt(radius_eff_m * std::max(overlap_m, 0.0)));
-    // (xa + xb)^4 / R >= c (xa + xb) + d: right of the root, where Newton converges monotonically.
-    x = newton(xa + xb, 60, ok);
-  }
+  const double x = jkr_sqrt_contact_radius_from_coefficient_m05(overlap_m, radius_eff_m, c, previous_radius_m);
   return x * x;
 }
 
@@ -72,17 +106,22 @@ inline double jkr_adhesion_coefficient_N_m1_5(double effective_youngs_Pa, double
   return std::sqrt(M_PI * surface_energy_J_m2 * effective_youngs_Pa);
 }
 
-// Total (elastic + adhesive) JKR normal force at contact radius a; positive = repulsive.
-inline double jkr_normal_force_from_coefficient_N(double contact_radius_m, double radius_eff_m,
-                                                  double effective_youngs_Pa, double adhesion_coefficient_N_m1_5) {
-  const double a = contact_radius_m;
-  return 4.0 * effective_youngs_Pa * a * a * a / (3.0 * radius_eff_m) - 4.0 * adhesion_coefficient_N_m1_5 * a * std::sqrt(a);
-}
-
+// Total (elastic + adhesive) JKR normal force at contact radius a; positive = repulsive (eq 2.44).
 inline double jkr_normal_force_N(double contact_radius_m, double radius_eff_m, double effective_youngs_Pa,
                                  double surface_energy_J_m2) {
-  return jkr_normal_force_from_coefficient_N(contact_radius_m, radius_eff_m, effective_youngs_Pa,
-                                             jkr_adhesion_coefficient_N_m1_5(effective_youngs_Pa, surface_energy_J_m2));
+  const double a = contact_radius_m;
+  return 4.0 * effective_youngs_Pa * a * a * a / (3.0 * radius_eff_m) -
+         4.0 * jkr_adhesion_coefficient_N_m1_5(effective_youngs_Pa, surface_energy_J_m2) * a * std::sqrt(a);
+}
+
+// The same force at a root x = sqrt(a) of the JKR relation for overlap d, where a^2 / R* = d + c x:
+//   F = 4 E* a (d + c x) / 3 - 4 sqrt(pi gamma E*) a x,
+// which needs neither the division by R* nor the square root of a (the contact loop's form; equal
+// to eq 2.44 to rounding: tests/engine/contact_impact_test.cpp).
+inline double jkr_normal_force_at_root_N(double sqrt_contact_radius_m05, double overlap_m, double radius_coefficient_sqrt_m,
+                                         double effective_youngs_Pa, double adhesion_coefficient_N_m1_5) {
+  const double x = sqrt_contact_radius_m05, a = x * x;
+  return a * ((4.0 / 3.0) * effective_youngs_Pa * (overlap_m + radius_coefficient_sqrt_m * x) - 4.0 * adhesion_coefficient_N_m1_5 * x);
 }
 
 // Magnitude of the force-controlled pull-off force 3 pi gamma R*.

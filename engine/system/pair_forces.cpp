@@ -22,7 +22,7 @@ void System::add_pair_forces(StepStats& tally) {
     const int thread = omp_get_thread_num();
     Vec3 f_i{}, t_i{};
     const Vec3 x_i = p.position_m[i], v_i = p.velocity_m_s[i], w_i = p.angular_velocity_rad_s[i];
-    const double r_i = p.radius_m[i], m_i = 1.0 / p.inv_mass_1_kg[i];
+    const double r_i = p.radius_m[i], inv_m_i = p.inv_mass_1_kg[i];
     for (std::uint32_t k = pl.row_start[i]; k < pl.row_start[i + 1]; ++k) {
       const std::uint32_t j = pl.partner[k];
       const Vec3 d = x_i - p.position_m[j];
@@ -41,10 +41,10 @@ void System::add_pair_forces(StepStats& tally) {
       g.relative_velocity_m_s = (v_i - a_i * cross(w_i, g.normal)) - (p.velocity_m_s[j] + a_j * cross(w_j, g.normal));
       g.relative_spin_rad_s = w_i - w_j;
       g.radius_eff_m = r_i * r_j / (r_i + r_j);
-      const double m_j = 1.0 / p.inv_mass_1_kg[j];
-      g.mass_eff_kg = m_i * m_j / (m_i + m_j);
+      g.mass_eff_kg = 1.0 / (inv_m_i + p.inv_mass_1_kg[j]);  // m_i m_j / (m_i + m_j) in one division
       const PairLaw& law = materials_.pair(p.material[i], p.material[j]);
       if (uses_rolling_inertia(law)) {
+        const double m_i = 1.0 / inv_m_i, m_j = 1.0 / p.inv_mass_1_kg[j];
         const double ri_i = solid_sphere_rolling_inertia_kg_m2(m_i, r_i), ri_j = solid_sphere_rolling_inertia_kg_m2(m_j, r_j);
         g.rolling_inertia_kg_m2 = ri_i * ri_j / (ri_i + ri_j);
       }

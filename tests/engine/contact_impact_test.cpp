@@ -114,6 +114,30 @@ TEST_CASE("JKR contact radius solves the JKR overlap relation and reduces to Her
   CHECK(jkr_normal_force_N(a, R, E, 1e-14) == Approx(hertz_elastic_force_N(E, R, d)).epsilon(1e-4));
 }
 
+TEST_CASE("JKR warm-started solve (Halley) lands on the cold solve's root, and the loop's force form equals eq 2.44",
+          "[contact][jkr]") {
+  const double R = 4e-4, E = 1.07e6;
+  for (double gamma : {1e-7, 0.005, 0.05}) {
+    const double c = jkr_radius_coefficient_sqrt_m(E, gamma), k = jkr_adhesion_coefficient_N_m1_5(E, gamma);
+    const double d_sep = jkr_separation_distance_m(R, E, gamma);
+    // Overlaps from near the separation point to 5 % of R, each solved from a warm start 30 % away
+    // (far more than a time step moves it) and cold: the same root to 1e-14, and the relation holds.
+    for (double d : {-0.99 * d_sep, -0.5 * d_sep, 0.0, 1e-7, 1e-6, 2e-5}) {
+      const double cold = jkr_contact_radius_m(d, R, E, gamma);
+      for (double start : {0.7, 1.3}) {
+        const double warm = jkr_contact_radius_m(d, R, E, gamma, start * cold);
+        CHECK(warm == Approx(cold).epsilon(1e-14));
+      }
+      const double d_back = cold * cold / R - c * std::sqrt(cold);
+      CHECK(d_back == Approx(d).margin(1e-15 + 1e-12 * std::abs(d)));
+      const double x = jkr_sqrt_contact_radius_from_coefficient_m05(d, R, c, 0.0);
+      CHECK(x * x == Approx(cold).epsilon(1e-15));
+      const double f_244 = jkr_normal_force_N(cold, R, E, gamma);
+      CHECK(jkr_normal_force_at_root_N(x, d, c, E, k) == Approx(f_244).epsilon(1e-12).margin(1e-12 * 3 * M_PI * gamma * R));
+    }
+  }
+}
+
 TEST_CASE("JKR pull-off force within 3% of 3 pi gamma R* (gamma = surface energy, w = 2 gamma)", "[contact][jkr]") {
   const double r = 5e-4, E = 1e7, nu = 0.3, rho = 2500, gamma = 0.05;
   PairProps pp;
