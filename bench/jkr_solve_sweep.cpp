@@ -1,8 +1,8 @@
 // Random sweep of the JKR contact-radius solve (engine/contact/jkr.hpp; docs/benchmarks.md, "The JKR
 // solve"): 2e7 cases, R* 0.1-10 mm, E* 1-1000 MPa, gamma 1e-7-0.1 J/m^2, overlap from -d_sep to
 // 5 % of R*, warm start 0.1x-10x the root; prints the cases where the warm-started root differs
-// from the cold one by more than 1e-13 relative, and the worst difference. Not built by CMake:
-//   g++ -O2 -std=c++20 -I. bench/jkr_solve_sweep.cpp -o /tmp/jkr_solve_sweep && /tmp/jkr_solve_sweep
+// from the cold one by more than 1e-13 relative, and the worst difference. Built with the tree:
+//   build/bench/jkr_solve_sweep
 #include <cmath>
 #include <cstdio>
 #include <random>
