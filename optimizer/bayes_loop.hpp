@@ -12,11 +12,12 @@
 //  4. stop when the incumbent's misfit is within the measurement uncertainty and the surrogates are
 //     confident there, when the budget is spent, or when improvement stalls;
 //  5. with a determination rule (LoopProblem::determined): where step 4's misfit rule holds, or
-//     improvement has stalled, but the surrogates leave a parameter undetermined, probe the incumbent's least-known direction, a
-//     pair of points at +-h along it (h: its standard error, 0.1-0.25 of the box, longer each
-//     round), then refit and test again; up to kMaxProbeRounds rounds, after which "converged" or
-//     "stalled" is declared with the parameter left undetermined (the result names it). The probes measure
-//     the slope the standard error is made of, where the search would not look.
+//     improvement has stalled, but the surrogates leave a parameter undetermined, probe the
+//     incumbent's least-known direction, a pair of points at +-h along it (h: its standard error,
+//     0.1-0.25 of the box, longer each round), then refit and test again; up to kMaxProbeRounds
+//     rounds, after which "converged" or "stalled" is declared with the parameter left
+//     undetermined (the result names it). The probes measure the response along the direction the
+//     standard error is made of, where the search would not look.
 // A failed evaluation (Observation::failure) is recorded and counted against the budget, kept out
 // of the surrogates and never requested again; the loop goes on. Only a start in which fewer than
 // two points succeed ends it (SimulationError naming the first failure: the runs, not the loop,

@@ -78,8 +78,8 @@ struct SurrogateOptimum {
   Eigen::MatrixXd jacobian_scaled;  // whitened residuals over the same, alpha scaled to its range
   std::string covariance_note;
   // Per coordinate of the covariance: whether it has a component (> 0.1) in a direction the
-  // targets do not constrain at all (J's null space). Only set when J is rank-deficient: then the
-  // covariance is a pseudo-inverse whose standard errors along that direction are meaningless.
+  // targets do not constrain at all (J's null space). Only set when J is rank-deficient: Ceres's
+  // covariance is then a pseudo-inverse, and such a parameter is never reported determined.
   std::vector<bool> in_null_space;
 };
 
@@ -400,20 +400,21 @@ void estimate_parameters(const JobSpec& spec, const CalibrationProblem& pb, cons
   for (size_t i = 0; i < spec.parameters.size(); ++i) {
     const auto& p = spec.parameters[i];
     ParameterEstimate e{.name = p.name, .unit = p.unit, .lower = p.lower, .upper = p.upper, .linear = p.linear, .log_scale = p.log_scale};
+    size_t coordinate = 0;  // its index in the covariance (searched first, then linear)
     if (p.linear) {
       size_t k = static_cast<size_t>(std::find(linear_params.begin(), linear_params.end(), static_cast<int>(i)) - linear_params.begin());
+      coordinate = static_cast<size_t>(d) + k;
       e.value = linear_solutions[k].value;
       e.stderr_ = linear_solutions[k].stderr_;
       e.clipped = linear_solutions[k].clipped;
     } else {
       int k = static_cast<int>(std::find(searched.begin(), searched.end(), static_cast<int>(i)) - searched.begin());
+      coordinate = static_cast<size_t>(k);
       e.value = from_unit(p, opt.u_opt(k));
       e.stderr_ = std::sqrt(std::max(0.0, cov_phys(k, k)));
       e.at_bound = opt.u_opt(k) <= 1e-9 || opt.u_opt(k) >= 1.0 - 1e-9;
     }
     e.determined = parameter_determined(e);
-    const size_t coordinate = p.linear ? static_cast<size_t>(d) + static_cast<size_t>(std::find(linear_params.begin(), linear_params.end(), static_cast<int>(i)) - linear_params.begin())
-                                       : static_cast<size_t>(std::find(searched.begin(), searched.end(), static_cast<int>(i)) - searched.begin());
     if (coordinate < opt.in_null_space.size() && opt.in_null_space[coordinate]) e.determined = false;
     out.parameters.push_back(e);
   }
