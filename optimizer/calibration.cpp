@@ -81,7 +81,13 @@ struct SurrogateOptimum {
   // targets do not constrain at all (J's null space). Only set when J is rank-deficient: Ceres's
   // covariance is then a pseudo-inverse, and such a parameter is never reported determined.
   std::vector<bool> in_null_space;
+  // Per searched coordinate: the surrogate optimum sits on the trust region's edge (fit_on_surrogates).
+  std::vector<bool> at_trust_bound;
 };
+
+// How far (in each searched parameter's unit range) the surrogate optimum may move from the loop's
+// best DEM point (fit_on_surrogates).
+constexpr double kTrustRadius = 0.15;
 
 // Which coordinates a rank-deficient J leaves unconstrained (SurrogateOptimum::in_null_space):
 // right singular vectors of a singular value <= 1e-6 of the largest (J'J's 1e-12 of the pseudo-
@@ -337,10 +343,15 @@ void fit_on_surrogates(const CalibrationProblem& pb, SurrogateOptimum& opt) {
       }
     }
   };
+  // The optimum is sought within kTrustRadius (of each unit range) of the loop's best DEM point:
+  // on a ridge the targets leave open, the surrogates' means keep improving into a corner no run
+  // has measured, and the check there misses (the main command of session 15: the check moved 0.39
+  // of the log surface-energy range from the incumbent, to where the bottom slope read 50.5 deg
+  // against the surrogate's 42.1 +- 2.2). The errors (use_posterior_errors) still cover the box.
   Eigen::VectorXd start(d + nl), lower(d + nl), upper(d + nl);
   start.head(d) = opt.u_opt;
-  lower.head(d).setZero();
-  upper.head(d).setOnes();
+  lower.head(d) = (opt.u_opt.array() - kTrustRadius).max(0.0);
+  upper.head(d) = (opt.u_opt.array() + kTrustRadius).min(1.0);
   for (int k = 0; k < nl; ++k) {
     start(d + k) = alpha0[static_cast<size_t>(k)];
     lower(d + k) = misfit.linear[static_cast<size_t>(k)].lo;
@@ -348,6 +359,12 @@ void fit_on_surrogates(const CalibrationProblem& pb, SurrogateOptimum& opt) {
   }
   LeastSquaresFit fit = fit_least_squares(model, start, lower, upper);
   opt.u_opt = fit.solution.head(d);
+  opt.at_trust_bound.assign(static_cast<size_t>(d), false);
+  for (int k = 0; k < d; ++k) {
+    const bool inner_lo = lower(k) > 0.0 && opt.u_opt(k) <= lower(k) + 1e-9;
+    const bool inner_hi = upper(k) < 1.0 && opt.u_opt(k) >= upper(k) - 1e-9;
+    opt.at_trust_bound[static_cast<size_t>(k)] = inner_lo || inner_hi;
+  }
   for (int k = 0; k < nl; ++k) opt.alpha[static_cast<size_t>(k)] = fit.solution(d + k);
   opt.covariance_unit = fit.covariance;
   opt.covariance_note = fit.covariance_note;
@@ -413,6 +430,7 @@ void estimate_parameters(const JobSpec& spec, const CalibrationProblem& pb, cons
       e.value = from_unit(p, opt.u_opt(k));
       e.stderr_ = std::sqrt(std::max(0.0, cov_phys(k, k)));
       e.at_bound = opt.u_opt(k) <= 1e-9 || opt.u_opt(k) >= 1.0 - 1e-9;
+      e.at_trust_bound = static_cast<size_t>(k) < opt.at_trust_bound.size() && opt.at_trust_bound[static_cast<size_t>(k)];
     }
     e.determined = parameter_determined(e);
     if (coordinate < opt.in_null_space.size() && opt.in_null_space[coordinate]) e.determined = false;

@@ -53,6 +53,9 @@ struct ParameterEstimate {
   bool log_scale = false;
   bool clipped = false;   // linear parameter: least-squares value lay outside the bounds
   bool at_bound = false;  // searched parameter: the estimate sits on a bound
+  // Searched parameter: the estimate sits on the edge of the region around the loop's best DEM
+  // point that the final fit may not leave (0.15 of the range): the surrogates would go further.
+  bool at_trust_bound = false;
   // Whether the targets determine it (parameter_determined below).
   bool determined = false;
 };

@@ -37,7 +37,7 @@ json to_json(const CalibrationResult& r) {
     json e = {{"value", p.value}, {"stderr", p.stderr_}, {"unit", p.unit}, {"bounds", {p.lower, p.upper}},
               {"solve", p.linear ? "linear" : "search"}};
     if (p.linear) e["clipped_to_bounds"] = p.clipped;
-    else e["at_bound"] = p.at_bound;
+    else e["at_bound"] = p.at_bound, e["at_trust_bound"] = p.at_trust_bound;
     e["determined"] = p.determined;
     j["parameters"][p.name] = e;
   }

@@ -140,6 +140,7 @@ int calibrate_command(const Args& args) {
   for (const auto& prm : result.parameters) {
     std::cout << "  " << prm.name << " = " << prm.value << " +- " << prm.stderr_ << " " << prm.unit << (prm.linear ? " (linear)" : "")
               << (prm.clipped ? " (clipped to bounds)" : "") << (prm.at_bound ? " (at bound)" : "")
+              << (prm.at_trust_bound ? " (at the edge of the region the fit may search around the best DEM point)" : "")
               << (prm.determined ? "" : " (not determined by the targets)") << "\n";
   }
   for (const auto& h : result.held_parameters) {

@@ -147,8 +147,10 @@ void plan_parameters(json& job, const json& parameters, const std::string& fidel
     const json& p = parameters[i];
     const std::string name = p["name"];
     json keys = json::array();
+    // One dotted key per experiment, or a list of them (rolling friction acts at every grain contact).
     for (auto it = p["keys"].begin(); it != p["keys"].end(); ++it) {
-      if (job["experiments"].contains(it.key())) keys.push_back({{"experiment", it.key()}, {"key", it.value()}});
+      if (!job["experiments"].contains(it.key())) continue;
+      for (const auto& key : it.value().is_array() ? it.value() : json::array({it.value()})) keys.push_back({{"experiment", it.key()}, {"key", key}});
     }
     if (keys.empty()) {
       absent.push_back({{"name", name}, {"why", "none of the experiments it acts in is run: no measurement on the sheet needs them"}});

@@ -244,3 +244,61 @@ TEST_CASE("rolling_model accepts epsd and epsd2 and names the field otherwise", 
   pp.rolling_model = "epsd3";
   CHECK_THROWS_WITH(one_material_table(E, nu, rho, pp), Catch::Contains("rolling_model") && Catch::Contains("epsd2"));
 }
+
+namespace {
+// A sphere squeezed between a fixed plate (the pin's face, on top) and a plate sliding under it at
+// v (the disc), no gravity. It rolls without slipping: centre at v/2, spin v/(2R). Each contact's
+// EPSD torque mu_r R F_n opposes the spin (sphere-wall: R* = R), and the tangential forces at the
+// two contacts (equal and opposite, the centre does not accelerate) act at the lever arm R - delta
+// (delta the overlap) and must balance both torques: 2 (R - delta) F_t = 2 mu_r R F_n, so the fixed
+// plate is dragged with F_t / F_n = mu_r R / (R - delta) whatever the sliding friction (as long as
+// it exceeds that). This is why the pin slice's cof follows the rolling
+// friction, not the grains' sliding friction (docs/pin_on_disc.md).
+struct RolledBetweenPlates {
+  double drag_over_load, centre_speed_m_s, normal_force_N;
+};
+const double kOverlap = 0.01 * r;
+RolledBetweenPlates roll_between_plates(double mu, double mu_r, double v) {
+  const double overlap = kOverlap;
+  PairProps pp;
+  pp.restitution = 0.5;
+  pp.friction = mu;
+  pp.rolling = mu_r;
+  System s(one_material_table(E, nu, rho, pp, 2e11), settings_for(r, E, nu, rho, 0.1));
+  PlaneWall disc;
+  disc.material = 1;
+  disc.surface_velocity_m_s = {v, 0, 0};
+  s.add_plane(disc);
+  PlaneWall pin;
+  pin.material = 1;
+  pin.point_m = {0, 0, 2 * (r - overlap)};
+  pin.normal = {0, 0, -1};
+  pin.measure_force = true;
+  const int top = s.add_plane(pin);
+  s.particles().add({0, 0, r - overlap}, r, 0, rho);
+  const double dt = s.settings().time_step_s;
+  s.run(static_cast<long>(0.05 / dt));  // the rolling springs load to their cap
+  const double x0 = s.particles().position_m[0].x;
+  const long steps = static_cast<long>(0.05 / dt);
+  Vec3 force_sum;
+  s.run(steps, [&](long) { force_sum = force_sum + s.plane_force_N(top); });
+  const double fz = std::abs(force_sum.z) / steps;
+  return {std::abs(force_sum.x) / std::abs(force_sum.z), (s.particles().position_m[0].x - x0) / (steps * dt), fz};
+}
+}  // namespace
+
+TEST_CASE("a sphere rolled between a fixed and a sliding plate drags the fixed one with mu_r F_n, not mu F_n",
+          "[contact][rolling]") {
+  const double v = 0.01;
+  for (double mu_r : {0.1, 0.4}) {
+    for (double mu : {0.5, 0.9}) {
+      INFO("mu_r = " << mu_r << ", mu = " << mu);
+      const RolledBetweenPlates got = roll_between_plates(mu, mu_r, v);
+      CHECK(got.normal_force_N > 0);
+      CHECK(got.drag_over_load == Approx(mu_r * r / (r - kOverlap)).epsilon(0.002));
+      CHECK(got.centre_speed_m_s == Approx(v / 2).epsilon(0.02));
+    }
+  }
+  // Without rolling resistance nothing drags the fixed plate.
+  CHECK(roll_between_plates(0.5, 0.0, v).drag_over_load < 1e-3);
+}

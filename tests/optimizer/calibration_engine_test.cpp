@@ -245,14 +245,29 @@ TEST_CASE("shipped calibration jobs parse against the engine's experiments", "[c
   for (const char* name : {"lhs1.json", "lhs1_quick.json", "lms1.json", "lms1_quick.json"}) {
     INFO(name);
     JobSpec spec = load_job_spec(source(std::string("configs/jobs/") + name));
-    REQUIRE(spec.parameters.size() == 3);
-    // One friction parameter sets the same pair key in both models.
-    CHECK(spec.parameters[0].keys.size() == 2);
-    CHECK(spec.parameters[2].linear);
-    CHECK(spec.parameters[2].reference == Approx(1.3e-12));
+    const bool lms1 = std::string(name).find("lms1") != std::string::npos;
+    // LHS-1: friction, surface energy and rolling friction searched, k solved; LMS-1 (no bottom
+    // slope) holds friction: its h/r buys the surface energy and its cof the rolling friction.
+    REQUIRE(spec.parameters.size() == (lms1 ? 3u : 4u));
+    const size_t gamma = lms1 ? 0 : 1, rolling = gamma + 1, k = rolling + 1;
+    CHECK(spec.parameters[gamma].name == "surface_energy_J_m2");
+    CHECK(spec.parameters[rolling].name == "rolling_friction");
+    // One rolling friction for every contact of the grains: heap grain-grain and grain-plate, pin
+    // grain-grain, grain-PTFE and grain-steel.
+    CHECK(spec.parameters[rolling].keys.size() == 5);
+    if (lms1) {
+      REQUIRE(spec.held.size() == 1);
+      CHECK(spec.held[0].name == "sliding_friction");
+    } else {
+      // One friction parameter sets the same pair key in both models.
+      CHECK(spec.parameters[0].name == "sliding_friction");
+      CHECK(spec.parameters[0].keys.size() == 2);
+    }
+    CHECK(spec.parameters[k].linear);
+    CHECK(spec.parameters[k].reference == Approx(1.3e-12));
     double hr = spec.targets[0].value;
     CHECK((hr == Approx(34.03) || hr == Approx(28.92)));
-    const bool lms1 = hr == Approx(28.92);
+    CHECK(lms1 == (hr == Approx(28.92)));
     // h/r, the bottom slope where the seed has it (LHS-1, Table 3.9), the R15 -> R30 mass change
     // (wear after the early gain has saturated; k solved from it) and the steady cof.
     CHECK(spec.targets.size() == (lms1 ? 3u : 4u));
@@ -267,11 +282,19 @@ TEST_CASE("shipped calibration jobs parse against the engine's experiments", "[c
     CHECK(by_field.count("cof_steady") == 1);
     // No job fixes the batch size: it is the job's threads.
     CHECK(spec.batch_size == 0);
-    // The friction parameter reaches the config of both experiments.
-    json rep = experiment_config(spec, "repose", {0.61, spec.parameters[1].lower, spec.parameters[2].reference});
-    json pin = experiment_config(spec, "pin", {0.61, spec.parameters[1].lower, spec.parameters[2].reference});
-    CHECK(rep["pairs"]["lhs1-lhs1"]["sliding_friction"].get<double>() == Approx(0.61));
-    CHECK(pin["pairs"]["lhs1-lhs1"]["sliding_friction"].get<double>() == Approx(0.61));
+    // Friction (searched or held) and the rolling friction reach the config of both experiments.
+    std::vector<double> at(spec.parameters.size());
+    if (!lms1) at[0] = 0.61;
+    at[gamma] = spec.parameters[gamma].lower;
+    at[rolling] = 0.45;
+    at[k] = spec.parameters[k].reference;
+    json rep = experiment_config(spec, "repose", at);
+    json pin = experiment_config(spec, "pin", at);
+    const double mu = lms1 ? 0.5 : 0.61;
+    CHECK(rep["pairs"]["lhs1-lhs1"]["sliding_friction"].get<double>() == Approx(mu));
+    CHECK(pin["pairs"]["lhs1-lhs1"]["sliding_friction"].get<double>() == Approx(mu));
+    for (const char* pair : {"lhs1-lhs1", "lhs1-steel_plate"}) CHECK(rep["pairs"][pair]["rolling_friction"].get<double>() == Approx(0.45));
+    for (const char* pair : {"lhs1-lhs1", "lhs1-ptfe", "lhs1-steel"}) CHECK(pin["pairs"][pair]["rolling_friction"].get<double>() == Approx(0.45));
     // The grain densities are the simulant's: LMS-1 jobs override LHS-1's 2166.67 / 1300 kg/m^3
     // (configs/simulants/lms1.json: 2600 assumed grain density, 1560 bulk).
     CHECK(rep["materials"]["lhs1"]["density_kg_m3"].get<double>() == Approx(lms1 ? 2600.0 : 2166.67));
@@ -286,11 +309,11 @@ TEST_CASE("shipped calibration jobs parse against the engine's experiments", "[c
       // then carries its seed sd, the noise floor comes from the replicates, no noise seed set runs.
       CHECK(pin["replicates"]["count"].get<int>() == 16);
       CHECK(spec.noise_seeds == 0);
-      CHECK(spec.parameters[1].upper == Approx(0.045));  // Bond-scaled 0.1 mJ/m^2 at 1.6 mm
+      CHECK(spec.parameters[gamma].upper == Approx(0.045));  // Bond-scaled 0.1 mJ/m^2 at 1.6 mm
     } else {
       CHECK(rep["fidelity"] == "standard");
       CHECK(!rep["particles"].contains("size_distribution"));
-      CHECK(spec.parameters[1].upper == Approx(0.018));  // Bond-scaled 0.1 mJ/m^2 at 1.0 mm
+      CHECK(spec.parameters[gamma].upper == Approx(0.018));  // Bond-scaled 0.1 mJ/m^2 at 1.0 mm
     }
   }
 }

@@ -248,6 +248,35 @@ TEST_CASE("a ridge y = f(a + b) is reported with its direction and a breaking ta
   CHECK_FALSE(r.parameters[1].determined);
 }
 
+TEST_CASE("the final fit stays within 0.15 of each range of the loop's best DEM point and says when it stops there",
+          "[calibration]") {
+  // A steep line the loop samples coarsely (budget 4: three points and the check; sigma 0.01, so
+  // no convergence): the surrogate interpolates between its points towards the truth a = 0.70,
+  // which lies further than 0.15 from the best of them for this seed, so the fit stops at the trust
+  // region's edge.
+  const double truth = 0.70;
+  auto model = [](const json& p) { return json{{"y", 10.0 * p.at("a").get<double>()}}; };
+  json job = {{"name", "trust"}, {"simulant", "analytic"},
+              {"experiments", {{"e", {{"experiment", "analytic"}, {"params", {{"a", 0.5}}}}}}},
+              {"parameters", {{{"name", "a"}, {"unit", "1"}, {"bounds", {0.0, 1.0}}, {"keys", {{{"experiment", "e"}, {"key", "params.a"}}}}}}},
+              {"targets", {{{"name", "y"}, {"experiment", "e"}, {"field", "y"}, {"value", 10.0 * truth}, {"sigma", 0.01}, {"unit", "1"}}}},
+              {"budget", 4}, {"batch_size", 1}, {"probe_undetermined", false}};
+  JobSpec spec = parse_job_spec(job, ".", analytic());
+  AnalyticEvaluator ev(model, 0.0);
+  const CalibrationResult r = calibrate(spec, ev);
+  REQUIRE(r.points.rows() == 3);
+  Eigen::Index best = 0;
+  for (Eigen::Index i = 1; i < 3; ++i) {
+    if (r.misfit_history[static_cast<size_t>(i)] < r.misfit_history[static_cast<size_t>(best)]) best = i;
+  }
+  const double incumbent = r.points(best, 0), estimate = r.parameters[0].value;
+  INFO("loop points " << r.points.transpose() << "; best " << incumbent << ", estimate " << estimate);
+  REQUIRE(std::abs(truth - incumbent) > 0.15);  // the case this test is about
+  CHECK(estimate == Approx(incumbent + (truth > incumbent ? 0.15 : -0.15)).margin(1e-6));
+  CHECK(r.parameters[0].at_trust_bound);
+  CHECK_FALSE(r.parameters[0].at_bound);
+}
+
 TEST_CASE("job-spec validation names the offending field", "[jobspec]") {
   json good = twin_job(0.5, 3.0, 1.0, 0.2);
   CHECK(error_field(good) == "(no error)");

@@ -72,9 +72,11 @@ TEST_CASE("a synthetic simulant is recovered within 2 stderr through calibrate -
   CHECK(std::abs(value - kTrueSurfaceEnergy_J_m2) <= 2.0 * stderr_);
   CHECK(stderr_ < 0.6 * kTrueSurfaceEnergy_J_m2);  // determined, not a bound-to-bound band
   CHECK(result.at("parameters").size() == 1);
-  REQUIRE(result.at("held_parameters").size() == 1);
+  REQUIRE(result.at("held_parameters").size() == 2);
   CHECK(result["held_parameters"][0]["name"] == "sliding_friction");
   CHECK(result["held_parameters"][0]["value"] == 0.5);
+  CHECK(result["held_parameters"][1]["name"] == "rolling_friction");
+  CHECK(result["held_parameters"][1]["value"] == 0.1);
   CHECK(result.at("built_from_sheet").at("sheet") == "SYNTH-1");
 
   // The job written beside the result reruns as it is, every run served from the cache.

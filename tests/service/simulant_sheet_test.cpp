@@ -75,7 +75,13 @@ void check_same_job(const JobSpec& built, const JobSpec& shipped) {
   CHECK(built.budget == shipped.budget);
   CHECK(built.noise_seeds == shipped.noise_seeds);
   CHECK(built.seed == shipped.seed);
-  CHECK(built.held.empty());
+  // Held parameters: the same names and values (they reach the runs, compared above).
+  REQUIRE(built.held.size() == shipped.held.size());
+  for (size_t i = 0; i < built.held.size(); ++i) {
+    CHECK(built.held[i].name == shipped.held[i].name);
+    CHECK(built.held[i].value == shipped.held[i].value);
+    CHECK(built.held[i].keys.size() == shipped.held[i].keys.size());
+  }
 }
 
 // A sheet with one measurement and the tests it needs.
@@ -173,10 +179,15 @@ TEST_CASE("a sheet with only an h/r measurement gives a job with one searched pa
   CHECK(spec.parameters[0].lower == 0.0045);  // the quick fidelity's bounds
   CHECK(spec.experiments.size() == 1);  // only the heap: no measurement needs the pin
   CHECK(spec.budget == 15);             // 15 per searched parameter at the quick fidelity
-  REQUIRE(spec.held.size() == 1);
+  REQUIRE(spec.held.size() == 2);
   CHECK(spec.held[0].name == "sliding_friction");
   CHECK(spec.held[0].value == 0.5);  // repose_quick.json's value
   CHECK_THAT(spec.held[0].why, Catch::Contains("one heap angle determines one of friction and cohesion"));
+  // No pin cof on the sheet: the rolling friction is held at the heap config's value.
+  CHECK(spec.held[1].name == "rolling_friction");
+  CHECK(spec.held[1].value == 0.1);
+  CHECK(spec.held[1].keys.size() == 2);  // the heap's grain-grain and grain-plate pairs
+  CHECK_THAT(spec.held[1].why, Catch::Contains("no pin friction coefficient"));
   // The held value is what the heap runs with.
   CHECK(experiment_config(spec, "repose", {0.01})["pairs"]["lhs1-lhs1"]["sliding_friction"] == 0.5);
   // A second angle buys the second parameter.
@@ -187,7 +198,8 @@ TEST_CASE("a sheet with only an h/r measurement gives a job with one searched pa
   two["measurements"].push_back(bottom);
   const JobSpec both = parse_calibration_input({calibration_job_from_sheet(parse_simulant_sheet(two), "standard"), ".", "two"});
   REQUIRE(both.parameters.size() == 2);
-  CHECK(both.held.empty());
+  REQUIRE(both.held.size() == 1);
+  CHECK(both.held[0].name == "rolling_friction");
   CHECK(both.budget == 60);
   CHECK(both.parameters[1].lower == 0.0018);  // the standard fidelity's bounds
   const json& absent = job["_built_from_sheet"]["parameters_not_in_job"];
@@ -206,9 +218,12 @@ TEST_CASE("a sheet with only an h/r measurement gives a job with one searched pa
   CHECK(linear.parameters[0].linear);
   CHECK(linear.targets[0].field == "predicted_mass_change_g.R30");
   CHECK(linear.targets[0].depends_linearly_on == "wear_coefficient_m3_J");
-  REQUIRE(linear.held.size() == 1);
+  REQUIRE(linear.held.size() == 2);
   CHECK(linear.held[0].name == "sliding_friction");
   CHECK(linear.held[0].value == 0.1);  // pin_on_disc_quick.json's (the heap is not run)
+  CHECK(linear.held[1].name == "rolling_friction");
+  CHECK(linear.held[1].value == 0.3);  // pin_on_disc_quick.json's
+  CHECK(linear.held[1].keys.size() == 3);
   // The lab record: the one run measured, the others null (not measured).
   const json lab = pin_lab(linear);
   CHECK(lab["measured_mass_change_g"]["R30"] == -0.02);
