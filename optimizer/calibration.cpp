@@ -345,7 +345,7 @@ void fit_on_surrogates(const CalibrationProblem& pb, SurrogateOptimum& opt) {
   };
   // The optimum is sought within kTrustRadius (of each unit range) of the loop's best DEM point:
   // on a ridge the targets leave open, the surrogates' means keep improving into a corner no run
-  // has measured, and the check there misses (the main command of session 15: the check moved 0.39
+  // has measured, and the check there misses (the main command of session 15: the check moved ~0.4
   // of the log surface-energy range from the incumbent, to where the bottom slope read 50.5 deg
   // against the surrogate's 42.1 +- 2.2). The errors (use_posterior_errors) still cover the box.
   Eigen::VectorXd start(d + nl), lower(d + nl), upper(d + nl);
