@@ -1,10 +1,12 @@
 #include "optimizer/calibration.hpp"
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <limits>
 #include <map>
+#include <sstream>
 #include <thread>
 
 #include "optimizer/bayes_loop.hpp"
@@ -311,7 +313,7 @@ void use_posterior_errors(const CalibrationProblem& pb, SurrogateOptimum& opt) {
 
 // Step 2: Ceres on the surrogate means over [u (searched), alpha = k / k0 (linear)], from the
 // incumbent: moves the optimum and gives its covariance and Jacobian.
-void fit_on_surrogates(const CalibrationProblem& pb, SurrogateOptimum& opt) {
+void fit_on_surrogates(const CalibrationProblem& pb, double trust_radius, SurrogateOptimum& opt) {
   const int m = pb.m, d = pb.d, nl = pb.linear();
   const Misfit& misfit = pb.misfit;
   const std::vector<OutputSurrogate>& gps = opt.gps;
@@ -343,15 +345,16 @@ void fit_on_surrogates(const CalibrationProblem& pb, SurrogateOptimum& opt) {
       }
     }
   };
-  // The optimum is sought within kTrustRadius (of each unit range) of the loop's best DEM point:
-  // on a ridge the targets leave open, the surrogates' means keep improving into a corner no run
-  // has measured, and the check there misses (the main command of session 15: the check moved ~0.4
+  // With a check evaluation to follow, the optimum is sought within kTrustRadius (of each unit
+  // range) of the loop's best DEM point: on a ridge the targets leave open, the surrogates' means
+  // keep improving into a corner no run has measured, and the check there misses (the main command of session 15: the check moved ~0.4
   // of the log surface-energy range from the incumbent, to where the bottom slope read 50.5 deg
   // against the surrogate's 42.1 +- 2.2). The errors (use_posterior_errors) still cover the box.
+  // Without a check (the diagnosis's fits, which it polishes on DEM runs itself) it is unbounded.
   Eigen::VectorXd start(d + nl), lower(d + nl), upper(d + nl);
   start.head(d) = opt.u_opt;
-  lower.head(d) = (opt.u_opt.array() - kTrustRadius).max(0.0);
-  upper.head(d) = (opt.u_opt.array() + kTrustRadius).min(1.0);
+  lower.head(d) = (opt.u_opt.array() - trust_radius).max(0.0);
+  upper.head(d) = (opt.u_opt.array() + trust_radius).min(1.0);
   for (int k = 0; k < nl; ++k) {
     start(d + k) = alpha0[static_cast<size_t>(k)];
     lower(d + k) = misfit.linear[static_cast<size_t>(k)].lo;
@@ -497,6 +500,28 @@ void compare_residuals(const JobSpec& spec, const CalibrationProblem& pb, const 
   }
 }
 
+// Step 8: for each parameter the targets leave undetermined, what would determine it, from each
+// target's share of its information in the whitened Jacobian of the final fit.
+void explain_undetermined(const JobSpec& spec, const CalibrationProblem& pb, const Runner& runner, const SurrogateOptimum& opt,
+                          CalibrationResult& out) {
+  const Eigen::MatrixXd& J = opt.jacobian_scaled;
+  if (J.rows() != pb.m || out.residuals.size() != static_cast<size_t>(pb.m) || out.parameters.size() != spec.parameters.size()) return;
+  for (size_t i = 0; i < spec.parameters.size(); ++i) {
+    ParameterEstimate& e = out.parameters[i];
+    if (e.determined) continue;
+    const auto& ids = e.linear ? pb.linear_params : runner.searched;
+    const auto at = std::find(ids.begin(), ids.end(), static_cast<int>(i));
+    const Eigen::Index c = (e.linear ? pb.d : 0) + (at - ids.begin());
+    if (at == ids.end() || c >= J.cols() || !(J.col(c).squaredNorm() > 0.0)) continue;
+    std::vector<TargetInformation> info;
+    for (int j = 0; j < pb.m; ++j) {
+      const TargetResidual& r = out.residuals[static_cast<size_t>(j)];
+      info.push_back({r.name, J(j, c) * J(j, c) / J.col(c).squaredNorm(), r.sigma, r.noise_sd});
+    }
+    e.would_determine = what_would_determine(e, info);
+  }
+}
+
 }  // namespace
 
 bool parameter_determined(const ParameterEstimate& p) {
@@ -505,6 +530,31 @@ bool parameter_determined(const ParameterEstimate& p) {
   if (p.linear) return p.value != 0.0 && p.stderr_ <= kLinearRelative * std::abs(p.value);
   if (p.log_scale) return p.value > 0.0 && p.stderr_ / p.value <= kSearchedShare * std::log(p.upper / p.lower);
   return p.stderr_ <= kSearchedShare * (p.upper - p.lower);
+}
+
+std::string what_would_determine(const ParameterEstimate& p, const std::vector<TargetInformation>& targets) {
+  if (p.determined || targets.empty() || !(p.stderr_ > 0.0) || !std::isfinite(p.stderr_)) return "";
+  // The error parameter_determined accepts (its rule, inverted).
+  double allowed = 0.15 * (p.upper - p.lower);
+  if (p.linear) allowed = 0.2 * std::abs(p.value);
+  else if (p.log_scale) allowed = 0.15 * std::log(p.upper / p.lower) * std::abs(p.value);
+  if (!(allowed > 0.0)) return "";
+  const double factor = p.stderr_ / allowed;
+  const TargetInformation& t = *std::max_element(targets.begin(), targets.end(), [](const auto& a, const auto& b) { return a.share < b.share; });
+  const double now = std::hypot(t.sigma, t.noise_sd), needed = now / factor;
+  std::ostringstream o;
+  o.precision(2);
+  o << "its error must shrink " << factor << "x; " << std::lround(100 * t.share) << " % of what is known about it comes from '" << t.name
+    << "' (lab sigma " << t.sigma << ", DEM seed noise " << t.noise_sd << "): ";
+  // The seed noise of a mean of S seeds falls as 1/sqrt(S): S' / S = noise^2 / (needed^2 - sigma^2).
+  if (t.noise_sd > t.sigma && needed > t.sigma) {
+    o << "about " << std::pow(t.noise_sd, 2) / (needed * needed - t.sigma * t.sigma) << "x the seeds of its experiment";
+  } else if (needed > t.noise_sd) {
+    o << "a lab reading with sigma <= " << std::sqrt(needed * needed - t.noise_sd * t.noise_sd);
+  } else {
+    o << "a lab reading with sigma below " << needed << " and more seeds (the seed noise alone exceeds that)";
+  }
+  return o.str();
 }
 
 CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const CalibrationOptions& options) {
@@ -529,7 +579,7 @@ CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const Cal
     opt.alpha.assign(pb.linear_params.size(), 1.0);
   } else {
     opt = run_search(spec, pb, runner, options, out);
-    fit_on_surrogates(pb, opt);
+    fit_on_surrogates(pb, options.check_evaluation ? kTrustRadius : 1.0, opt);
     describe_discrepancy(spec, opt, out);
   }
 
@@ -555,6 +605,7 @@ CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const Cal
   estimate_parameters(spec, pb, runner, opt, linear_solutions, out);
   describe_ridge(spec, pb, runner, opt, out);
   compare_residuals(spec, pb, opt, linear_solutions, y_check, have_check, out);
+  explain_undetermined(spec, pb, runner, opt, out);
   if (!out.check_failure.empty()) {
     // No DEM value at the optimum: the surrogate's stays beside a NaN, never in its place.
     for (auto& r : out.residuals) r.simulated = r.residual = std::nan("");

@@ -58,6 +58,8 @@ struct ParameterEstimate {
   bool at_trust_bound = false;
   // Whether the targets determine it (parameter_determined below).
   bool determined = false;
+  // When not determined: what measurement would (what_would_determine below); empty otherwise.
+  std::string would_determine = {};
 };
 
 // The rule "the targets determine this parameter": a finite standard error no wider than 15 % of
@@ -66,6 +68,23 @@ struct ParameterEstimate {
 // of its value. 15 % of the range is the efficiency benchmark's bar (docs/calibration.md), 20 % the
 // wear coefficient's in the calibration issue. A parameter on a ridge fails it.
 bool parameter_determined(const ParameterEstimate& p);
+
+// One target's part in what is known about a parameter: its share of the parameter's Fisher
+// information (J_jp^2 over the sum over targets, J whitened by each target's sqrt(sigma^2 + noise))
+// and the two parts of its uncertainty, the lab's sigma and the DEM's seed noise (sd of the mean).
+struct TargetInformation {
+  std::string name;
+  double share = 0.0, sigma = 0.0, noise_sd = 0.0;
+};
+
+// For a parameter that fails parameter_determined: the factor its error must shrink by, the target
+// most of its information comes from, and what would shrink that target's uncertainty enough on
+// its own: a lab reading with a smaller sigma where the lab's sigma dominates, more seeds (the
+// factor given) where the DEM's seed noise does, both where neither alone suffices. Errors scale
+// with the targets' uncertainties (to first order), so this is a guide, not a guarantee; a ridge
+// (result.json "ridge") names the target that would break a trade-off, this the precision needed.
+// Empty for a determined parameter or without information.
+std::string what_would_determine(const ParameterEstimate& p, const std::vector<TargetInformation>& targets);
 
 struct TargetResidual {
   std::string name, experiment, field, unit;

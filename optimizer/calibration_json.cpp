@@ -39,6 +39,7 @@ json to_json(const CalibrationResult& r) {
     if (p.linear) e["clipped_to_bounds"] = p.clipped;
     else e["at_bound"] = p.at_bound, e["at_trust_bound"] = p.at_trust_bound;
     e["determined"] = p.determined;
+    if (!p.would_determine.empty()) e["would_determine"] = p.would_determine;
     j["parameters"][p.name] = e;
   }
   j["held_parameters"] = r.held_parameters;
@@ -68,7 +69,8 @@ json to_json(const CalibrationResult& r) {
     if (!p.determined) undetermined.push_back(p.name);
   j["undetermined_parameters"] = undetermined;
   j["determined_note"] = "a parameter is determined when its stderr is at most 15 % of its search range (log range for a log-scale "
-                         "parameter) or, solved in closed form, 20 % of its value; the ridge report names what would determine the rest";
+                         "parameter) or, solved in closed form, 20 % of its value; each undetermined parameter's would_determine says what "
+                         "precision its main target would need, and the ridge report names a target that would break a trade-off";
   j["check"] = check_verdict(r);
   json corr = json::array();
   for (Eigen::Index i = 0; i < r.correlations.rows(); ++i) {

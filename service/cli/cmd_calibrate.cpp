@@ -142,6 +142,7 @@ int calibrate_command(const Args& args) {
               << (prm.clipped ? " (clipped to bounds)" : "") << (prm.at_bound ? " (at bound)" : "")
               << (prm.at_trust_bound ? " (at the edge of the region the fit may search around the best DEM point)" : "")
               << (prm.determined ? "" : " (not determined by the targets)") << "\n";
+    if (!prm.would_determine.empty()) std::cout << "      to determine it: " << prm.would_determine << "\n";
   }
   for (const auto& h : result.held_parameters) {
     std::cout << "  " << h["name"].get<std::string>() << " = " << h["value"].get<double>() << " " << h["unit"].get<std::string>()

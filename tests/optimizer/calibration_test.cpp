@@ -493,6 +493,34 @@ TEST_CASE("a parameter is determined when its stderr is within 15 % of its range
   CHECK(j["parameters"]["surface_energy_J_m2"]["determined"].get<bool>());
 }
 
+TEST_CASE("an undetermined parameter says what its main target would need: a tighter lab sigma or more seeds", "[calibration]") {
+  // k of the session-15 main command: 5.2e-11 +- 2.0e-11 (39 %) against the rule's 20 %, all of its
+  // information from R15 -> R30 (sigma 0.005 g; seed noise 4e-5 g): the lab's sigma must shrink
+  // by 2.0e-11 / (0.2 x 5.2e-11) = 1.92x, to 0.0026 g.
+  ParameterEstimate k{.name = "wear_coefficient_m3_J", .unit = "m^3/J", .value = 5.2e-11, .stderr_ = 2.0e-11, .lower = 1e-13, .upper = 1e-9,
+                      .linear = true};
+  const std::vector<TargetInformation> pin = {{"R15 -> R30", 1.0, 0.005, 4e-5}, {"cof", 0.0, 0.03, 0.02}};
+  const std::string why_k = what_would_determine(k, pin);
+  INFO(why_k);
+  CHECK_THAT(why_k, Catch::Contains("shrink 1.9x") && Catch::Contains("100 % of what is known about it comes from 'R15 -> R30'") &&
+                        Catch::Contains("a lab reading with sigma <= 0.0026"));
+  // A friction whose main target is dominated by the DEM's seed noise (2.5 deg against the lab's
+  // 1.41): 0.24 +- 0.18 on 0.2-0.998 must shrink 0.18 / 0.1197 = 1.50x, the h/r's sqrt(1.41^2 +
+  // 2.5^2) = 2.87 to 1.91 deg, so its seed noise to sqrt(1.91^2 - 1.41^2) = 1.29: (2.5 / 1.29)^2 =
+  // 3.8x the seeds.
+  ParameterEstimate mu{.name = "sliding_friction", .unit = "1", .value = 0.24, .stderr_ = 0.18, .lower = 0.2, .upper = 0.998};
+  const std::vector<TargetInformation> heap = {{"bottom", 0.3, 4.0, 1.5}, {"h/r", 0.7, 1.41, 2.5}};
+  const std::string why_mu = what_would_determine(mu, heap);
+  INFO(why_mu);
+  CHECK_THAT(why_mu, Catch::Contains("'h/r'") && Catch::Contains("3.8x the seeds"));
+  // Where the seed noise alone exceeds what is needed, both are named.
+  mu.stderr_ = 0.6;
+  CHECK_THAT(what_would_determine(mu, heap), Catch::Contains("and more seeds"));
+  // A determined parameter needs nothing.
+  mu.determined = true;
+  CHECK(what_would_determine(mu, heap).empty());
+}
+
 namespace {
 
 // Two experiments of a twin: a "heap" with a coarse (cheap) resolution that reads y1 2 higher and
