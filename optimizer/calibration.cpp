@@ -347,10 +347,11 @@ void fit_on_surrogates(const CalibrationProblem& pb, double trust_radius, Surrog
   };
   // With a check evaluation to follow, the optimum is sought within kTrustRadius (of each unit
   // range) of the loop's best DEM point: on a ridge the targets leave open, the surrogates' means
-  // keep improving into a corner no run has measured, and the check there misses (the main command of session 15: the check moved ~0.4
-  // of the log surface-energy range from the incumbent, to where the bottom slope read 50.5 deg
-  // against the surrogate's 42.1 +- 2.2). The errors (use_posterior_errors) still cover the box.
-  // Without a check (the diagnosis's fits, which it polishes on DEM runs itself) it is unbounded.
+  // keep improving into a corner no run has measured, and the check there misses (the main
+  // command of session 15: the check moved ~0.4 of the log surface-energy range from the
+  // incumbent, to where the bottom slope read 50.5 deg against the surrogate's 42.1 +- 2.2). The
+  // errors (use_posterior_errors) still cover the box. Without a check (the diagnosis's fits,
+  // which it polishes on DEM runs itself) the fit is unbounded.
   Eigen::VectorXd start(d + nl), lower(d + nl), upper(d + nl);
   start.head(d) = opt.u_opt;
   lower.head(d) = (opt.u_opt.array() - trust_radius).max(0.0);
@@ -524,9 +525,13 @@ void explain_undetermined(const JobSpec& spec, const CalibrationProblem& pb, con
 
 }  // namespace
 
+namespace {
+// The "determined" rule's widths (parameter_determined, what_would_determine).
+constexpr double kSearchedShare = 0.15, kLinearRelative = 0.2;
+}  // namespace
+
 bool parameter_determined(const ParameterEstimate& p) {
   if (!std::isfinite(p.stderr_) || !std::isfinite(p.value)) return false;
-  constexpr double kSearchedShare = 0.15, kLinearRelative = 0.2;
   if (p.linear) return p.value != 0.0 && p.stderr_ <= kLinearRelative * std::abs(p.value);
   if (p.log_scale) return p.value > 0.0 && p.stderr_ / p.value <= kSearchedShare * std::log(p.upper / p.lower);
   return p.stderr_ <= kSearchedShare * (p.upper - p.lower);
@@ -535,9 +540,9 @@ bool parameter_determined(const ParameterEstimate& p) {
 std::string what_would_determine(const ParameterEstimate& p, const std::vector<TargetInformation>& targets) {
   if (p.determined || targets.empty() || !(p.stderr_ > 0.0) || !std::isfinite(p.stderr_)) return "";
   // The error parameter_determined accepts (its rule, inverted).
-  double allowed = 0.15 * (p.upper - p.lower);
-  if (p.linear) allowed = 0.2 * std::abs(p.value);
-  else if (p.log_scale) allowed = 0.15 * std::log(p.upper / p.lower) * std::abs(p.value);
+  double allowed = kSearchedShare * (p.upper - p.lower);
+  if (p.linear) allowed = kLinearRelative * std::abs(p.value);
+  else if (p.log_scale) allowed = kSearchedShare * std::log(p.upper / p.lower) * std::abs(p.value);
   if (!(allowed > 0.0)) return "";
   const double factor = p.stderr_ / allowed;
   const TargetInformation& t = *std::max_element(targets.begin(), targets.end(), [](const auto& a, const auto& b) { return a.share < b.share; });
