@@ -40,18 +40,6 @@ struct Data {
   std::vector<bool> replicate;
 };
 
-// Mean and sd of every output's GP at u.
-void predict_all(const std::vector<GaussianProcess>& gps, const Eigen::VectorXd& u, Eigen::VectorXd& mean, Eigen::VectorXd& sd) {
-  const size_t m = gps.size();
-  mean.resize(static_cast<Eigen::Index>(m));
-  sd.resize(static_cast<Eigen::Index>(m));
-  for (size_t i = 0; i < m; ++i) {
-    auto p = gps[i].predict(u);
-    mean(static_cast<Eigen::Index>(i)) = p.mean;
-    sd(static_cast<Eigen::Index>(i)) = std::sqrt(p.variance);
-  }
-}
-
 void check_problem(const LoopProblem& problem) {
   if (problem.dimension < 1) throw std::invalid_argument("run_bayes_loop: dimension must be at least 1");
   if (problem.outputs < 1) throw std::invalid_argument("run_bayes_loop: need at least one output");

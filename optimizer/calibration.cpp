@@ -286,16 +286,7 @@ void use_posterior_errors(const CalibrationProblem& pb, SurrogateOptimum& opt) {
   if (d == 0) return;
   const detail::PosteriorMoments post = detail::surrogate_posterior(
       pb.misfit, pb.sigma, opt.noise_variance,
-      [&opt](const Eigen::VectorXd& u, Eigen::VectorXd& mean, Eigen::VectorXd& sd) {
-        const Eigen::Index m = static_cast<Eigen::Index>(opt.gps.size());
-        mean.resize(m);
-        sd.resize(m);
-        for (Eigen::Index j = 0; j < m; ++j) {
-          const GpPrediction p = opt.gps[static_cast<size_t>(j)].predict(u);
-          mean(j) = p.mean;
-          sd(j) = std::sqrt(p.variance);
-        }
-      },
+      [&opt](const Eigen::VectorXd& u, Eigen::VectorXd& mean, Eigen::VectorXd& sd) { predict_all(opt.gps, u, mean, sd); },
       d);
   Eigen::MatrixXd& cov = opt.covariance_unit;
   const Eigen::Index n = cov.rows();
@@ -526,23 +517,27 @@ void explain_undetermined(const JobSpec& spec, const CalibrationProblem& pb, con
 }  // namespace
 
 namespace {
-// The "determined" rule's widths (parameter_determined, what_would_determine).
-constexpr double kSearchedShare = 0.15, kLinearRelative = 0.2;
+// The widest standard error the "determined" rule accepts (parameter_determined; inverted by
+// what_would_determine): 15 % of the range (of ln(upper / lower) times the value on a log scale),
+// 20 % of a linear parameter's value; -inf where no error would do (a zero linear value, a
+// non-positive log-scale one).
+double determined_stderr_limit(const ParameterEstimate& p) {
+  constexpr double kSearchedShare = 0.15, kLinearRelative = 0.2;
+  const double none = -std::numeric_limits<double>::infinity();
+  if (p.linear) return p.value != 0.0 ? kLinearRelative * std::abs(p.value) : none;
+  if (p.log_scale) return p.value > 0.0 ? kSearchedShare * std::log(p.upper / p.lower) * p.value : none;
+  return kSearchedShare * (p.upper - p.lower);
+}
 }  // namespace
 
 bool parameter_determined(const ParameterEstimate& p) {
   if (!std::isfinite(p.stderr_) || !std::isfinite(p.value)) return false;
-  if (p.linear) return p.value != 0.0 && p.stderr_ <= kLinearRelative * std::abs(p.value);
-  if (p.log_scale) return p.value > 0.0 && p.stderr_ / p.value <= kSearchedShare * std::log(p.upper / p.lower);
-  return p.stderr_ <= kSearchedShare * (p.upper - p.lower);
+  return p.stderr_ <= determined_stderr_limit(p);
 }
 
 std::string what_would_determine(const ParameterEstimate& p, const std::vector<TargetInformation>& targets) {
   if (p.determined || targets.empty() || !(p.stderr_ > 0.0) || !std::isfinite(p.stderr_)) return "";
-  // The error parameter_determined accepts (its rule, inverted).
-  double allowed = kSearchedShare * (p.upper - p.lower);
-  if (p.linear) allowed = kLinearRelative * std::abs(p.value);
-  else if (p.log_scale) allowed = kSearchedShare * std::log(p.upper / p.lower) * std::abs(p.value);
+  const double allowed = determined_stderr_limit(p);
   if (!(allowed > 0.0)) return "";
   const double factor = p.stderr_ / allowed;
   const TargetInformation& t = *std::max_element(targets.begin(), targets.end(), [](const auto& a, const auto& b) { return a.share < b.share; });

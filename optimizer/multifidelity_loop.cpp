@@ -164,7 +164,7 @@ class TwoFidelityLoop {
     double best = std::numeric_limits<double>::infinity();
     Eigen::VectorXd mean, sd;
     for (size_t k = 0; k < expensive_.x.size(); ++k) {
-      predict(models_, expensive_.x[k], mean, sd);
+      predict_all(models_, expensive_.x[k], mean, sd);
       const double f = misfit_of(problem_, mean);
       if (f < best) best = f, incumbent_ = static_cast<int>(k);
     }
@@ -179,16 +179,6 @@ class TwoFidelityLoop {
       if (std::isfinite(y[k](i))) xs.push_back(x[k]), ys.push_back(y[k](i));
     }
     return {rows(xs, d_), Eigen::Map<Eigen::VectorXd>(ys.data(), static_cast<Eigen::Index>(ys.size()))};
-  }
-
-  static void predict(const std::vector<OutputSurrogate>& models, const Eigen::VectorXd& u, Eigen::VectorXd& mean, Eigen::VectorXd& sd) {
-    mean.resize(static_cast<Eigen::Index>(models.size()));
-    sd.resize(mean.size());
-    for (size_t i = 0; i < models.size(); ++i) {
-      const GpPrediction p = models[i].predict(u);
-      mean(static_cast<Eigen::Index>(i)) = p.mean;
-      sd(static_cast<Eigen::Index>(i)) = std::sqrt(p.variance);
-    }
   }
 
   // 3. The shares of the expensive prediction's variance at u that a cheap and an expensive run
@@ -218,7 +208,7 @@ class TwoFidelityLoop {
 
   void believe(Believer& b, const Eigen::VectorXd& u, Fidelity fidelity) const {
     Eigen::VectorXd mean, sd;
-    predict(b.models, u, mean, sd);
+    predict_all(b.models, u, mean, sd);
     if (fidelity == Fidelity::cheap) {
       Eigen::VectorXd yc = Eigen::VectorXd::Constant(m_, std::nan(""));
       for (int i = 0; i < m_; ++i) {
@@ -247,7 +237,7 @@ class TwoFidelityLoop {
   // cost; false when nothing is left to request within `left`.
   bool choose(Believer& b, std::vector<Eigen::VectorXd>& tried_e, std::vector<Eigen::VectorXd>& tried_c, double left, Eigen::VectorXd& u,
               Fidelity& fidelity) {
-    const Predictor predictor = [&b](const Eigen::VectorXd& x, Eigen::VectorXd& mean, Eigen::VectorXd& sd) { predict(b.models, x, mean, sd); };
+    const Predictor predictor = [&b](const Eigen::VectorXd& x, Eigen::VectorXd& mean, Eigen::VectorXd& sd) { predict_all(b.models, x, mean, sd); };
     double value = 0.0;
     std::tie(u, value) = maximise_expected_improvement(problem_, predictor, mc_, best_, incumbent_point());
     auto can_expensive = [&] { return left >= 1.0 && distance_to(tried_e, u) >= kMinSeparation; };
@@ -325,7 +315,7 @@ class TwoFidelityLoop {
   // 4. Converged at the (expensive) incumbent.
   bool converged() const {
     Eigen::VectorXd mean, sd;
-    predict(models_, incumbent_point(), mean, sd);
+    predict_all(models_, incumbent_point(), mean, sd);
     return confident_converged(problem_, options_, floor_e_, expensive_.misfit[static_cast<size_t>(incumbent_)], sd);
   }
 

@@ -5,7 +5,9 @@
 // expensive fidelity (optimizer/cokriging.hpp). Both predict the expensive fidelity; which one it
 // is matters only to the report (rho, the discrepancy).
 #include <Eigen/Dense>
+#include <cmath>
 #include <variant>
+#include <vector>
 
 #include "optimizer/cokriging.hpp"
 #include "optimizer/gp.hpp"
@@ -33,5 +35,17 @@ class OutputSurrogate {
  private:
   std::variant<GaussianProcess, CoKriging> model_;
 };
+
+// Mean and sd of every output's model at u (GaussianProcess or OutputSurrogate, one per output).
+template <class Model>
+void predict_all(const std::vector<Model>& models, const Eigen::VectorXd& u, Eigen::VectorXd& mean, Eigen::VectorXd& sd) {
+  mean.resize(static_cast<Eigen::Index>(models.size()));
+  sd.resize(mean.size());
+  for (size_t i = 0; i < models.size(); ++i) {
+    const GpPrediction p = models[i].predict(u);
+    mean(static_cast<Eigen::Index>(i)) = p.mean;
+    sd(static_cast<Eigen::Index>(i)) = std::sqrt(p.variance);
+  }
+}
 
 }  // namespace regocal
