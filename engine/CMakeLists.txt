@@ -6,6 +6,27 @@ target_precompile_headers(regocal_engine PRIVATE ${REGOCAL_PCH_HEADERS})
 target_include_directories(regocal_engine PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(regocal_engine PUBLIC REGOCAL_ENGINE_VERSION="${REGOCAL_ENGINE_VERSION}")
 target_link_libraries(regocal_engine PUBLIC nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+# The engine's instruction set. REGOCAL_ENGINE_ARCH=auto (the default) compiles the engine for
+# x86-64-v3 (AVX2, FMA, BMI2) when the build machine has it, else for the project's x86-64-v2; any
+# other value is passed to -march. Multiply-adds are never fused (-ffp-contract=off), so every
+# choice gives the same bits: measured identical particles.csv and result.json on repose quick and
+# the pin slice, v2 against v3 builds; v3 ran both 4 % faster (pinned side by side, docs/
+# benchmarks.md, "The engine's instruction set"). Fused multiply-adds would gain another 4-10 % but
+# change every result (an engine-version change, not taken). Only the engine: Eigen in the
+# optimizer would take other reduction orders at another vector width.
+set(REGOCAL_ENGINE_ARCH "auto" CACHE STRING "-march of the engine: auto (x86-64-v3 where this machine has it, else x86-64-v2) or a -march value")
+set(_engine_march "${REGOCAL_ENGINE_ARCH}")
+if(_engine_march STREQUAL "auto")
+  include(CheckCXXSourceRuns)
+  check_cxx_source_runs("int main() { return __builtin_cpu_supports(\"x86-64-v3\") ? 0 : 1; }" REGOCAL_HOST_HAS_X86_64_V3)
+  if(REGOCAL_HOST_HAS_X86_64_V3)
+    set(_engine_march x86-64-v3)
+  else()
+    set(_engine_march x86-64-v2)
+  endif()
+endif()
+message(STATUS "regocal engine: -march=${_engine_march} -ffp-contract=off")
+target_compile_options(regocal_engine PRIVATE -march=${_engine_march} -ffp-contract=off)
 
 # The engine's public face (docs/architecture.md): the Evaluator seam with the canonical form (and
 # its replicates and concurrent batches), the

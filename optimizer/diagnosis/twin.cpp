@@ -11,15 +11,15 @@ namespace regocal {
 namespace {
 
 struct TwinTarget {
-  const char* name;
-  const char* experiment;
-  const char* field;
+  std::string name;
+  std::string experiment;
+  std::string field;
   double sigma;
-  const char* unit;
-  const char* group;
+  std::string unit;
+  std::string group;
   int replicates;
-  double distance_m;        // < 0: no covariate
-  const char* lab_operator;  // "" = none
+  double distance_m;         // < 0: no covariate
+  std::string lab_operator;  // "" = none
 };
 
 // The lab's target structure (configs/jobs/diagnose_lhs1.json) read as the lab recorded it: the
@@ -55,18 +55,23 @@ const std::vector<TwinTarget>& twin_targets() {
 
 const double kTruth[3] = {0.45, 0.4, 8e-12};  // mu_s, mu_pin, k_wear m^3/J
 
-json twin_configs() {
-  return {{"repose", {{"experiment", "reduced_repose"}, {"seed", 1},
-                      {"pairs", {{"regolith-regolith", {{"sliding_friction", 0.5}, {"rolling_friction", 0.0}, {"surface_energy_J_m2", 1e-7}}}}},
-                      {"particles", {{"size_distribution", {{"kind", "uniform"}, {"min_radius_m", 3.75e-5}, {"max_radius_m", 3.75e-5}}}}}}},
-          {"pin", {{"experiment", "reduced_pin_on_disc"}, {"seed", 1}, {"pairs", {{"regolith-ptfe", {{"sliding_friction", 0.5}}}}},
-                   {"wear", {{"volume_per_shear_work_m3_J", 1e-11}}}}}};
+// The stylised set is the reduced model's default and is not written into the config (whose text
+// seeds the model's scatter: the stylised twins keep their noise realisations).
+json twin_configs(const std::string& coefficients) {
+  json cfg = {{"repose", {{"experiment", "reduced_repose"}, {"seed", 1},
+                          {"pairs", {{"regolith-regolith", {{"sliding_friction", 0.5}, {"rolling_friction", 0.0}, {"surface_energy_J_m2", 1e-7}}}}},
+                          {"particles", {{"size_distribution", {{"kind", "uniform"}, {"min_radius_m", 3.75e-5}, {"max_radius_m", 3.75e-5}}}}}}},
+              {"pin", {{"experiment", "reduced_pin_on_disc"}, {"seed", 1}, {"pairs", {{"regolith-ptfe", {{"sliding_friction", 0.5}}}}},
+                       {"wear", {{"volume_per_shear_work_m3_J", 1e-11}}}}}};
+  if (coefficients != "stylised") cfg["repose"]["coefficients"] = coefficients;
+  return cfg;
 }
 
 // Noise-free truth values of every target with the hidden effect's first parameter at `a`
 // (shape parameters at their null), or the missing-effect pattern scaled by `a`.
-std::vector<double> truth_values(const std::string& hidden, double a) {
-  json cfg = twin_configs();
+std::vector<double> truth_values(const std::string& hidden, double a, const std::string& coefficients,
+                                 const std::vector<TwinTarget>& targets) {
+  json cfg = twin_configs(coefficients);
   cfg["repose"]["pairs"]["regolith-regolith"]["sliding_friction"] = kTruth[0];
   cfg["pin"]["pairs"]["regolith-ptfe"]["sliding_friction"] = kTruth[1];
   cfg["pin"]["wear"]["volume_per_shear_work_m3_J"] = kTruth[2];
@@ -90,7 +95,7 @@ std::vector<double> truth_values(const std::string& hidden, double a) {
   std::map<std::string, json> results;
   for (auto& [id, c] : cfg.items()) results[id] = reduced_lab_result(c, false);
   std::vector<double> y;
-  for (const auto& t : twin_targets()) {
+  for (const auto& t : targets) {
     const json& r = results[t.experiment];
     ObservationContext ctx{&r, t.field, find_result_field(r, t.field)->get<double>(), {}, t.lab_operator};
     if (t.distance_m >= 0) ctx.covariates["sliding_distance_m"] = t.distance_m;
@@ -103,8 +108,8 @@ std::vector<double> truth_values(const std::string& hidden, double a) {
     // the bottom slope stays (a signature no library effect has), in sigma units times a.
     const std::map<std::string, double> pattern = {{"repose h/r", -0.3}, {"repose apex", 1.0}, {"poured packing", -0.8}};
     for (size_t i = 0; i < y.size(); ++i) {
-      auto it = pattern.find(twin_targets()[i].name);
-      if (it != pattern.end()) y[i] += a * it->second * twin_targets()[i].sigma;
+      auto it = pattern.find(targets[i].name);
+      if (it != pattern.end()) y[i] += a * it->second * targets[i].sigma;
     }
   }
   return y;
@@ -114,20 +119,25 @@ std::vector<double> truth_values(const std::string& hidden, double a) {
 
 namespace {
 
-json make_twin_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double noise_scale, double* achieved, double* peak) {
-  const auto& tt = twin_targets();
-  std::vector<double> y0 = truth_values("none", 0.0);
-  std::vector<double> y = y0;
+// The twin's targets followed by `extra` ones. The magnitude is measured on the twin's own targets
+// only, so an extra target changes what the data see of an effect, not the effect's size.
+json make_twin_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double noise_scale, double* achieved, double* peak,
+                    const std::string& coefficients, const std::vector<TwinExtraTarget>& extra) {
+  const auto& base_targets = twin_targets();
+  std::vector<TwinTarget> tt = base_targets;
+  for (const auto& e : extra) tt.push_back({e.name, e.experiment, e.field, e.sigma, e.unit, e.group, e.replicates, -1, e.lab_operator});
+  std::vector<double> y0 = truth_values("none", 0.0, coefficients, base_targets);
+  std::vector<double> y = truth_values("none", 0.0, coefficients, tt);
   double reached = 0.0, peak_reached = 0.0;
   if (hidden != "none" && magnitude > 0) {
     // Magnitude: the RMS shift, in measurement sigma, over the targets the effect moves at all
     // (its signature measurements). The largest single shift is reported beside it (peak).
     auto shift = [&](double a, double* peak = nullptr) {
-      std::vector<double> ya = truth_values(hidden, a);
+      std::vector<double> ya = truth_values(hidden, a, coefficients, base_targets);
       double mx = 0, ss = 0;
       int moved = 0;
       for (size_t i = 0; i < ya.size(); ++i) {
-        double d = std::abs(ya[i] - y0[i]) / tt[i].sigma;
+        double d = std::abs(ya[i] - y0[i]) / base_targets[i].sigma;
         mx = std::max(mx, d);
         if (d > 1e-9) ss += d * d, ++moved;
       }
@@ -152,7 +162,7 @@ json make_twin_spec(const std::string& hidden, double magnitude, unsigned long n
       }
       a = 0.5 * (l + h);
     }
-    y = truth_values(hidden, a);
+    y = truth_values(hidden, a, coefficients, tt);
     reached = shift(a, &peak_reached);
   }
   if (achieved) *achieved = reached;
@@ -165,10 +175,10 @@ json make_twin_spec(const std::string& hidden, double magnitude, unsigned long n
                        {"sigma", t.sigma}, {"unit", t.unit}});
     json in = {{"group", t.group}, {"replicates", t.replicates}};
     if (t.distance_m >= 0) in["covariates"] = {{"sliding_distance_m", t.distance_m}};
-    if (std::string(t.lab_operator).size()) in["lab_operator"] = t.lab_operator;
+    if (!t.lab_operator.empty()) in["lab_operator"] = t.lab_operator;
     info[t.name] = in;
   }
-  json job = {{"name", "twin " + hidden}, {"simulant", "reduced"}, {"experiments", twin_configs()},
+  json job = {{"name", "twin " + hidden}, {"simulant", "reduced"}, {"experiments", twin_configs(coefficients)},
               {"parameters",
                {{{"name", "mu_s"}, {"unit", "1"}, {"bounds", {0.1, 0.9}},
                  {"keys", {{{"experiment", "repose"}, {"key", "pairs.regolith-regolith.sliding_friction"}}}}},
@@ -183,17 +193,22 @@ json make_twin_spec(const std::string& hidden, double magnitude, unsigned long n
 
 }  // namespace
 
-json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double* achieved, double* peak) {
-  return make_twin_spec(hidden, magnitude, noise_seed, 1.0, achieved, peak);
+json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double* achieved, double* peak,
+                         const std::string& coefficients) {
+  return make_twin_spec(hidden, magnitude, noise_seed, 1.0, achieved, peak, coefficients, {});
 }
 
-json twin_noise_free_spec(const std::string& hidden, double magnitude) { return make_twin_spec(hidden, magnitude, 1, 0.0, nullptr, nullptr); }
+json twin_noise_free_spec(const std::string& hidden, double magnitude, const std::string& coefficients,
+                          const std::vector<TwinExtraTarget>& extra) {
+  return make_twin_spec(hidden, magnitude, 1, 0.0, nullptr, nullptr, coefficients, extra);
+}
 
-TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned long noise_seed, int threads) {
+TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned long noise_seed, int threads,
+                       const std::string& coefficients) {
   TwinCase c;
   c.truth = hidden;
   c.magnitude = magnitude;
-  json j = twin_diagnosis_spec(hidden, magnitude, noise_seed, &c.achieved, &c.peak);
+  json j = twin_diagnosis_spec(hidden, magnitude, noise_seed, &c.achieved, &c.peak, coefficients);
   DiagnosisSpec spec = parse_diagnosis_spec(j, ".", JobSpecOptions{false});
   ReducedLabEvaluator ev;
   DiagnosisOptions o;
@@ -209,7 +224,10 @@ TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned lon
 
 TwinReport run_twin_matrix(const TwinOptions& options) {
   TwinReport rep;
-  rep.evaluator = "reduced lab model (optimizer/diagnosis/reduced_lab.hpp), not the DEM engine";
+  reduced_repose_coefficients(options.coefficients);  // an unknown set fails before any case runs
+  rep.evaluator = "reduced lab model (optimizer/diagnosis/reduced_lab.hpp), " + options.coefficients +
+                  " coefficients, not the DEM engine";
+  rep.coefficients = options.coefficients;
   std::vector<std::string> truths;
   for (const auto& e : effect_library()) truths.push_back(e.name);
   std::vector<std::tuple<std::string, double, int>> plan;
@@ -221,7 +239,7 @@ TwinReport run_twin_matrix(const TwinOptions& options) {
   int done = 0;
   for (const auto& [t, m, r] : plan) {
     unsigned long seed = options.seed + 7919UL * static_cast<unsigned long>(done);
-    TwinCase c = run_twin_case(t, t == "none" ? 0.0 : m, seed, options.threads);
+    TwinCase c = run_twin_case(t, t == "none" ? 0.0 : m, seed, options.threads, options.coefficients);
     c.magnitude = m;
     c.replicate = r;
     rep.cases.push_back(c);
@@ -271,7 +289,7 @@ json to_json(const TwinReport& r) {
   }
   json recall = json::object();
   for (const auto& [m, v] : r.recall) recall[std::to_string(static_cast<int>(m)) + "_sigma"] = v;
-  return {{"evaluator", r.evaluator}, {"confusion", {{"truth", r.truth_labels}, {"verdict", r.verdict_labels}, {"counts", r.confusion}}},
+  return {{"evaluator", r.evaluator}, {"coefficients", r.coefficients}, {"confusion", {{"truth", r.truth_labels}, {"verdict", r.verdict_labels}, {"counts", r.confusion}}},
           {"recall", recall}, {"false_flag_rate", r.false_flag_rate}, {"wrong_attribution_rate", r.wrong_attribution_rate},
           {"targets", {{"recall_at_2_sigma", ">= 0.8"}, {"false_flag_rate", "<= 0.05"}, {"wrong_attribution_rate", "<= 0.10"}}},
           {"cases", cases}};

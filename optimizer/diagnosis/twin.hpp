@@ -3,7 +3,8 @@
 // effect missing from the library) at magnitudes that move the targets by m measurement sigma
 // (RMS over the targets the effect moves of |shift| / sigma = m), measurement noise added, diagnosed with the base model.
 // The right verdict is the hidden effect; for the null and missing-effect twins it is
-// 'unattributed'. The evaluator is the reduced lab model (optimizer/diagnosis/reduced_lab.hpp):
+// 'unattributed'. The evaluator is the reduced lab model (optimizer/diagnosis/reduced_lab.hpp),
+// with its stylised coefficients or those fitted to the DEM's own heaps (TwinOptions::coefficients):
 // the engine's repose/pin_on_disc are too slow for hundreds of diagnoses on a shared machine.
 #include <functional>
 #include <string>
@@ -30,11 +31,13 @@ struct TwinOptions {
   int replicates = 1;  // noise realisations per (effect, magnitude)
   unsigned long seed = 11;
   int threads = 1;
+  std::string coefficients = "stylised";  // the reduced model's set: "stylised" or "engine" (reduced_lab.hpp)
   std::function<void(const TwinCase&, int done, int total)> progress;
 };
 
 struct TwinReport {
   std::string evaluator;
+  std::string coefficients;  // the reduced model's set (TwinOptions::coefficients)
   std::vector<TwinCase> cases;
   std::vector<std::string> truth_labels, verdict_labels;
   std::vector<std::vector<double>> confusion;  // counts [truth][verdict]
@@ -43,14 +46,28 @@ struct TwinReport {
   double wrong_attribution_rate = 0;  // effect/missing twins with an accepted effect that is not the truth
 };
 
+// A target beyond the twin's own (a candidate lab measurement, twin_design.hpp).
+struct TwinExtraTarget {
+  std::string name, experiment, field, unit;
+  double sigma = 1;
+  std::string group;
+  int replicates = 0;
+  std::string lab_operator;  // "" = none
+};
+
 // The diagnosis spec (JSON) of one twin: measured values = truth + noise; also used by the tests.
+// `coefficients`: the reduced model's set the data are generated and diagnosed with.
 json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned long noise_seed, double* achieved = nullptr,
-                         double* peak = nullptr);
+                         double* peak = nullptr, const std::string& coefficients = "stylised");
 // The same spec with the noise-free truth as measured values: its base-model chi-square at the
 // optimum is the noncentrality lambda of the twin (the part of the hidden effect's signal the base
 // parameters cannot absorb), which bounds the power of any test at that magnitude.
-json twin_noise_free_spec(const std::string& hidden, double magnitude);
-TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned long noise_seed, int threads = 1);
+// `extra`: targets added after the twin's own; the effect's size is still the one that moves the
+// twin's own targets by `magnitude` sigma RMS.
+json twin_noise_free_spec(const std::string& hidden, double magnitude, const std::string& coefficients = "stylised",
+                          const std::vector<TwinExtraTarget>& extra = {});
+TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned long noise_seed, int threads = 1,
+                       const std::string& coefficients = "stylised");
 TwinReport run_twin_matrix(const TwinOptions& options);
 json to_json(const TwinReport& report);
 

@@ -1,7 +1,9 @@
-// regocal diagnose-twin [--quick] [--out DIR] [--replicates N]
+// regocal diagnose-twin [--quick] [--out DIR] [--replicates N] [--coefficients stylised|engine]
 // The twin harness (optimizer/diagnosis/twin.hpp) on the reduced lab model: hidden effects at 1, 2
 // and 4 noise sigma, null and missing-effect twins; writes twin.json and twin_confusion.svg.
 // --quick: one noise realisation per cell (the CI matrix, tests/optimizer/diagnosis_twin_test.cpp); default: 5.
+// --coefficients: the reduced model's set, "stylised" (default) or "engine" (fitted to the DEM's own
+// heaps, optimizer/diagnosis/reduced_lab.hpp).
 #include <filesystem>
 #include <iostream>
 
@@ -15,16 +17,20 @@ namespace regocal::cli {
 
 namespace {
 
-constexpr const char* kUsage = "diagnose-twin [--quick] [--out DIR] [--replicates N]";
+constexpr const char* kUsage = "diagnose-twin [--quick] [--out DIR] [--replicates N] [--coefficients stylised|engine]";
 
 int twin_command(const Args& args) {
   ArgParser p(args);
   bool quick = p.flag("quick");
   std::string out = p.option("out").value_or("diagnose-twin");
   int replicates = p.integer_option("replicates", quick ? 1 : 5, 1, 100);
-  if (!p.positionals().empty()) throw UsageError("diagnose-twin takes no positional arguments");
   TwinOptions o;
   o.replicates = replicates;
+  o.coefficients = p.option("coefficients").value_or("stylised");
+  if (!p.positionals().empty()) throw UsageError("diagnose-twin takes no positional arguments");
+  if (o.coefficients != "stylised" && o.coefficients != "engine") {
+    throw UsageError("--coefficients must be 'stylised' or 'engine', not '" + o.coefficients + "'");
+  }
   o.progress = [](const TwinCase& c, int done, int total) {
     std::cerr << "\r" << done << "/" << total << " " << c.truth << " @" << c.magnitude << " sigma -> " << c.verdict << "          " << std::flush;
   };

@@ -1,5 +1,4 @@
 #include <catch2/catch.hpp>
-#include <nlopt.hpp>
 
 #include <cmath>
 #include <set>
@@ -8,6 +7,7 @@
 #include "optimizer/diagnosis/diagnosis.hpp"
 #include "optimizer/diagnosis/reduced_lab.hpp"
 #include "optimizer/diagnosis/twin.hpp"
+#include "optimizer/diagnosis/twin_design.hpp"
 
 using namespace regocal;
 
@@ -18,91 +18,9 @@ using namespace regocal;
 namespace {
 
 // An independent reference for the diagnosis's fits: the noise-free reduced model evaluated
-// directly (no seed scatter, no surrogate) and its chi-square minimised by multistart BOBYQA over
-// the unit coordinates of the base parameters and, optionally, one effect's parameters.
-struct ExactFit {
-  DiagnosisSpec spec;
-  std::vector<double> measured, sigma;
-
-  explicit ExactFit(const json& twin_spec) : spec(parse_diagnosis_spec(twin_spec, ".", JobSpecOptions{false})) {
-    for (const auto& t : spec.job.targets) measured.push_back(t.value);
-  }
-  // sigma_total of the diagnosis: measurement sigma and the reduced model's documented seed scatter
-  // (0.4 deg per angle, 0.003 packing, 0.005 cof, 2 % of wear) over 5 seeds.
-  void model_sigma() {
-    std::vector<double> y0 = model({0.45, 0.4, 8e-12}, nullptr, {});
-    for (size_t i = 0; i < spec.job.targets.size(); ++i) {
-      const auto& t = spec.job.targets[i];
-      double sd = t.unit == "deg" ? 0.4 : t.name == "poured packing" ? 0.003 : t.unit == "1" ? 0.005 : 0.02 * std::abs(y0[i]);
-      sigma.push_back(std::sqrt(t.sigma * t.sigma + sd * sd / 5.0));
-    }
-  }
-  std::vector<double> model(const std::vector<double>& theta, const Effect* eff, const std::vector<double>& p) const {
-    std::map<std::string, json> results;
-    for (const auto& id : target_experiments(spec.job)) {
-      json c = experiment_config(spec.job, id, theta);
-      if (eff && eff->level == "engine") {
-        for (const auto& k : eff->keys) {
-          const json* base = find_result_field(c, k.key);
-          if (base) apply_override(c, k.key, json(k.relative ? base->get<double>() * (1 + k.coefficient * p[0]) : k.coefficient * p[0]));
-        }
-      }
-      results[id] = reduced_lab_result(c, false);
-    }
-    std::vector<double> y;
-    for (size_t i = 0; i < spec.job.targets.size(); ++i) {
-      const auto& t = spec.job.targets[i];
-      const json& r = results[t.experiment];
-      ObservationContext ctx{&r, t.field, find_result_field(r, t.field)->get<double>(), spec.targets[i].covariates, spec.targets[i].lab_operator};
-      double v = ctx.value;
-      if (eff && eff->level == "observation" && effect_applies(*eff, ctx)) v += eff->term(p, ctx);
-      y.push_back(v);
-    }
-    return y;
-  }
-  const Effect* effect(const std::string& name) const {
-    for (const auto& e : spec.effects) if (e.name == name) return &e;
-    return nullptr;
-  }
-  // Minimum chi-square of the base model (+ the effect when given).
-  double best_chi2(const Effect* eff) const {
-    const size_t nb = spec.job.parameters.size(), ne = eff ? eff->parameters.size() : 0, d = nb + ne;
-    std::function<double(const std::vector<double>&)> f = [&](const std::vector<double>& u) {
-      std::vector<double> th, p;
-      for (size_t k = 0; k < nb; ++k) th.push_back(from_unit(spec.job.parameters[k], u[k]));
-      for (size_t k = 0; k < ne; ++k) p.push_back(effect_from_unit(eff->parameters[k], u[nb + k]));
-      std::vector<double> y = model(th, eff, p);
-      double c = 0;
-      for (size_t i = 0; i < y.size(); ++i) c += std::pow((measured[i] - y[i]) / sigma[i], 2);
-      return c;
-    };
-    double best = 1e300;
-    unsigned long h = 1234567;
-    for (int s = 0; s < 8; ++s) {
-      std::vector<double> u(d);
-      for (size_t k = 0; k < d; ++k) {
-        h = h * 6364136223846793005ULL + 1442695040888963407ULL;
-        u[k] = 0.02 + 0.96 * static_cast<double>((h >> 11) % 100000) / 100000.0;
-      }
-      nlopt::opt o(nlopt::LN_BOBYQA, static_cast<unsigned>(d));
-      o.set_lower_bounds(0.0);
-      o.set_upper_bounds(1.0);
-      o.set_min_objective([](const std::vector<double>& x, std::vector<double>&, void* data) {
-        return (*static_cast<std::function<double(const std::vector<double>&)>*>(data))(x);
-      }, &f);
-      o.set_xtol_rel(1e-8);
-      o.set_maxeval(1500);
-      double v = 0;
-      try {
-        o.optimize(u, v);
-      } catch (const std::exception&) {
-        v = f(u);
-      }
-      best = std::min(best, v);
-    }
-    return best;
-  }
-};
+// directly and its chi-square minimised by multistart BOBYQA (optimizer/diagnosis/twin_design.hpp,
+// which `regocal design` uses too; none of the diagnosis's own fitting code).
+using ExactFit = TwinExactFit;
 
 // Diagnoses a twin's spec (JSON of twin_diagnosis_spec) with `ev`, default options.
 DiagnosisReport diagnose_spec(const json& twin_spec, Evaluator& ev) {
@@ -171,6 +89,36 @@ TEST_CASE("twin noncentrality: what the base parameters leave of each hidden eff
   CHECK(rolling(4.0) == Approx(5.54).margin(0.3));
   CHECK(rolling(6.0) == Approx(7.26).margin(0.3));
   CHECK(rolling(7.5) == Approx(24.8).margin(1.0));
+}
+
+TEST_CASE("twin noncentrality on the reduced model refitted to the engine", "[diagnosis][twin]") {
+  // The same lambda with the engine set (reduced_lab.hpp: signatures and seed scatter fitted to the
+  // DEM's own heaps, bench/reduced_lab_signatures.sh; docs/diagnosis.md "The reduced model refitted
+  // to the engine" has both tables). On the engine's heaps rolling resistance and cohesion lift the
+  // three angles almost as sliding friction does (per degree of h/r: bottom 1.07 / 1.40 / 1.32, apex
+  // 1.01 / 0.86 / 1.06), and only the packing tells them apart (-0.0020 / -0.0018 / -0.0053 per
+  // degree, against a sigma of 0.005): sliding friction absorbs ~95 % of either at 2 sigma.
+  auto lambda = [](const std::string& hidden, double m) {
+    ExactFit f(twin_noise_free_spec(hidden, m, "engine"));
+    f.model_sigma();
+    return f.best_chi2(nullptr);
+  };
+  CHECK(lambda("none", 2.0) == Approx(0.0).margin(1e-6));
+  CHECK(lambda("rolling_resistance", 2.0) == Approx(0.85).margin(0.1));  // stylised: 2.23
+  CHECK(lambda("rolling_resistance", 4.0) == Approx(1.89).margin(0.2));  // stylised: 5.54
+  CHECK(lambda("cohesion", 2.0) == Approx(0.90).margin(0.1));            // stylised: 1.24
+  CHECK(lambda("cohesion", 4.0) == Approx(2.07).margin(0.2));            // stylised: 6.49
+  // The engine's size-width effect is weak: the prior's w = 0.6 moves the targets by 1.39 sigma
+  // RMS, so 2 and 4 sigma are not reached and give the same lambda.
+  double achieved = 0;
+  twin_diagnosis_spec("polydispersity", 4.0, 1, &achieved, nullptr, "engine");
+  CHECK(achieved == Approx(1.39).margin(0.02));
+  CHECK(lambda("polydispersity", 2.0) == Approx(5.70).margin(0.3));
+  CHECK(lambda("polydispersity", 4.0) == Approx(5.70).margin(0.3));
+  CHECK(lambda("repose_operator", 2.0) == Approx(2.88).margin(0.2));
+  // The pin's observation-level effects do not see the repose coefficients.
+  CHECK(lambda("embedding", 2.0) == Approx(11.1).margin(0.5));
+  CHECK(lambda("run_in_adhesion", 2.0) == Approx(15.6).margin(0.5));
 }
 
 TEST_CASE("the incumbent's standard errors are the Gauss-Newton errors of the whitened targets", "[diagnosis][twin]") {
