@@ -2,7 +2,7 @@
 // Which single lab measurement would raise the diagnosis's recall most (optimizer/diagnosis/
 // twin_design.hpp): the recall ceiling of every library effect on the twin design, then with each
 // candidate measurement added, ranked. Writes DIR/design.json (default ./design) and prints the table.
-#include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
@@ -38,10 +38,7 @@ void print_row(const DesignRow& row, bool with_gain) {
 
 int design_command(const Args& args) {
   ArgParser p(args);
-  const std::string coefficients = p.option("coefficients").value_or("stylised");
-  if (coefficients != "stylised" && coefficients != "engine") {
-    throw UsageError("--coefficients must be 'stylised' or 'engine', not '" + coefficients + "'");
-  }
+  const std::string coefficients = coefficients_option(p);
   const double magnitude = magnitude_option(p);
   const std::string out = p.option("out").value_or("design");
   if (!p.positionals().empty()) throw UsageError("design takes no positional arguments");

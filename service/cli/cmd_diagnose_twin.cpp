@@ -26,11 +26,8 @@ int twin_command(const Args& args) {
   int replicates = p.integer_option("replicates", quick ? 1 : 5, 1, 100);
   TwinOptions o;
   o.replicates = replicates;
-  o.coefficients = p.option("coefficients").value_or("stylised");
+  o.coefficients = coefficients_option(p);
   if (!p.positionals().empty()) throw UsageError("diagnose-twin takes no positional arguments");
-  if (o.coefficients != "stylised" && o.coefficients != "engine") {
-    throw UsageError("--coefficients must be 'stylised' or 'engine', not '" + o.coefficients + "'");
-  }
   o.progress = [](const TwinCase& c, int done, int total) {
     std::cerr << "\r" << done << "/" << total << " " << c.truth << " @" << c.magnitude << " sigma -> " << c.verdict << "          " << std::flush;
   };

@@ -54,6 +54,9 @@ class ArgParser {
 // The value of an option a command cannot run without; UsageError `message` when it is absent.
 std::string required(const std::optional<std::string>& value, const std::string& message);
 
+// --coefficients stylised|engine of the commands on the reduced lab model (default stylised).
+std::string coefficients_option(ArgParser& p);
+
 // JOB --db FILE --out DIR [--threads N]: a command that runs a job through the run cache.
 struct CachedJobArgs {
   std::string job, db, out;

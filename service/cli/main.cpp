@@ -91,6 +91,12 @@ std::string required(const std::optional<std::string>& value, const std::string&
   return *value;
 }
 
+std::string coefficients_option(ArgParser& p) {
+  const std::string set = p.option("coefficients").value_or("stylised");
+  if (set != "stylised" && set != "engine") throw UsageError("--coefficients must be 'stylised' or 'engine', not '" + set + "'");
+  return set;
+}
+
 CachedJobArgs read_cached_job_args(ArgParser& p, const std::string& job_name, const std::function<void()>& own) {
   auto db = p.option("db");
   auto out = p.option("out");
