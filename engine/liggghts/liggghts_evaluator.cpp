@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include "engine/core/version.hpp"
 #include "engine/evaluator/concurrency.hpp"
@@ -138,10 +139,12 @@ std::string tail_text(const std::vector<std::string>& tail, std::size_t lines) {
 }
 
 // Stops the run with a message when LIGGGHTS failed, or what it left is not a heap to read.
-void check_run(const ReposeConfig& c, const ProcessOutcome& o, const LiggghtsLog& log, const std::string& command) {
+// `launches`: how often it was launched (more than once only after Open MPI start-up failures).
+void check_run(const ReposeConfig& c, const ProcessOutcome& o, const LiggghtsLog& log, const std::string& command, int launches) {
   if (o.cancelled) throw SimulationError("cancelled (LIGGGHTS stopped)");
   if (o.exit_code != 0 || log.final_atoms < 0 || !log.errors.empty()) {
-    throw SimulationError("LIGGGHTS failed (exit " + std::to_string(o.exit_code) + ", '" + command + "'); its last lines:" +
+    const std::string tries = launches > 1 ? ", launch " + std::to_string(launches) + ": the earlier ones failed in Open MPI's start-up" : "";
+    throw SimulationError("LIGGGHTS failed (exit " + std::to_string(o.exit_code) + ", '" + command + "'" + tries + "); its last lines:" +
                           tail_text(o.tail, 12));
   }
   if (log.inserted != c.setup.particles.count) {
@@ -170,12 +173,22 @@ json run_single(const json& config, const RunContext& ctx) {
   for (const auto& a : argv) command += (command.empty() ? "" : " ") + a;
 
   LiggghtsLog log;
-  ProgressReader progress{c, ctx};
-  const ProcessOutcome outcome = run_process(argv, dir.path.string(), [&](const std::string& l) {
-    log.read_line(l, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-    progress.line(l, log);
-  }, ctx.cancel);
-  check_run(c, outcome, log, command);
+  ProcessOutcome outcome;
+  // A launch that failed in Open MPI's start-up computed nothing: launched again, up to kLaunches
+  // times in all, a second apart (liggghts_log.hpp, liggghts_mpi_startup_failed).
+  constexpr int kLaunches = 3;
+  int launch = 1;
+  for (;; ++launch) {
+    log = LiggghtsLog{};
+    ProgressReader progress{c, ctx};
+    outcome = run_process(argv, dir.path.string(), [&](const std::string& l) {
+      log.read_line(l, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      progress.line(l, log);
+    }, ctx.cancel);
+    if (outcome.cancelled || launch == kLaunches || !liggghts_mpi_startup_failed(outcome.exit_code, outcome.tail, log)) break;
+    std::this_thread::sleep_for(std::chrono::seconds(1));
+  }
+  check_run(c, outcome, log, command, launch);
   const LiggghtsDump dump = read_liggghts_dump((dir.path / kDumpFile).string());
   if (!dump.finite || dump.max_speed_m_s > c.setup.settings.max_speed_m_s) {
     throw BlowUpError("LIGGGHTS run ended with " + std::string(dump.finite ? "a particle at " + std::to_string(dump.max_speed_m_s) + " m/s > safety.max_speed_m_s" : "a non-finite position or velocity") + " (numerical blow-up)");

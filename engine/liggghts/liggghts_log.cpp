@@ -32,6 +32,17 @@ const LiggghtsStage* LiggghtsLog::stage(const std::string& name) const {
   return nullptr;
 }
 
+bool liggghts_mpi_startup_failed(int exit_code, const std::vector<std::string>& output_tail, const LiggghtsLog& log) {
+  if (exit_code == 0 || log.inserted >= 0 || !log.stages.empty()) return false;
+  for (const auto& line : output_tail) {
+    if (line.find("MPI_Init") != std::string::npos || line.find("ompi_rte_init") != std::string::npos ||
+        line.find("orte_init") != std::string::npos) {
+      return true;
+    }
+  }
+  return false;
+}
+
 void LiggghtsLog::read_line(const std::string& line, double wall_s) {
   if (line.rfind("ERROR", 0) == 0) errors.push_back(line);
   const std::vector<std::string> w = words(line);

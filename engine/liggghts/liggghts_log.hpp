@@ -36,6 +36,13 @@ struct LiggghtsLog {
   const LiggghtsStage* stage(const std::string& name) const;
 };
 
+// True when a LIGGGHTS launch failed in Open MPI's start-up, before the deck began: a non-zero exit,
+// no line of the deck's ("REGOCAL inserted" or a stage) came, and its output names MPI_Init or
+// Open MPI's runtime ("ompi_rte_init", "orte_init"). Seen once in CI on this machine: "Unable to start a
+// daemon on the local node" while another LIGGGHTS test started beside it; the same run passed when
+// launched again. Such a launch computed nothing, so the backend launches it again (liggghts_evaluator.cpp).
+bool liggghts_mpi_startup_failed(int exit_code, const std::vector<std::string>& output_tail, const LiggghtsLog& log);
+
 struct LiggghtsDump {
   HeapParticles heap;
   double max_speed_m_s = 0;

@@ -299,3 +299,22 @@ TEST_CASE("liggghts backend: a cancelled run stops LIGGGHTS and says so", "[ligg
   CHECK_THROWS_WITH(EngineEvaluator().evaluate(with_liggghts(quick_dry_config()), ctx), Catch::Contains("cancelled (LIGGGHTS stopped)"));
   stopper.join();
 }
+
+TEST_CASE("liggghts backend: a launch that failed in Open MPI's start-up is recognised, a run that failed later is not", "[liggghts]") {
+  // The output of the one launch CI saw fail (22 Dec 2026), abridged: nothing of the deck came.
+  const std::vector<std::string> startup = {
+      "  ompi_mpi_init: ompi_rte_init failed",
+      "  --> Returned \"Unable to start a daemon on the local node\" (-127) instead of \"Success\" (0)",
+      "*** An error occurred in MPI_Init",
+      "*** on a NULL communicator"};
+  LiggghtsLog nothing;
+  CHECK(liggghts_mpi_startup_failed(1, startup, nothing));
+  CHECK_FALSE(liggghts_mpi_startup_failed(0, startup, nothing));  // exit 0 is not a failure
+  // The deck had begun (its insertion line or a stage came): the run computed something, not retried.
+  LiggghtsLog begun;
+  begun.read_line("REGOCAL inserted 2813");
+  CHECK(begun.inserted == 2813);
+  CHECK_FALSE(liggghts_mpi_startup_failed(1, startup, begun));
+  // A LIGGGHTS error of the deck itself (no MPI start-up text): not retried.
+  CHECK_FALSE(liggghts_mpi_startup_failed(1, {"ERROR: Illegal fix wall/gran command (../fix_wall_gran.cpp:123)"}, nothing));
+}
