@@ -9,14 +9,14 @@ read-out y (h/r, bottom slope, apex, column packing):
         + cohesion * (E_mJ_m2^p - (1e-4)^p) + width * w^q
 with phi the seed's logistic law (eq 4.1; the stylised set's friction shape). Each effect's
 coefficients are fitted per read-out by weighted least squares over every cell mean (each cell
-one change from the base; weights 1 / SE^2 of the mean): friction linear in mu_s (the engine's
-heap grows linearly over 0.25-0.7, not along eq 4.1's saturating curve: friction_scale 0; the
-packing flattens, and gets eq 4.1's shape beside the linear term), the
-rolling saturation and the cohesion exponent p shared by the read-outs (a grid over both, by the
-summed chi-square) and so is the width exponent q (1-3: the packing and the bottom slope move
-about 4x more from w 0.3 to 0.6 than from 0 to 0.3). The model's seed scatter per read-out is the median over the cells of the cell's seed sd
-(the cohesive cells scatter 2-4x more than the dry ones; a mean would give every dry heap their
-scatter).
+one change from the base; weights 1 / SE^2 of the mean, SE floored): friction linear in mu_s (the
+engine's heap grows linearly over 0.25-0.7, not along eq 4.1's saturating curve: friction_scale 0;
+the packing flattens, and gets eq 4.1's shape beside the linear term). Three shapes are shared by
+the read-outs and chosen on a grid by the summed chi-square: the rolling saturation, the cohesion
+exponent p and the width exponent q (1-3: the packing and the bottom slope move about 4x more from
+w 0.3 to 0.6 than from 0 to 0.3). The model's seed scatter per read-out is the median over the
+cells of the cell's seed sd (the cohesive cells scatter 2-4x more than the dry ones; a mean would
+give every dry heap their scatter).
 """
 import json
 import math

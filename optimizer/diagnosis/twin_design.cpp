@@ -75,7 +75,7 @@ double TwinExactFit::best_chi2(const Effect* eff) const {
   };
   double best = 1e300;
   unsigned long h = 1234567;
-  for (int s = 0; s < 8; ++s) {  // 8 seeded starts: the repose law has a flat top where BOBYQA stalls
+  for (int s = 0; s < 8; ++s) {  // 8 seeded starts: the chi-square need not be convex over the unit box
     std::vector<double> u(d);
     for (size_t k = 0; k < d; ++k) {
       h = h * 6364136223846793005ULL + 1442695040888963407ULL;
