@@ -514,9 +514,6 @@ void explain_undetermined(const JobSpec& spec, const CalibrationProblem& pb, con
   }
 }
 
-}  // namespace
-
-namespace {
 // The widest standard error the "determined" rule accepts (parameter_determined; inverted by
 // what_would_determine): 15 % of the range (of ln(upper / lower) times the value on a log scale),
 // 20 % of a linear parameter's value; -inf where no error would do (a zero linear value, a

@@ -69,13 +69,13 @@ json EffectLayer::transform(const json& config, std::string& experiment, EffectV
     const auto& on = spec_.effect_experiments.at(name);
     if (std::find(on.begin(), on.end(), experiment) == on.end()) continue;
     for (const auto& k : e->keys) {
-      double v = k.coefficient * p[0];
+      double base_value = 0.0;
       if (k.relative) {
         const json* base = find_result_field(c, k.key);
         if (!base || !base->is_number()) throw ConfigError(k.key, "needs a numeric base value for effect '" + name + "'");
-        v = base->get<double>() * (1.0 + k.coefficient * p[0]);
+        base_value = base->get<double>();
       }
-      apply_override(c, k.key, json(v));
+      apply_override(c, k.key, json(effect_key_value(k, base_value, p[0])));
     }
   }
   return c;

@@ -126,6 +126,17 @@ std::vector<Effect> effect_library(const std::string& regolith_material) {
   };
 }
 
+double effect_key_value(const EffectKey& k, double base_value, double p0) {
+  return k.relative ? base_value * (1.0 + k.coefficient * p0) : k.coefficient * p0;
+}
+
+void apply_engine_effect(json& config, const Effect& e, double p0) {
+  for (const auto& k : e.keys) {
+    const json* base = find_result_field(config, k.key);
+    if (base) apply_override(config, k.key, json(effect_key_value(k, k.relative ? base->get<double>() : 0.0, p0)));
+  }
+}
+
 bool effect_applies(const Effect& e, const ObservationContext& ctx) {
   if (e.level != "observation") return false;
   bool field = false;

@@ -61,6 +61,14 @@ struct Effect {
 // `regolith_material` replaces the material name "regolith" in the engine keys.
 std::vector<Effect> effect_library(const std::string& regolith_material = "regolith");
 
+// The value an engine-level effect's key takes at amplitude p0 (the effect's first parameter), from
+// the key's value in the config without the effect (read only for a relative key).
+double effect_key_value(const EffectKey& k, double base_value, double p0);
+
+// Sets every key of engine-level effect `e` that `config` has to its value at amplitude p0 (keys the
+// config lacks are left out: that experiment does not carry the effect).
+void apply_engine_effect(json& config, const Effect& e, double p0);
+
 // True when an observation effect applies to a target (field prefix, operator, covariate present).
 bool effect_applies(const Effect& e, const ObservationContext& ctx);
 

@@ -83,13 +83,7 @@ std::vector<double> truth_values(const std::string& hidden, double a, const std:
     for (const auto& ep : eff->parameters) p.push_back(ep.null_value);
     p[0] = a;
     if (eff->level == "engine") {
-      for (auto& [id, c] : cfg.items()) {
-        for (const auto& k : eff->keys) {
-          const json* base = find_result_field(c, k.key);
-          if (!base) continue;
-          apply_override(c, k.key, json(k.relative ? base->get<double>() * (1 + k.coefficient * a) : k.coefficient * a));
-        }
-      }
+      for (auto& [id, c] : cfg.items()) apply_engine_effect(c, *eff, a);
     }
   }
   std::map<std::string, json> results;

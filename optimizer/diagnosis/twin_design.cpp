@@ -36,12 +36,7 @@ std::vector<double> TwinExactFit::model(const std::vector<double>& theta, const 
   std::map<std::string, json> results;
   for (const auto& id : target_experiments(spec.job)) {
     json c = experiment_config(spec.job, id, theta);
-    if (eff && eff->level == "engine") {
-      for (const auto& k : eff->keys) {
-        const json* base = find_result_field(c, k.key);
-        if (base) apply_override(c, k.key, json(k.relative ? base->get<double>() * (1 + k.coefficient * p[0]) : k.coefficient * p[0]));
-      }
-    }
+    if (eff && eff->level == "engine") apply_engine_effect(c, *eff, p[0]);
     results[id] = reduced_lab_result(c, false);
   }
   std::vector<double> y;
