@@ -52,8 +52,7 @@ const ReducedReposeCoefficients& reduced_repose_coefficients(const std::string& 
   throw ConfigError("coefficients", "the reduced repose model has the coefficient sets 'stylised' and 'engine', not '" + set + "'");
 }
 
-double ReducedReadout::at(double mu_s, double rolling_term, double cohesion_term, double width_term) const {
-  const double phi = 41.22 / (1.0 + std::exp(-6.11 * (mu_s - 0.12))) + 1.88;  // eq 4.1
+double ReducedReadout::at(double phi, double mu_s, double rolling_term, double cohesion_term, double width_term) const {
   return offset + friction_scale * phi + friction_linear * mu_s + rolling * rolling_term + cohesion * cohesion_term +
          width * width_term;
 }
@@ -79,13 +78,14 @@ json reduced_lab_result(const json& config, bool seed_scatter) {
     const double c = p == 1.0 ? e_mJ - 1e-4 : std::pow(e_mJ, p) - std::pow(1e-4, p);
     const double w_rel = (rmax - rmin) / (rmax + rmin);
     const double w = q == 1.0 ? w_rel : std::pow(w_rel, q);
-    const double bottom = k.bottom.at(mu_s, rr, c, w);
+    const double phi = 41.22 / (1.0 + std::exp(-6.11 * (mu_s - 0.12))) + 1.88;  // eq 4.1
+    const double bottom = k.bottom.at(phi, mu_s, rr, c, w);
     r["angles_deg"] = {{"bottom", bottom + noise(k.bottom.seed_sd)},
-                       {"h_over_r", k.h_over_r.at(mu_s, rr, c, w) + noise(k.h_over_r.seed_sd)},
-                       {"top", k.top.at(mu_s, rr, c, w) + noise(k.top.seed_sd)},
+                       {"h_over_r", k.h_over_r.at(phi, mu_s, rr, c, w) + noise(k.h_over_r.seed_sd)},
+                       {"top", k.top.at(phi, mu_s, rr, c, w) + noise(k.top.seed_sd)},
                        {"side_left", bottom + 0.3 + noise(k.bottom.seed_sd)},
                        {"side_right", bottom - 0.3 + noise(k.bottom.seed_sd)}};
-    r["column_packing_fraction"] = k.packing.at(mu_s, rr, c, w) + noise(k.packing.seed_sd);
+    r["column_packing_fraction"] = k.packing.at(phi, mu_s, rr, c, w) + noise(k.packing.seed_sd);
     r["coefficients"] = k.name;
     return r;
   }

@@ -39,7 +39,8 @@ struct ReducedReadout {
   double cohesion = 0;  // per unit of E_mJ_m2^p - 1e-4^p, E the (lab-scale) surface energy in mJ/m^2
   double width = 0;     // per unit of w^q, w the relative width
   double seed_sd = 0;   // seed-to-seed scatter of one run (normal)
-  double at(double mu_s, double rolling_term, double cohesion_term, double width_term) const;
+  // phi: eq 4.1 at mu_s (the same for every read-out of one config, so computed once by the caller).
+  double at(double phi, double mu_s, double rolling_term, double cohesion_term, double width_term) const;
 };
 
 struct ReducedReposeCoefficients {
