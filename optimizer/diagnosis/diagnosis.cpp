@@ -83,7 +83,7 @@ void Diagnosis::find_incumbent(DiagnosisReport& rep) {
 
 // 2. Seeds at the incumbent: mean, seed-to-seed scatter, sigma_total, gap map.
 void Diagnosis::seed_incumbent(DiagnosisReport& rep) {
-  progress("seeds", std::to_string(seeds_.size()) + " seeds at the incumbent");
+  progress("seeds", std::to_string(seeds_.size()) + " seeds at the incumbent", 1);
   base_ = predict(theta_, {});
   seed_sd_ = base_.sd;
   sig_all_ = sigma_total(m_);
@@ -111,7 +111,7 @@ void Diagnosis::seed_incumbent(DiagnosisReport& rep) {
 
 // 3. Jacobian of the base parameters in unit coordinates, whitened (rows: job targets then probes).
 void Diagnosis::base_jacobian() {
-  progress("jacobian", "base parameters");
+  progress("jacobian", "base parameters", searched_);
   jt_.resize(static_cast<Eigen::Index>(m_), searched_);
   for (int j = 0; j < searched_; ++j) {
     const auto& p = spec_.job.parameters[static_cast<size_t>(j)];
@@ -195,12 +195,13 @@ void Diagnosis::consistency_checks(DiagnosisReport& rep) const {
 // and the projected score test; shape parameters on a grid of their range (the score is
 // maximised over it; p-value Sidak-adjusted).
 Signature Diagnosis::signature_of(const Effect& eff) {
-  progress("jacobian", eff.name);
   const auto M = static_cast<Eigen::Index>(m_);
   const Eigen::MatrixXd Jt_n = jt_.topRows(static_cast<Eigen::Index>(n_));
   std::vector<size_t> amp, shape;
   for (size_t k = 0; k < eff.parameters.size(); ++k) (eff.parameters[k].shape ? shape : amp).push_back(k);
   std::vector<double> grid = shape.empty() ? std::vector<double>{0.0} : std::vector<double>{0.15, 0.5, 0.85};
+  // An engine effect runs one prediction per amplitude and grid value; an observation effect none.
+  progress("jacobian", eff.name, eff.level == "engine" ? static_cast<int>(grid.size() * amp.size()) : 0);
   Signature best;
   best.test.p_value = 2.0;
   for (double g : grid) {

@@ -105,9 +105,20 @@ DiagnosisSpec parse_diagnosis_spec(const json& spec, const std::string& base_dir
 DiagnosisSpec load_diagnosis_spec(const std::string& path, const JobSpecOptions& options = {});
 
 struct DiagnosisProgress {
-  std::string stage;  // "base", "seeds", "jacobian", "refit", "polish", "holdout"
+  std::string stage;  // "base", "seeds", "jacobian", "refit", "polish", "holdout", "transfer"
   std::string message;
   int evaluations = 0, cached = 0;
+  double elapsed_s = 0.0;  // wall seconds since the diagnosis started
+  // The stage's DEM runs (configs: experiments x seeds per prediction) done and planned, where the
+  // stage knows its plan (seeds, Jacobian, polish: an upper bound, its line search may stop early;
+  // transfer); 0 planned in a calibration stage (base, refit, holdout), whose plan is its budget.
+  int stage_runs_done = 0, stage_runs_planned = 0;
+  // Estimated wall seconds left in this stage; < 0: not known yet. A planned stage: its runs left
+  // at the mean wall time of the runs this diagnosis has simulated so far (a cached run costs ~0,
+  // so with a warm cache it is an upper bound); a calibration stage: the calibration's own
+  // estimate (its budget left at its time per evaluation so far).
+  double stage_seconds_left = -1.0;
+  bool stage_start = false;  // the first report of its stage (a terminal starts a new line)
 };
 
 struct DiagnosisOptions {

@@ -16,9 +16,26 @@ std::vector<ObsTarget> Diagnosis::obs_targets(const DiagnosisSpec& spec) {
   return t;
 }
 
-void Diagnosis::progress(const std::string& stage, const std::string& message) {
+void Diagnosis::progress(const std::string& stage, const std::string& message, int predictions) {
+  const int runs_per_prediction = static_cast<int>(target_experiments(spec_.job).size() * seeds_.size());
+  stage_ = {stage, message, "", predictions * runs_per_prediction, layer_.evaluations};
+  report_stage(-1.0, true);
+}
+
+void Diagnosis::report_stage(double calibration_seconds_left, bool stage_start) {
   if (options_.cancel && options_.cancel->load()) throw SimulationError("diagnosis cancelled");
-  if (options_.progress) options_.progress({stage, message, layer_.evaluations, layer_.cached});
+  if (!options_.progress) return;
+  DiagnosisProgress p{stage_.stage, stage_.detail.empty() ? stage_.message : stage_.message + " [" + stage_.detail + "]",
+                      layer_.evaluations, layer_.cached};
+  p.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  p.stage_seconds_left = calibration_seconds_left;
+  p.stage_start = stage_start;
+  if (stage_.runs_planned > 0) {
+    p.stage_runs_planned = stage_.runs_planned;
+    p.stage_runs_done = std::min(stage_.runs_planned, layer_.evaluations - stage_.evaluations_at_start);
+    if (simulated_runs_ > 0) p.stage_seconds_left = (p.stage_runs_planned - p.stage_runs_done) * simulated_s_ / simulated_runs_;
+  }
+  options_.progress(p);
 }
 
 json Diagnosis::diag_block(const std::string& id, const EffectValues& values) const {
@@ -34,11 +51,16 @@ json Diagnosis::diag_block(const std::string& id, const EffectValues& values) co
 
 // The calibrations of a diagnosis (the base model, every refit) run without a check evaluation:
 // the diagnosis predicts the optimum over its own seeds.
-CalibrationOptions Diagnosis::calibration_options() const {
+CalibrationOptions Diagnosis::calibration_options() {
   CalibrationOptions co;
   co.threads = options_.threads;
   co.cancel = options_.cancel;
   co.check_evaluation = false;
+  co.progress = [this](const CalibrationProgress& p) {
+    if (p.stage == "done") return;
+    stage_.detail = "its " + p.stage + ": " + std::to_string(p.evaluations) + " of " + std::to_string(p.budget) + " evaluations";
+    report_stage(p.seconds_left);
+  };
   return co;
 }
 
@@ -57,7 +79,14 @@ Prediction Diagnosis::predict(const std::vector<double>& theta, const EffectValu
   RunContext ctx;
   ctx.threads = options_.threads;
   ctx.cancel = options_.cancel;
+  const int simulated_before = layer_.evaluations - layer_.cached;
+  const auto start = std::chrono::steady_clock::now();
   auto evs = layer_.evaluate_batch(configs, ctx);
+  if (const int simulated = layer_.evaluations - layer_.cached - simulated_before; simulated > 0) {
+    simulated_s_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    simulated_runs_ += simulated;
+  }
+  report_stage();
   Prediction p;
   for (size_t k = 0; k < evs.size(); ++k) p.results[ids[k]].push_back(evs[k].result);
   p.mean = observe_all(p, values, &p.sd);
@@ -272,7 +301,8 @@ void Diagnosis::polish(Point& q, const std::vector<std::string>& effects, const 
   }
   const PolishCoordinates u_of(spec_.job, layer_, std::move(coords), obs_slots(effects));
   const size_t nd = u_of.dem_level(), d = u_of.size();
-  progress("polish", effects.empty() ? std::string("base model") : effects.back());
+  // Planned: one prediction per DEM-level coordinate, then at most three per Gauss-Newton step.
+  progress("polish", effects.empty() ? std::string("base model") : effects.back(), static_cast<int>(nd) + 3 * spec_.polish_steps);
   Eigen::VectorXd r0 = residual(q.pred, q.values, rows);
   const auto R = static_cast<Eigen::Index>(rows.size());
   Eigen::MatrixXd A(R, static_cast<Eigen::Index>(d));  // d residual / d unit coordinate

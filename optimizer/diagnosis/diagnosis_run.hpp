@@ -5,6 +5,7 @@
 // diagnosis_transfer.cpp (7-8: held-out and transfer shrinkage); the numerics every stage uses
 // (predictions, whitening, refits, polish) in diagnosis_fit.cpp, the gap map in diagnosis_gap_map.cpp.
 #include <Eigen/Dense>
+#include <chrono>
 #include <map>
 #include <string>
 #include <vector>
@@ -104,9 +105,13 @@ class Diagnosis {
 
   // Numerics (diagnosis_fit.cpp).
   static std::vector<ObsTarget> obs_targets(const DiagnosisSpec& spec);
-  void progress(const std::string& stage, const std::string& message);
+  // Starts a stage of `predictions` planned DEM predictions (0: a calibration stage) and reports it.
+  void progress(const std::string& stage, const std::string& message, int predictions = 0);
+  // Reports the current stage again (after each prediction, and from inside its calibrations).
+  void report_stage(double calibration_seconds_left = -1.0, bool stage_start = false);
   json diag_block(const std::string& id, const EffectValues& values) const;
-  CalibrationOptions calibration_options() const;
+  // Without a DEM check; their progress goes out as the current stage's (report_stage).
+  CalibrationOptions calibration_options();
   // DEM means over the seeds (same seeds for every variant: common random numbers).
   Prediction predict(const std::vector<double>& theta, const EffectValues& values);
   // Target values (job targets then probes) from stored results, for other observation effects.
@@ -143,6 +148,17 @@ class Diagnosis {
   std::vector<double> cur_theta_;
   EffectValues cur_values_;
   Prediction cur_pred_;
+  // Progress (report_stage): the current stage, its calibration's state (detail), its plan in DEM
+  // runs and where the layer's counts stood at its start; wall seconds spent in predictions that
+  // simulated something, and their runs.
+  struct StagePlan {
+    std::string stage, message, detail;
+    int runs_planned = 0, evaluations_at_start = 0;
+  };
+  StagePlan stage_;
+  std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
+  double simulated_s_ = 0.0;
+  int simulated_runs_ = 0;
 };
 
 }  // namespace regocal::detail

@@ -123,7 +123,7 @@ HoldoutResult Diagnosis::transfer(const TransferSpec& t, const std::vector<doubl
     auto e = final_src.find(name);
     hr.transferred.push_back({name + " (final)", e->second.unit, e->second.value, e->second.stderr_, e->second.at_bound});
   }
-  progress("transfer", t.name);
+  progress("transfer", t.name, 2);
   Eigen::VectorXd mb, me;
   try {
     mb = predict(theta_b, {}).mean;

@@ -51,12 +51,21 @@ int diagnose_command(const Args& args) {
   DiagnosisOptions options;
   options.threads = a.threads;
   if (transfer_from) options.transfer_source = &source;
-  options.progress = [](const DiagnosisProgress& pr) {
+  // One line per stage, redrawn as the stage goes on: its runs, the time left in it, the time so far.
+  bool line_open = false;
+  options.progress = [&line_open](const DiagnosisProgress& pr) {
     const MpiFarmEvaluator* farm = mpi_farm();  // under mpirun: the worker ranks busy and idle
-    std::cerr << "[" << pr.stage << "] " << pr.message << " (" << pr.evaluations << " evaluations, " << pr.cached << " cached"
-              << (farm ? "; " + farm_status_text(farm->status()) : std::string()) << ")\n";
+    if (pr.stage_start && line_open) std::cerr << "\n";
+    std::cerr << "\r[" << pr.stage << "] " << pr.message << " (" << pr.evaluations << " evaluations, " << pr.cached << " cached"
+              << (pr.stage_runs_planned > 0
+                      ? "; stage runs " + std::to_string(pr.stage_runs_done) + "/" + std::to_string(pr.stage_runs_planned)
+                      : std::string())
+              << "; est. time left in stage " << duration_text(pr.stage_seconds_left) << ", elapsed " << duration_text(pr.elapsed_s)
+              << (farm ? "; " + farm_status_text(farm->status()) : std::string()) << ")   " << std::flush;
+    line_open = true;
   };
   DiagnosisReport report = diagnose(spec, cache.evaluator(), options);
+  if (line_open) std::cerr << "\n";
   json plot_files = json::object();
   const json written = write_diagnosis_plots(report, a.out);  // kept: items() refers into it
   for (const auto& [name, file] : written.items()) {

@@ -180,6 +180,10 @@ json run_diagnosis_job(const Job& job, JobContext& context) {
                     {"evaluations_done", p.evaluations},
                     {"evaluations_cached", p.cached},
                     {"evaluations_simulated", p.evaluations - p.cached},
+                    {"elapsed_s", p.elapsed_s},
+                    {"stage_runs_done", p.stage_runs_done},
+                    {"stage_runs_planned", p.stage_runs_planned},
+                    {"stage_time_left_s", p.stage_seconds_left >= 0 ? json(p.stage_seconds_left) : json(nullptr)},
                     {"attempt", job.attempts}});
   };
   DiagnosisReport report = diagnose(spec, context.evaluator, options);

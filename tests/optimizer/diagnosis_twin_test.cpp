@@ -240,6 +240,53 @@ TEST_CASE("a held-out refit whose DEM run blows up is reported and the diagnosis
   CHECK(out["holdouts"][0]["stopped"].get<std::string>().rfind("held-out refit stopped: ", 0) == 0);
 }
 
+TEST_CASE("the diagnosis reports each stage's runs and the time left in it", "[diagnosis][twin][progress]") {
+  const json j = twin_diagnosis_spec("embedding", 4.0, 11 + 7919 * 17);
+  const DiagnosisSpec spec = parse_diagnosis_spec(j, ".", JobSpecOptions{false});
+  const int runs_per_prediction = static_cast<int>(target_experiments(spec.job).size()) * spec.seeds;
+  ReducedLabEvaluator ev;
+  std::vector<DiagnosisProgress> seen;
+  DiagnosisOptions o;
+  o.progress = [&](const DiagnosisProgress& p) { seen.push_back(p); };
+  diagnose(spec, ev, o);
+  REQUIRE(seen.size() > 10);
+  std::set<std::string> started, with_calibration_estimate, with_planned_estimate;
+  for (size_t i = 0; i < seen.size(); ++i) {
+    const DiagnosisProgress& p = seen[i];
+    INFO("report " << i << ": [" << p.stage << "] " << p.message << ", runs " << p.stage_runs_done << "/" << p.stage_runs_planned);
+    if (i > 0) CHECK(p.elapsed_s >= seen[i - 1].elapsed_s);
+    CHECK(p.stage_runs_done <= p.stage_runs_planned);
+    if (p.stage_start) {
+      started.insert(p.stage);
+      CHECK(p.stage_runs_done == 0);
+    } else {
+      CHECK(p.stage == seen[i - 1].stage);  // an update belongs to the stage last started
+    }
+    if (p.stage == "seeds") CHECK(p.stage_runs_planned == runs_per_prediction);
+    if (p.stage == "jacobian" && p.message == "base parameters") {
+      CHECK(p.stage_runs_planned == static_cast<int>(spec.job.parameters.size()) * runs_per_prediction);
+    }
+    if (p.stage == "polish") CHECK(p.stage_runs_planned % runs_per_prediction == 0);
+    if (p.stage_seconds_left >= 0) (p.stage_runs_planned > 0 ? with_planned_estimate : with_calibration_estimate).insert(p.stage);
+    // A stage's last report (the next one starts a stage): a planned stage of the seeds or the
+    // base Jacobian has run all it planned.
+    const bool last = i + 1 == seen.size() || seen[i + 1].stage_start;
+    if (last && (p.stage == "seeds" || (p.stage == "jacobian" && p.message == "base parameters"))) {
+      CHECK(p.stage_runs_done == p.stage_runs_planned);
+    }
+  }
+  for (const char* s : {"base", "seeds", "jacobian", "polish", "refit"}) {
+    INFO("stage " << s);
+    CHECK(started.count(s) == 1);
+  }
+  // The calibrations (base model, refits) pass their own estimate on; the planned stages estimate
+  // from the runs simulated so far.
+  CHECK(with_calibration_estimate.count("base") == 1);
+  CHECK(with_calibration_estimate.count("refit") == 1);
+  CHECK(with_planned_estimate.count("jacobian") == 1);
+  CHECK(with_planned_estimate.count("polish") == 1);
+}
+
 TEST_CASE("a transfer predicts one data set from another's fitted model", "[diagnosis][twin]") {
   // Source: a data set with embedding (4 sigma); target: another noise realisation of the same
   // truth. The pin friction and wear coefficient transfer; the source's final model (embedding

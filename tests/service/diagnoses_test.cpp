@@ -43,6 +43,13 @@ TEST_CASE("a diagnosis runs in the worker pool through the run cache and is read
   REQUIRE(d["state"] == "succeeded");
   CHECK(d["name"] == "tiny settle gap");
   CHECK(d["spec"]["effects"][0] == "rolling_resistance");
+  // The last progress report: its stage's runs and time left (a stage of a known plan: the 5-seed
+  // Jacobian of the one effect, all 5 runs done, 0 s left), and the time so far.
+  const json& pr = d["progress"];
+  CHECK(pr["elapsed_s"].get<double>() >= 0.0);
+  CHECK(pr["stage_runs_planned"] == 5);
+  CHECK(pr["stage_runs_done"] == 5);
+  CHECK(pr["stage_time_left_s"] == 0.0);
   const json& res = d["result"];
   REQUIRE(res["gap_map"]["targets"].size() == 1);
   const json& t = res["gap_map"]["targets"][0];
