@@ -17,16 +17,6 @@ namespace {
 
 constexpr const char* kUsage = "design [--coefficients stylised|engine] [--magnitude SIGMA] [--out DIR]";
 
-double magnitude_option(ArgParser& p) {
-  const std::string text = p.option("magnitude").value_or("2");
-  char* end = nullptr;
-  const double m = std::strtod(text.c_str(), &end);
-  if (end == text.c_str() || *end != '\0' || !(m > 0) || m > 20) {
-    throw UsageError("--magnitude must be a number of sigma in (0, 20], not '" + text + "'");
-  }
-  return m;
-}
-
 void print_row(const DesignRow& row, bool with_gain) {
   std::cout << std::fixed << std::setprecision(3) << "  " << std::setw(42) << std::left << row.name << " mean recall ceiling "
             << row.mean_recall_ceiling;
@@ -39,7 +29,7 @@ void print_row(const DesignRow& row, bool with_gain) {
 int design_command(const Args& args) {
   ArgParser p(args);
   const std::string coefficients = coefficients_option(p);
-  const double magnitude = magnitude_option(p);
+  const double magnitude = p.number_option("magnitude", 2.0, 0.01, 20.0, "sigma");
   const std::string out = p.option("out").value_or("design");
   if (!p.positionals().empty()) throw UsageError("design takes no positional arguments");
   std::cerr << "design: recall ceilings of 7 effects on the current design and " << candidate_measurements().size()

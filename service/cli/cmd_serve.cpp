@@ -21,17 +21,6 @@ constexpr const char* kUsage =
     "[--http-threads N] [--max-particles N] [--max-budget N] [--max-simulated-time-s T] [--max-particle-steps N] [--max-wall-s T] [--max-body-bytes N] [--request-deadline-s T] [--max-connections-per-address N] [--host-name NAME]... [--run-files DIR | --no-run-files]  "
     "(token also from $REGOCAL_TOKEN)";
 
-double number_option(ArgParser& p, const std::string& name, double fallback, double lo, double hi) {
-  auto v = p.option(name);
-  if (!v) return fallback;
-  char* end = nullptr;
-  double x = std::strtod(v->c_str(), &end);
-  if (v->empty() || end != v->c_str() + v->size() || !(x >= lo && x <= hi)) {
-    throw UsageError("--" + name + " must be a number in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got '" + *v + "'");
-  }
-  return x;
-}
-
 int serve(const Args& args) {
   ArgParser p(args);
   http::ServerOptions o;
@@ -45,12 +34,12 @@ int serve(const Args& args) {
   o.http_threads = p.integer_option("http-threads", 8, 1, 256);
   o.limits.max_particles = p.integer_option("max-particles", static_cast<int>(o.limits.max_particles), 1, 2000000);
   o.limits.max_budget = p.integer_option("max-budget", o.limits.max_budget, 1, 100000);
-  o.limits.max_simulated_time_s = number_option(p, "max-simulated-time-s", o.limits.max_simulated_time_s, 1e-6, 1e6);
-  o.request_deadline_s = number_option(p, "request-deadline-s", o.request_deadline_s, 0.1, 3600);
+  o.limits.max_simulated_time_s = p.number_option("max-simulated-time-s", o.limits.max_simulated_time_s, 1e-6, 1e6);
+  o.request_deadline_s = p.number_option("request-deadline-s", o.request_deadline_s, 0.1, 3600);
   o.max_connections_per_address = p.integer_option("max-connections-per-address", o.max_connections_per_address, 1, 10000);
   o.host_names = p.options("host-name");
-  o.limits.max_particle_steps = number_option(p, "max-particle-steps", o.limits.max_particle_steps, 1.0, 1e18);
-  o.limits.max_wall_s = number_option(p, "max-wall-s", o.limits.max_wall_s, 1.0, 1e7);
+  o.limits.max_particle_steps = p.number_option("max-particle-steps", o.limits.max_particle_steps, 1.0, 1e18);
+  o.limits.max_wall_s = p.number_option("max-wall-s", o.limits.max_wall_s, 1.0, 1e7);
   o.limits.max_body_bytes = static_cast<std::size_t>(p.integer_option("max-body-bytes", static_cast<int>(o.limits.max_body_bytes), 1024, 1 << 30));
   // The engine files of the runs the server simulates: DIR/<run key>/ (default FILE.files).
   const auto run_files = p.option("run-files");

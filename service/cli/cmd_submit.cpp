@@ -113,12 +113,7 @@ int submit_command(const Args& args) {
   const auto token_file = p.option("token-file");
   const bool wait = p.flag("wait");
   const auto out = p.option("out");
-  double poll_s = 1.0;
-  if (auto v = p.option("poll-s")) {
-    char* end = nullptr;
-    poll_s = std::strtod(v->c_str(), &end);
-    if (v->empty() || *end != '\0' || !(poll_s >= 0.05 && poll_s <= 60)) throw UsageError("--poll-s must be a number of seconds in [0.05, 60], got '" + *v + "'");
-  }
+  const double poll_s = p.number_option("poll-s", 1.0, 0.05, 60.0, "seconds");
   const std::string job_file = p.single_positional("JOB.json");
   if (wait && !out) throw UsageError("--wait needs --out DIR (where result.json and the plots go, as for calibrate)");
   if (out && !wait) throw UsageError("--out DIR applies with --wait");

@@ -38,6 +38,9 @@ class ArgParser {
   std::vector<std::string> options(const std::string& name);  // repeatable (--set a=1 --set b=2)
   bool flag(const std::string& name);
   int integer_option(const std::string& name, int fallback, int lo, int hi);
+  // --name X, a number in [lo, hi] (`what` says what it counts, e.g. "seconds"); UsageError
+  // "--name must be a number of <what> in [lo, hi], got 'X'" otherwise.
+  double number_option(const std::string& name, double fallback, double lo, double hi, const std::string& what = "");
   // --threads N of a command that runs the engine: 0 (all cores, the default) to 256.
   int threads();
   // The remaining positional arguments; throws UsageError if any unknown --option is left.

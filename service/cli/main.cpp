@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include "engine/config/config_reader.hpp"
+#include "engine/core/format_number.hpp"
 #include "engine/evaluator/concurrency.hpp"
 #include "engine/experiments/experiment.hpp"
 #include "service/cli/command.hpp"
@@ -76,6 +77,18 @@ int ArgParser::integer_option(const std::string& name, int fallback, int lo, int
     throw UsageError("--" + name + " must be an integer in [" + std::to_string(lo) + ", " +
                      std::to_string(hi) + "], got '" + *v + "'");
   }
+}
+
+double ArgParser::number_option(const std::string& name, double fallback, double lo, double hi, const std::string& what) {
+  auto v = option(name);
+  if (!v) return fallback;
+  char* end = nullptr;
+  const double x = std::strtod(v->c_str(), &end);
+  if (v->empty() || end != v->c_str() + v->size() || !(x >= lo && x <= hi)) {
+    throw UsageError("--" + name + " must be a number" + (what.empty() ? "" : " of " + what) + " in [" + format_number(lo) + ", " +
+                     format_number(hi) + "], got '" + *v + "'");
+  }
+  return x;
 }
 
 int ArgParser::threads() { return integer_option("threads", 0, 0, 256); }
