@@ -1,21 +1,22 @@
 #!/usr/bin/env bash
 # Calibration benchmark (docs/calibration.md):
-#   twin     DEM evaluations to reach the target misfit on the engine twin (a dry and a cohesive
-#            repose heap of 4 mm grains + the rigid pin-on-disc; friction and surface energy searched,
-#            k linear; tests/optimizer/calibration_engine_test.cpp): surrogate loop vs NLopt BOBYQA on
-#            the DEM vs Latin-hypercube best-of-N, seeds 1..SEEDS (default 5). An evaluation is one
-#            experiment config run (a new point costs 2, the pin 1 per DEM seed, noise replicates
-#            count); the baselines stop at MAX_EVALUATIONS, "> cap" when never within the threshold.
+#   efficiency  DEM evaluations until each method's answer is one luck cannot give (every searched
+#            parameter within 2 standard errors of the truth and determined, the DEM misfit within
+#            the threshold; tests/optimizer/calibration_engine_test.cpp, "efficiency twin": a dry and
+#            a cohesive heap of 3 mm grains, 3 common seeds per point, friction and surface energy
+#            searched): surrogate loop vs NLopt BOBYQA on the DEM vs Latin-hypercube best-of-N, every
+#            method's errors from the same surrogate posterior; seeds 1..SEEDS (default 5), each method
+#            capped at MAX_EVALUATIONS (default 40: 20 points of 2 heaps); "> cap" when never.
 #   quick    `regocal calibrate configs/jobs/lhs1_quick.json` end to end, then again (must report
 #            0 simulated evaluations and the same result).
 #   standard the full LHS-1 calibration at standard fidelity (configs/jobs/lhs1.json); hours.
 #   multifidelity  CPU seconds of the two-fidelity loop (cheap 4 mm heaps) against expensive runs
 #            alone (3 mm heaps) on the two-fidelity engine twin, seeds 1..SEEDS (default 3; ~15 min
 #            of one core per seed); the table of docs/calibration.md (two-fidelity jobs).
-# Usage: bench/calibration_bench.sh [twin] [quick] [standard] [multifidelity]
-# Env: BUILD (default /work/build-calib), OUT (default /tmp/regocal-calibration-bench), THREADS (1),
-#      SEEDS (5), MAX_EVALUATIONS (cap for the baselines, default 80: 39 points; 5 seeds ~40 min of
-#      one core at load 3-4).
+# Usage: bench/calibration_bench.sh [efficiency] [quick] [standard] [multifidelity]
+# Env: BUILD (default /work/build-calib), OUT (default /tmp/regocal-calibration-bench), THREADS (1;
+#      2 runs the replicate seeds side by side), SEEDS, MAX_EVALUATIONS (efficiency: 5 seeds at 40 take
+#      ~1 h of both cores).
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 BUILD="${BUILD:-/work/build-calib}"
@@ -24,41 +25,17 @@ THREADS="${THREADS:-1}"
 mkdir -p "$OUT"
 cd "$ROOT"
 what=("$@")
-[ ${#what[@]} -eq 0 ] && what=(twin quick)
+[ ${#what[@]} -eq 0 ] && what=(efficiency quick)
 
 for w in "${what[@]}"; do
   echo "== $w: $(date -u +%FT%TZ), load: $(uptime | sed 's/.*load average: //')"
   case "$w" in
-    twin)
-      REGOCAL_TEST_THREADS="$THREADS" REGOCAL_BENCH_SEEDS="${SEEDS:-5}" REGOCAL_BENCH_MAX_EVALUATIONS="${MAX_EVALUATIONS:-80}" \
-        REGOCAL_BENCH_OUT="$OUT/twin_bench.json" /usr/bin/time -v "$BUILD/tests/test_optimizer" "[calibration_bench]" \
-        2> "$OUT/twin_bench.time" | tee "$OUT/twin_bench.log"
-      grep -E "Elapsed|Maximum resident" "$OUT/twin_bench.time" || true
-      python3 - "$OUT/twin_bench.json" <<'EOF'
-import json, statistics, sys
-d = json.load(open(sys.argv[1]))
-cap = d["max_evaluations"]
-def n(v):  # never reached within the cap: counted as "> cap"
-    return v if v > 0 else float("inf")
-rows = {"surrogate": [], "bobyqa": [], "lhs": []}
-for r in d["runs"]:
-    rows["surrogate"].append(n(r["surrogate"]["evaluations_to_threshold"]))
-    rows["bobyqa"].append(n(r["bobyqa"]["evaluations_to_threshold"]))
-    rows["lhs"].append(n(r["lhs"]["evaluations_to_threshold"]))
-    print(f"seed {r['seed']}: surrogate {r['surrogate']['evaluations_to_threshold']} (stopped after {r['surrogate']['evaluations_total']}, {r['surrogate']['stop_reason']}),"
-          f" bobyqa {r['bobyqa']['evaluations_to_threshold']} (best {r['bobyqa']['best_misfit']:.3g}), lhs {r['lhs']['evaluations_to_threshold']} (best {r['lhs']['best_misfit']:.3g})")
-med = {}
-for k, v in rows.items():
-    m = med[k] = statistics.median(v)
-    print(f"median evaluations to threshold, {k}: {m if m != float('inf') else '> %d' % cap} over {len(v)} seeds")
-best = min(med["bobyqa"], med["lhs"])
-print("ratio surrogate / best alternative (medians):", med["surrogate"] / best if best != float("inf") else "< %g / %d" % (med["surrogate"], cap))
-for r in d["runs"]:
-    s = r["surrogate"]
-    print(f"seed {r['seed']} surrogate estimate: friction {s['values'][0]:.3f} +- {s['stderr'][0]:.3g}, surface energy {s['values'][1]:.4f} +- {s['stderr'][1]:.3g} J/m^2,"
-          f" k {s['values'][2]:.4g} +- {s['stderr'][2]:.2g}, threshold {s['threshold']:.3g}, check misfit {s['check_misfit']:.3g}")
-print("engine runs simulated (memo shared by all methods and seeds):", d.get("engine_runs_simulated"))
-EOF
+    efficiency)
+      REGOCAL_TEST_THREADS="$THREADS" REGOCAL_BENCH_SEEDS="${SEEDS:-5}" REGOCAL_BENCH_MAX_EVALUATIONS="${MAX_EVALUATIONS:-40}" \
+        REGOCAL_BENCH_OUT="$OUT/efficiency_bench.json" OMP_WAIT_POLICY=PASSIVE /usr/bin/time -v "$BUILD/tests/test_optimizer" "[calibration_bench]" \
+        2> "$OUT/efficiency_bench.time" | tee "$OUT/efficiency_bench.log"
+      grep -E "Elapsed|Maximum resident|User time" "$OUT/efficiency_bench.time" || true
+      python3 "$ROOT/bench/calibration_efficiency_table.py" "$OUT/efficiency_bench.json"
       ;;
     multifidelity)
       REGOCAL_BENCH_SEEDS="${SEEDS:-3}" REGOCAL_BENCH_OUT="$OUT/multifidelity_bench.json" OMP_WAIT_POLICY=PASSIVE \
@@ -100,6 +77,6 @@ EOF
       /usr/bin/time -f "wall %e s, user %U s" "$BUILD/service/regocal" calibrate configs/jobs/lhs1.json --db "$OUT/regocal.db" \
         --out "$OUT/lhs1-standard" --threads "$THREADS" 2>&1 | tr '\r' '\n' | grep -v '^eval ' | tee "$OUT/lhs1-standard.log"
       ;;
-    *) echo "unknown part '$w' (twin, quick, standard)" >&2; exit 2 ;;
+    *) echo "unknown part '$w' (efficiency, quick, standard, multifidelity)" >&2; exit 2 ;;
   esac
 done

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "optimizer/calibration_misfit.hpp"
 #include "optimizer/calibration_runner.hpp"
@@ -42,6 +43,13 @@ struct BaselineRun {
     double f = obs.failure.empty() ? misfit(obs.y) : 2.0 * worst_so_far();
     result.misfit_history.push_back(f);
     result.evaluations = runner.requested;
+    if (obs.failure.empty()) {
+      points.push_back(u);
+      outputs.push_back(obs.y);
+      noise.push_back(obs.noise_variance.size() ? obs.noise_variance : Eigen::VectorXd::Constant(obs.y.size(), std::nan("")));
+      result.point_misfit.push_back(f);
+      result.evaluations_at.push_back(runner.requested);
+    }
     if (result.misfit_history.size() == 1 || f < result.best_misfit) {
       result.best_misfit = f;
       result.best_values.clear();
@@ -51,6 +59,9 @@ struct BaselineRun {
     return f;
   }
   BaselineResult finish(const JobSpec& spec) {
+    result.points = stack(points);
+    result.outputs = stack(outputs);
+    result.noise_variance = stack(noise);
     for (size_t k = 0; k < result.best_values.size(); ++k) {
       result.best_values[k] = from_unit(spec.parameters[static_cast<size_t>(runner.searched[k])], result.best_values[k]);
     }
@@ -58,6 +69,12 @@ struct BaselineRun {
   }
 
  private:
+  std::vector<Eigen::VectorXd> points, outputs, noise;
+  static Eigen::MatrixXd stack(const std::vector<Eigen::VectorXd>& rows) {
+    Eigen::MatrixXd m(static_cast<Eigen::Index>(rows.size()), rows.empty() ? 0 : rows.front().size());
+    for (size_t i = 0; i < rows.size(); ++i) m.row(static_cast<Eigen::Index>(i)) = rows[i].transpose();
+    return m;
+  }
   static CalibrationOptions options_with_threads(int threads) {
     CalibrationOptions o;
     o.threads = threads;
@@ -66,6 +83,22 @@ struct BaselineRun {
 };
 
 }  // namespace
+
+BaselineEstimate baseline_estimate(const JobSpec& spec, const BaselineResult& result, int points) {
+  if (points < 2 || points > result.points.rows()) {
+    throw std::invalid_argument("baseline_estimate: points must be in [2, " + std::to_string(result.points.rows()) + "], got " +
+                                std::to_string(points));
+  }
+  const auto n = static_cast<Eigen::Index>(points);
+  const auto first = result.point_misfit.begin();
+  const auto best = static_cast<Eigen::Index>(std::min_element(first, first + points) - first);
+  BaselineEstimate out;
+  out.estimate = estimate_at(spec, result.points.topRows(n), result.outputs.topRows(n), result.noise_variance.topRows(n),
+                             result.points.row(best).transpose());
+  out.misfit = result.point_misfit[static_cast<size_t>(best)];
+  out.evaluations = result.evaluations_at[static_cast<size_t>(points - 1)];
+  return out;
+}
 
 BaselineResult run_direct_bobyqa(const JobSpec& spec, Evaluator& evaluator, int max_evaluations, double threshold, int threads) {
   BaselineRun run(spec, evaluator, threads, threshold, "bobyqa", "BOBYQA");

@@ -14,6 +14,7 @@
 #include "optimizer/calibration_runner.hpp"
 #include "optimizer/least_squares.hpp"
 #include "optimizer/linear_parameter.hpp"
+#include "optimizer/loop_search.hpp"
 #include "optimizer/ridge_breaker.hpp"
 #include "optimizer/surrogate_posterior.hpp"
 #include "optimizer/unit_box.hpp"
@@ -33,6 +34,7 @@ double from_unit(const ParameterSpec& p, double u) { return from_unit(interval_o
 namespace {
 
 using detail::Misfit;
+using detail::Predictor;
 using detail::Runner;
 
 // The job's targets as the steps below use them: the misfit with linear parameters profiled,
@@ -51,11 +53,11 @@ struct CalibrationProblem {
   double threshold(const Eigen::VectorXd& noise) const { return detail::expected_misfit(misfit, linear_group_size, sigma, noise); }
 };
 
-CalibrationProblem problem_of(const JobSpec& spec, const Runner& runner) {
+CalibrationProblem problem_of(const JobSpec& spec, size_t searched, size_t experiments) {
   CalibrationProblem pb;
   pb.m = static_cast<int>(spec.targets.size());
-  pb.d = static_cast<int>(runner.searched.size());
-  pb.E = static_cast<int>(runner.experiments());
+  pb.d = static_cast<int>(searched);
+  pb.E = static_cast<int>(experiments);
   pb.misfit = detail::build_misfit(spec);
   for (size_t i = 0; i < spec.parameters.size(); ++i) {
     if (spec.parameters[i].linear) pb.linear_params.push_back(static_cast<int>(i));
@@ -109,23 +111,38 @@ std::vector<bool> null_space_coordinates(const Eigen::MatrixXd& J) {
   return out;
 }
 
+// The searched parameters at u (unit box) with the surrogate posterior's standard errors
+// (surrogate_posterior.hpp) and the `determined` rule, in spec order: what the result reports,
+// what the loop's probe step tests and what the efficiency benchmark asks of its baselines.
+std::vector<ParameterEstimate> posterior_estimates(const JobSpec& spec, const CalibrationProblem& pb, const std::vector<int>& searched,
+                                                   const Predictor& predict, const Eigen::VectorXd& u, const Eigen::VectorXd& noise,
+                                                   detail::PosteriorMoments& post) {
+  post = detail::surrogate_posterior(pb.misfit, pb.sigma, noise, predict, pb.d);
+  std::vector<ParameterEstimate> out;
+  for (int k = 0; k < pb.d; ++k) {
+    const ParameterSpec& p = spec.parameters[static_cast<size_t>(searched[static_cast<size_t>(k)])];
+    ParameterEstimate e{.name = p.name, .unit = p.unit, .lower = p.lower, .upper = p.upper, .linear = false, .log_scale = p.log_scale};
+    e.value = from_unit(p, u(k));
+    e.stderr_ = unit_derivative(interval_of(p), u(k)) * std::sqrt(post.covariance(k, k));
+    e.at_bound = u(k) <= 1e-9 || u(k) >= 1.0 - 1e-9;
+    e.determined = parameter_determined(e);
+    out.push_back(e);
+  }
+  return out;
+}
+
 // Whether the surrogates determine every searched parameter, by the rule the result reports
 // (parameter_determined) and the same errors as the result (the surrogate posterior, step 2): at
 // the loop's incumbent u, with the loop's surrogates and noise floor. Where one is not determined,
 // the direction to probe is the posterior's longest axis (the valley the targets leave open) and
 // its sd along it.
 Determination searched_parameters_determined(const JobSpec& spec, const CalibrationProblem& pb, const std::vector<int>& searched,
-                                             const std::function<void(const Eigen::VectorXd&, Eigen::VectorXd&, Eigen::VectorXd&)>& predict,
-                                             const Eigen::VectorXd& u, const Eigen::VectorXd& noise) {
+                                             const Predictor& predict, const Eigen::VectorXd& u, const Eigen::VectorXd& noise) {
   Determination out;
   if (pb.d == 0) return out;
-  const detail::PosteriorMoments post = detail::surrogate_posterior(pb.misfit, pb.sigma, noise, predict, pb.d);
-  for (int k = 0; k < pb.d; ++k) {
-    const ParameterSpec& p = spec.parameters[static_cast<size_t>(searched[static_cast<size_t>(k)])];
-    ParameterEstimate e{.name = p.name, .unit = p.unit, .lower = p.lower, .upper = p.upper, .linear = false, .log_scale = p.log_scale};
-    e.value = from_unit(p, u(k));
-    e.stderr_ = unit_derivative(interval_of(p), u(k)) * std::sqrt(post.covariance(k, k));
-    if (!parameter_determined(e)) out.determined = false;
+  detail::PosteriorMoments post;
+  for (const ParameterEstimate& e : posterior_estimates(spec, pb, searched, predict, u, noise, post)) {
+    if (!e.determined) out.determined = false;
   }
   if (out.determined) return out;
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> axes(post.covariance);
@@ -190,18 +207,25 @@ int batch_size_of(const JobSpec& spec, const CalibrationOptions& options) {
   return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 }
 
+// The GP options of every calibration surrogate. Length scales of at least a tenth of the box: a
+// DEM result does not vary on a finer scale over a calibration box, and with the loop's ~10-20
+// points (noise replicates stacked on a few sites) the likelihood otherwise collapses a noisy
+// target's scale to the floor (measured on the engine twin: cohesive h/r at 0.02 in ln gamma), its
+// mean is flat between the sites and the Ceres standard error of that parameter came out 40-170 x
+// its value.
+GpFitOptions calibration_gp_options(const JobSpec& spec) {
+  GpFitOptions gp;
+  gp.seed = spec.seed + 1;
+  gp.min_length_scale = 0.1;
+  return gp;
+}
+
 LoopOptions loop_options(const JobSpec& spec, const CalibrationProblem& pb, const CalibrationOptions& options, int point_budget) {
   LoopOptions lo;
   lo.budget = point_budget;
   lo.batch_size = batch_size_of(spec, options);
   lo.seed = spec.seed;
-  lo.gp.seed = spec.seed + 1;
-  // Length scales of at least a tenth of the box: a DEM result does not vary on a finer scale over
-  // a calibration box, and with the loop's ~10-20 points (noise replicates stacked on a few sites)
-  // the likelihood otherwise collapses a noisy target's scale to the floor (measured on the engine
-  // twin: cohesive h/r at 0.02 in ln gamma), its mean is flat between the sites and the Ceres
-  // standard error of that parameter came out 40-170 x its value.
-  lo.gp.min_length_scale = 0.1;
+  lo.gp = calibration_gp_options(spec);
   lo.noise_replicates = spec.noise_seeds;
   lo.noise_variance = pb.given_noise;
   const std::atomic<bool>* cancel = options.cancel;
@@ -563,7 +587,7 @@ CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const Cal
   out.searched = runner.searched;
   out.fidelity = json::object();
   for (const auto& [id, f] : spec.fidelity) out.fidelity[id] = f;
-  const CalibrationProblem pb = problem_of(spec, runner);
+  const CalibrationProblem pb = problem_of(spec, runner.searched.size(), runner.experiments());
   runner.misfit_fn = [&pb](const Eigen::VectorXd& y) { return pb.misfit(y); };
 
   // Steps 1-2: the loop and Ceres on its surrogates; without searched parameters only the linear
@@ -617,6 +641,32 @@ CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const Cal
   out.failures = json(runner.failures);
   runner.best_misfit = std::min(runner.best_misfit, out.misfit);
   runner.report("done");
+  return out;
+}
+
+PointEstimate estimate_at(const JobSpec& spec, const Eigen::MatrixXd& points, const Eigen::MatrixXd& outputs,
+                          const Eigen::MatrixXd& noise_variance, const Eigen::VectorXd& u) {
+  std::vector<int> searched;
+  for (size_t i = 0; i < spec.parameters.size(); ++i) {
+    if (!spec.parameters[i].linear) searched.push_back(static_cast<int>(i));
+  }
+  const CalibrationProblem pb = problem_of(spec, searched.size(), target_experiments(spec).size());
+  if (pb.d == 0) throw ConfigError("parameters", "estimate_at needs at least one searched parameter");
+  if (points.cols() != pb.d || u.size() != pb.d || outputs.cols() != pb.m || points.rows() != outputs.rows() ||
+      noise_variance.rows() != points.rows() || noise_variance.cols() != pb.m || points.rows() < 2) {
+    throw std::invalid_argument("estimate_at: sizes disagree (points n x " + std::to_string(pb.d) + ", outputs and noise n x " +
+                                std::to_string(pb.m) + ", u " + std::to_string(pb.d) + ", n >= 2)");
+  }
+  std::vector<Eigen::VectorXd> measured;
+  for (Eigen::Index i = 0; i < noise_variance.rows(); ++i) measured.push_back(noise_variance.row(i).transpose());
+  PointEstimate out;
+  out.noise_variance = detail::pooled_variance({&measured}, pb.given_noise, nullptr);
+  const std::vector<GaussianProcess> gps = fit_surrogates(points, outputs, out.noise_variance, calibration_gp_options(spec));
+  detail::PosteriorMoments post;
+  out.parameters = posterior_estimates(
+      spec, pb, searched, [&gps](const Eigen::VectorXd& x, Eigen::VectorXd& mean, Eigen::VectorXd& sd) { predict_all(gps, x, mean, sd); }, u,
+      out.noise_variance, post);
+  out.misfit_threshold = pb.threshold(out.noise_variance);
   return out;
 }
 

@@ -149,6 +149,24 @@ CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const Cal
 
 json to_json(const CalibrationResult& result);
 
+// What the calibration would report at a point from DEM observations another method chose: the
+// efficiency benchmark (bench/calibration_bench.sh efficiency) judges its baselines by the same
+// errors as the surrogate loop. One GP per target fitted on `points` (n x searched, unit box, the
+// searched parameters in spec order) and `outputs` (n x targets, linear parameters at their
+// reference) with the pooled noise floor: per target the mean of the finite entries of
+// `noise_variance` (n x targets; NaN where a run measured none), or the job's given noise where
+// larger, as the loop pools it. Then the searched parameters at u (the method's own answer: no
+// Ceres move, no DEM check) with the surrogate posterior's standard errors and the `determined`
+// rule, and E[chi^2] at the truth with that floor. Throws ConfigError without searched parameters
+// and std::invalid_argument for sizes that disagree or fewer than 2 points.
+struct PointEstimate {
+  std::vector<ParameterEstimate> parameters;  // the searched ones, spec order
+  double misfit_threshold = 0.0;
+  Eigen::VectorXd noise_variance;  // the pooled floor, per target
+};
+PointEstimate estimate_at(const JobSpec& spec, const Eigen::MatrixXd& points, const Eigen::MatrixXd& outputs,
+                          const Eigen::MatrixXd& noise_variance, const Eigen::VectorXd& u);
+
 // Physical value <-> unit-box coordinate of a parameter (linear or logarithmic).
 double to_unit(const ParameterSpec& p, double value);
 double from_unit(const ParameterSpec& p, double u);

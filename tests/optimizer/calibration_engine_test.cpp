@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <ctime>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <set>
 #include <sstream>
@@ -225,6 +226,24 @@ class MemoEvaluator final : public Evaluator {
     cpu_s += static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC;
     memo_[key] = e;
     return e;
+  }
+  // A batch's new configs run side by side (replicate seeds included), as the engine's own batch.
+  std::vector<Evaluation> evaluate_batch(const std::vector<json>& configs, const RunContext& context) override {
+    std::vector<json> fresh;
+    for (const json& c : configs) {
+      if (!memo_.count(c.dump())) fresh.push_back(c);
+    }
+    if (!fresh.empty()) {
+      const std::clock_t start = std::clock();
+      const std::vector<Evaluation> done = engine_.evaluate_batch(fresh, context);
+      cpu_s += static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC;
+      for (size_t i = 0; i < fresh.size(); ++i) {
+        if (memo_.emplace(fresh[i].dump(), done[i]).second) ++simulated;
+      }
+    }
+    std::vector<Evaluation> out;
+    for (const json& c : configs) out.push_back(memo_.at(c.dump()));
+    return out;
   }
   int simulated = 0;
   double cpu_s = 0.0;
@@ -456,75 +475,167 @@ TEST_CASE("engine twin: a repose-only fit of friction and surface energy reports
   WARN("repose-only ridge: " << to_json(r)["ridge"].dump());
 }
 
-// Benchmark (not run by CTest): DEM evaluations to reach the target misfit on the twin problem,
-// surrogate loop vs BOBYQA on the DEM vs Latin-hypercube best-of-N, for seeds 1..N
-// (REGOCAL_BENCH_SEEDS, default 5). Writes REGOCAL_BENCH_OUT (JSON) when set. bench/calibration_bench.sh.
-// Measured 12 Dec (5 seeds, cap 80, 1 thread, 22 min wall): medians 11 (surrogate), 15 (BOBYQA), 9
-// (LHS); ratio 1.22, the 1/3 target not met. The threshold, raised by the heaps' measured scatter to
-// 7.8-18.3, is met by chance points far from the truth (docs/calibration.md).
-TEST_CASE("benchmark: evaluations to the target misfit on the engine twin", "[.bench][calibration_bench]") {
+namespace {
+
+// The efficiency benchmark's twin (issue 14, item 5; docs/calibration.md, "Benchmark: DEM
+// evaluations to a determined answer"): friction and surface energy searched on a dry and a
+// cohesive heap of 3 mm grains in the 30 mm tube (~1,270 grains, 2.6-4 s of one core per seed),
+// rolling friction 0.3 so that the heaps respond (24 Dec, means of seeds 1-3: dry h/r 6.1 / 10.8 /
+// 17.1 deg at friction 0.1 / 0.2 / 0.4; at friction 0.2 the cohesive h/r 18.8 / 28.5 deg and base
+// radius 34.9 / 30.6 mm at gamma 0.01 / 0.03 J/m^2), every point the mean of 3 common seeds. The
+// sigmas are a 3-heap mean's seed scatter in that pilot (one heap: dry h/r ~1.7 deg, cohesive h/r
+// ~3 deg, base radius ~2.5 mm), so the targets are as precise as the model's own evaluations.
+struct EfficiencyTruth {
+  double mu = 0.25, gamma_J_m2 = 0.02;
+};
+constexpr int kEfficiencyReplicates = 3;
+
+json efficiency_heap(double surface_energy_J_m2, long seed) {
+  json c = twin_repose(0.030, 0.0015);
+  apply_override(c, "pairs.lhs1-lhs1.rolling_friction", 0.3);
+  apply_override(c, "pairs.lhs1-lhs1.surface_energy_J_m2", surface_energy_J_m2);
+  apply_override(c, "seed", seed);
+  apply_override(c, "replicates", json{{"count", kEfficiencyReplicates}});
+  return c;
+}
+
+// The job of benchmark seed s: its DEM seeds 10 s .. 10 s + 2 at every point of every method (so
+// BOBYQA too sees another realisation at each s), the targets made at seeds 1000 + 10 s .. + 2.
+json efficiency_job(const json& targets, int seed, int budget) {
+  const std::string fr = "pairs.lhs1-lhs1.sliding_friction", ge = "pairs.lhs1-lhs1.surface_energy_J_m2";
+  const long dem_seed = 10L * seed;
+  return json{
+      {"name", "efficiency twin: friction, surface energy"},
+      {"simulant", "twin"},
+      {"experiments", {{"dry", efficiency_heap(1e-7, dem_seed)}, {"cohesive", efficiency_heap(0.02, dem_seed)}}},
+      {"parameters",
+       {{{"name", "sliding_friction"}, {"unit", "1"}, {"bounds", {0.05, 0.8}},
+         {"keys", {{{"experiment", "dry"}, {"key", fr}}, {{"experiment", "cohesive"}, {"key", fr}}}}},
+        {{"name", "surface_energy_J_m2"}, {"unit", "J/m^2"}, {"bounds", {0.005, 0.05}}, {"log_scale", true},
+         {"keys", {{{"experiment", "cohesive"}, {"key", ge}}}}}}},
+      {"targets",
+       {{{"name", "dry h/r"}, {"experiment", "dry"}, {"field", "angles_deg.h_over_r"}, {"value", targets.at("dry_h_over_r")},
+         {"sigma", 1.0}, {"unit", "deg"}},
+        {{"name", "cohesive h/r"}, {"experiment", "cohesive"}, {"field", "angles_deg.h_over_r"}, {"value", targets.at("cohesive_h_over_r")},
+         {"sigma", 1.7}, {"unit", "deg"}},
+        {{"name", "cohesive base radius"}, {"experiment", "cohesive"}, {"field", "base_radius_m"},
+         {"value", targets.at("cohesive_base_radius_m")}, {"sigma", 0.0015}, {"unit", "m"}}}},
+      {"budget", budget},
+      {"seed", seed},
+      {"batch_size", 1}};
+}
+
+json efficiency_targets(Evaluator& ev, const EfficiencyTruth& t, int seed, int threads) {
+  RunContext ctx;
+  ctx.threads = threads;
+  json dry = efficiency_heap(1e-7, 1000L + 10L * seed), cohesive = efficiency_heap(t.gamma_J_m2, 1000L + 10L * seed);
+  apply_override(dry, "pairs.lhs1-lhs1.sliding_friction", t.mu);
+  apply_override(cohesive, "pairs.lhs1-lhs1.sliding_friction", t.mu);
+  const json d = ev.evaluate(dry, ctx).result, c = ev.evaluate(cohesive, ctx).result;
+  return json{{"dry_h_over_r", d.at("angles_deg").at("h_over_r")},
+              {"cohesive_h_over_r", c.at("angles_deg").at("h_over_r")},
+              {"cohesive_base_radius_m", c.at("base_radius_m")}};
+}
+
+// The bar luck cannot clear (issue 14, item 5): every searched parameter within 2 of its standard
+// errors of the truth (ln for a log-scale one) and determined (a standard error no wider than 15 %
+// of its search range, parameter_determined), and the answer's DEM misfit within the threshold.
+bool answer_succeeds(const std::vector<ParameterEstimate>& searched, const std::vector<double>& truth, double misfit, double threshold) {
+  if (!(misfit <= threshold) || searched.size() != truth.size()) return false;
+  for (size_t k = 0; k < searched.size(); ++k) {
+    const ParameterEstimate& p = searched[k];
+    const double off = p.log_scale ? std::abs(std::log(p.value / truth[k])) : std::abs(p.value - truth[k]);
+    const double se = p.log_scale ? p.stderr_ / p.value : p.stderr_;
+    if (!(off <= 2.0 * se) || !parameter_determined(p)) return false;
+  }
+  return true;
+}
+
+json estimates_json(const std::vector<ParameterEstimate>& ps) {
+  json out = json::array();
+  for (const auto& p : ps) out.push_back({{"name", p.name}, {"value", p.value}, {"stderr", p.stderr_}, {"determined", parameter_determined(p)}});
+  return out;
+}
+
+// The surrogate loop at budgets of 6, 8, ... points (2 evaluations each, plus the check) until its
+// answer succeeds: the loop is deterministic and the memo serves the points a smaller budget ran,
+// so each budget is the loop a user with that budget would run.
+json surrogate_to_success(const json& targets, int seed, int cap, const std::vector<double>& truth, Evaluator& ev, int threads) {
+  json out = {{"evaluations_to_success", -1}, {"budgets", json::array()}};
+  for (int points = 6; 2 * (points + 1) <= cap; points += 2) {
+    const JobSpec spec = parse_job_spec(efficiency_job(targets, seed, 2 * (points + 1)), ".");
+    CalibrationOptions options;
+    options.threads = threads;
+    const CalibrationResult r = calibrate(spec, ev, options);
+    const int evaluations = r.evaluations_simulated + r.evaluations_cached;
+    const bool ok = answer_succeeds(r.parameters, truth, r.misfit, r.misfit_threshold);
+    out["budgets"].push_back({{"budget", spec.budget}, {"evaluations", evaluations}, {"stop_reason", r.stop_reason}, {"misfit", r.misfit},
+                              {"threshold", r.misfit_threshold}, {"parameters", estimates_json(r.parameters)}, {"success", ok}});
+    if (ok) {
+      out["evaluations_to_success"] = evaluations;
+      break;
+    }
+    if (r.stop_reason == "converged" || r.stop_reason == "stalled") break;  // a larger budget stops at the same answer
+  }
+  return out;
+}
+
+// A baseline judged after each of its points with the calibration's own errors (baseline_estimate).
+json baseline_to_success(const JobSpec& spec, const BaselineResult& b, const std::vector<double>& truth) {
+  json out = {{"evaluations", b.evaluations}, {"points", b.points.rows()}, {"evaluations_to_success", -1}, {"best_misfit", b.best_misfit},
+              {"best_values", b.best_values}};
+  for (int n = 3; n <= b.points.rows(); ++n) {
+    const BaselineEstimate e = baseline_estimate(spec, b, n);
+    if (answer_succeeds(e.estimate.parameters, truth, e.misfit, e.estimate.misfit_threshold)) {
+      out["evaluations_to_success"] = e.evaluations;
+      break;
+    }
+  }
+  if (b.points.rows() >= 2) {
+    const BaselineEstimate last = baseline_estimate(spec, b, static_cast<int>(b.points.rows()));
+    out["final"] = {{"misfit", last.misfit}, {"threshold", last.estimate.misfit_threshold}, {"parameters", estimates_json(last.estimate.parameters)}};
+  }
+  return out;
+}
+
+}  // namespace
+
+// Benchmark (not run by CTest; bench/calibration_bench.sh efficiency): DEM evaluations until a
+// method's answer is one luck cannot give (answer_succeeds), on the efficiency twin above at
+// benchmark seeds 1..REGOCAL_BENCH_SEEDS (default 5): the surrogate loop, NLopt BOBYQA on the DEM
+// from the box centre, and the best of N points of a maximin Latin hypercube, each capped at
+// REGOCAL_BENCH_MAX_EVALUATIONS (default 60: 30 points of 2 heaps). An evaluation is one
+// experiment config run, the mean of its 3 replicate seeds. Writes REGOCAL_BENCH_OUT (JSON).
+TEST_CASE("benchmark: DEM evaluations to a determined answer on the efficiency twin", "[.bench][calibration_bench]") {
   const int threads = threads_from_env();
   const char* s = std::getenv("REGOCAL_BENCH_SEEDS");
   const int seeds = s ? std::max(1, std::atoi(s)) : 5;
   const char* cap_env = std::getenv("REGOCAL_BENCH_MAX_EVALUATIONS");
-  const int cap = cap_env ? std::max(4, std::atoi(cap_env)) : 60;
-  const Truth truth;
+  const int cap = cap_env ? std::max(8, std::atoi(cap_env)) : 60;
+  const EfficiencyTruth truth;
+  const std::vector<double> truth_values = {truth.mu, truth.gamma_J_m2};
   MemoEvaluator ev;
-  json targets = twin_targets(ev, truth, threads);
-  json out = {{"truth", {{"sliding_friction", truth.mu}, {"surface_energy_J_m2", truth.gamma_J_m2}, {"wear_coefficient_m3_J", truth.k_m3_J}}},
-              {"targets", targets}, {"max_evaluations", cap}, {"runs", json::array()}};
+  json out = {{"truth", {{"sliding_friction", truth.mu}, {"surface_energy_J_m2", truth.gamma_J_m2}}},
+              {"replicates", kEfficiencyReplicates}, {"max_evaluations", cap}, {"runs", json::array()}};
   auto write = [&] {
     if (const char* path = std::getenv("REGOCAL_BENCH_OUT")) std::ofstream(path) << out.dump(2) << "\n";
   };
   for (int seed = 1; seed <= seeds; ++seed) {
-    JobSpec spec = parse_job_spec(twin_job(targets, 40, static_cast<unsigned long>(seed)), ".");
-    // Evaluations are counted as the baselines count them: every config requested (the pin's, whose
-    // config no searched parameter changes, once per DEM seed; the noise replicates included), up to
-    // the first point whose DEM misfit is within the threshold. The threshold is known only after the
-    // loop (its measured noise floor), so the best misfit is recorded after every batch.
-    std::vector<std::pair<int, double>> progress;  // (evaluations requested, best DEM misfit so far)
-    CalibrationOptions options;
-    options.threads = threads;
-    options.progress = [&](const CalibrationProgress& p) { progress.emplace_back(p.evaluations, p.best_misfit); };
-    CalibrationResult r = calibrate(spec, ev, options);
-    // E[chi^2] at the truth with the noise floor the loop measured; the same for all three methods.
-    const double threshold = r.misfit_threshold;
-    int first = -1;
-    for (const auto& [n, best] : progress) {
-      if (best <= threshold) {
-        first = n;
-        break;
-      }
-    }
-    // Experiments whose config a searched parameter sets (the heaps): a new point costs one
-    // evaluation of each; the others (the pin) run once per seed. The baselines get the same cap in
-    // evaluations: run_direct_bobyqa caps points at cap / (all experiments), so it is given the cap
-    // scaled to the experiments that really run per point.
-    std::set<std::string> varying;
-    for (const auto& prm : spec.parameters) {
-      if (prm.linear) continue;
-      for (const auto& k : prm.keys) varying.insert(k.experiment);
-    }
-    const int per_point = static_cast<int>(varying.size());
-    const int fixed = static_cast<int>(target_experiments(spec).size()) - per_point;
-    const int cap_points = std::max(1, (cap - fixed) / per_point);
-    json run = {{"seed", seed},
-                {"surrogate", {{"evaluations_total", r.evaluations_simulated + r.evaluations_cached}, {"evaluations_to_threshold", first},
-                               {"threshold", threshold}, {"check_misfit", r.misfit}, {"stop_reason", r.stop_reason},
-                               {"values", {r.parameters[0].value, r.parameters[1].value, r.parameters[2].value}},
-                               {"stderr", {r.parameters[0].stderr_, r.parameters[1].stderr_, r.parameters[2].stderr_}}}}};
-    BaselineResult b = run_direct_bobyqa(spec, ev, cap_points * static_cast<int>(target_experiments(spec).size()), threshold, threads);
-    run["bobyqa"] = {{"evaluations", b.evaluations}, {"evaluations_to_threshold", b.evaluations_to_threshold}, {"best_misfit", b.best_misfit},
-                     {"best_values", b.best_values}};
-    BaselineResult l = run_lhs_best_of_n(spec, ev, cap_points, threshold, threads);
-    run["lhs"] = {{"evaluations", l.evaluations}, {"evaluations_to_threshold", l.evaluations_to_threshold}, {"best_misfit", l.best_misfit},
-                  {"best_values", l.best_values}};
+    const json targets = efficiency_targets(ev, truth, seed, threads);
+    json run = {{"seed", seed}, {"targets", targets}};
+    run["surrogate"] = surrogate_to_success(targets, seed, cap, truth_values, ev, threads);
+    const JobSpec spec = parse_job_spec(efficiency_job(targets, seed, cap), ".");
+    const double no_stop = -std::numeric_limits<double>::infinity();  // judged afterwards, point by point
+    run["bobyqa"] = baseline_to_success(spec, run_direct_bobyqa(spec, ev, cap, no_stop, threads), truth_values);
+    run["lhs"] = baseline_to_success(spec, run_lhs_best_of_n(spec, ev, cap / 2, no_stop, threads), truth_values);
     out["runs"].push_back(run);
     out["engine_runs_simulated"] = ev.simulated;
+    out["engine_cpu_s"] = ev.cpu_s;
     write();
-    WARN("seed " << seed << ": " << run.dump());
+    WARN("seed " << seed << ": surrogate " << run["surrogate"]["evaluations_to_success"] << ", bobyqa " << run["bobyqa"]["evaluations_to_success"]
+                 << ", lhs " << run["lhs"]["evaluations_to_success"]);
   }
-  // The benchmark measures; it asserts only that every method ran.
+  // The benchmark measures; it asserts only that every method ran at every seed.
   CHECK(out["runs"].size() == static_cast<size_t>(seeds));
 }
 

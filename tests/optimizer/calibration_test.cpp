@@ -1,8 +1,11 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <algorithm>
 #include <functional>
+#include <limits>
 #include <map>
+#include <vector>
 
 #include "optimizer/baselines.hpp"
 #include "optimizer/calibration.hpp"
@@ -345,6 +348,38 @@ TEST_CASE("baselines run on the same evaluator and misfit", "[baselines]") {
   // Smooth noise-free problem: BOBYQA reaches the misfit threshold.
   CHECK(bob.best_misfit <= 4.0);
   CHECK(bob.evaluations_to_threshold > 0);
+}
+
+TEST_CASE("a baseline's answer is judged with the calibration's posterior errors", "[baselines]") {
+  // One searched parameter, one target: y1 = 10 a + 2 b + c = 10 a + 7 at the config's b, c, sigma
+  // 0.2, no noise. The posterior of a is then normal with sd sigma / 10 = 0.02 around the target's
+  // a = 0.62 (far from the bounds 0.1, 0.9), and E[chi^2] at the truth is 1 (one target, no floor).
+  json job = twin_job(0.62, 3.0, 1.0, 0.2);
+  job["parameters"] = json::array({job["parameters"][0]});
+  job["targets"] = json::array({job["targets"][0]});
+  JobSpec spec = parse_job_spec(job, ".", analytic());
+  AnalyticEvaluator ev(twin_result, 0.0);
+  BaselineResult lhs = run_lhs_best_of_n(spec, ev, 10, -std::numeric_limits<double>::infinity());
+  REQUIRE(lhs.points.rows() == 10);
+  REQUIRE(lhs.outputs.cols() == 1);
+  CHECK(lhs.evaluations_at == std::vector<int>{1, 2, 3, 4, 5, 6, 7, 8, 9, 10});
+  CHECK(std::isnan(lhs.noise_variance(0, 0)));  // single-seed runs measure no noise
+  const BaselineEstimate e = baseline_estimate(spec, lhs, 10);
+  REQUIRE(e.estimate.parameters.size() == 1);
+  const ParameterEstimate& a = e.estimate.parameters[0];
+  CHECK(a.stderr_ == Approx(0.02).epsilon(0.1));
+  CHECK(a.determined);  // 0.02 of a range of 0.8
+  CHECK(e.estimate.misfit_threshold == Approx(1.0));
+  CHECK(e.misfit == Approx(*std::min_element(lhs.point_misfit.begin(), lhs.point_misfit.end())));
+  CHECK(e.evaluations == 10);
+  // Its value is the best point's, not a fit: within one LHS cell (0.08) of 0.62.
+  CHECK(std::abs(a.value - 0.62) < 0.08);
+  // After 4 points the answer is the best of those 4 and the GP has less to go on.
+  const BaselineEstimate e4 = baseline_estimate(spec, lhs, 4);
+  CHECK(e4.evaluations == 4);
+  CHECK(e4.misfit >= e.misfit);
+  CHECK_THROWS_AS(baseline_estimate(spec, lhs, 1), std::invalid_argument);
+  CHECK_THROWS_AS(baseline_estimate(spec, lhs, 11), std::invalid_argument);
 }
 
 namespace {

@@ -279,13 +279,13 @@ if "$REGOCAL" sweep "$ROOT_DIR/configs/experiments/box_settle.json" --param seed
 ok "sweep --param seed is refused naming --seeds (exit 2), nothing written"
 # --- a number option out of its range: refused naming the option, what it counts and its range (exit 2) ---
 if "$REGOCAL" design --magnitude 0 > /dev/null 2> "$tmp/num.err"; then status=0; else status=$?; fi
-[[ $status == 2 ]] && grep -q "\-\-magnitude must be a number of sigma in \[0.01, 20\], got '0'" "$tmp/num.err" \
+[[ $status == 2 ]] && grep -qF -- "--magnitude must be a number of sigma in [0.01, 20], got '0'" "$tmp/num.err" \
   || fail "design --magnitude 0: exit $status, $(cat "$tmp/num.err")"
 if "$REGOCAL" submit "$tmp/jobdir/job.json" --server "$url" --poll-s 2x > /dev/null 2> "$tmp/num.err"; then status=0; else status=$?; fi
-[[ $status == 2 ]] && grep -q "\-\-poll-s must be a number of seconds in \[0.05, 60\], got '2x'" "$tmp/num.err" \
+[[ $status == 2 ]] && grep -qF -- "--poll-s must be a number of seconds in [0.05, 60], got '2x'" "$tmp/num.err" \
   || fail "submit --poll-s 2x: exit $status, $(cat "$tmp/num.err")"
 if "$REGOCAL" serve --db "$tmp/never.db" --request-deadline-s 0 > /dev/null 2> "$tmp/num.err"; then status=0; else status=$?; fi
-[[ $status == 2 ]] && grep -q "\-\-request-deadline-s must be a number in \[0.1, 3600\], got '0'" "$tmp/num.err" && [[ ! -e "$tmp/never.db" ]] \
+[[ $status == 2 ]] && grep -qF -- "--request-deadline-s must be a number in [0.1, 3600], got '0'" "$tmp/num.err" && [[ ! -e "$tmp/never.db" ]] \
   || fail "serve --request-deadline-s 0: exit $status, $(cat "$tmp/num.err")"
 ok "number options out of range (design --magnitude, submit --poll-s, serve --request-deadline-s) refused with their range (exit 2)"
 
