@@ -559,7 +559,8 @@ json estimates_json(const std::vector<ParameterEstimate>& ps) {
 
 // The surrogate loop at budgets of 6, 8, ... points (2 evaluations each, plus the check) until its
 // answer succeeds: the loop is deterministic and the memo serves the points a smaller budget ran,
-// so each budget is the loop a user with that budget would run.
+// so each budget is the loop a user with that budget would run; its count is the evaluations that
+// run requested, its check included.
 json surrogate_to_success(const json& targets, int seed, int cap, const std::vector<double>& truth, Evaluator& ev, int threads) {
   json out = {{"evaluations_to_success", -1}, {"budgets", json::array()}};
   for (int points = 6; 2 * (points + 1) <= cap; points += 2) {
@@ -575,7 +576,9 @@ json surrogate_to_success(const json& targets, int seed, int cap, const std::vec
       out["evaluations_to_success"] = evaluations;
       break;
     }
-    if (r.stop_reason == "converged" || r.stop_reason == "stalled") break;  // a larger budget stops at the same answer
+    // A loop that stopped "converged" before its budget may still do otherwise with more: its
+    // probes of an undetermined direction need budget left (measured: converged at 8 points with
+    // the surface energy undetermined, no room to probe), so every budget up to the cap is run.
   }
   return out;
 }
