@@ -43,10 +43,12 @@ for r in d["runs"]:
 med = {m: statistics.median(v) for m, v in rows.items()}
 print("| **median** | " + " | ".join(f"**{show(med[m])}**" for m in methods) + " |")
 best = min(med["bobyqa"], med["lhs"])
-if best == float("inf"):
-    print(f"ratio surrogate / better alternative: < {med['surrogate']:g} / {cap} = {med['surrogate'] / cap:.2f} (neither alternative succeeded within the cap)")
+if med["surrogate"] == float("inf"):
+    print(f"ratio surrogate / better alternative: none (the surrogate's median is beyond the cap of {cap})")
+elif best == float("inf"):
+    print(f"ratio surrogate / better alternative: < {med['surrogate']:g} / {cap} = {med['surrogate'] / cap:.2f} (the alternatives' medians are beyond the cap)")
 else:
-    print(f"ratio surrogate / better alternative: {med['surrogate'] / best:.2f}")
+    print(f"ratio surrogate / better alternative: {med['surrogate']:g} / {best:g} = {med['surrogate'] / best:.2f}")
 print()
 for r in d["runs"]:
     print(f"seed {r['seed']} targets {r['targets']}")
