@@ -7,6 +7,7 @@
 #include "optimizer/calibration_misfit.hpp"
 #include "optimizer/calibration_runner.hpp"
 #include "optimizer/design.hpp"
+#include "optimizer/loop_search.hpp"
 #include "optimizer/nlopt_search.hpp"
 
 namespace regocal {
@@ -59,9 +60,10 @@ struct BaselineRun {
     return f;
   }
   BaselineResult finish(const JobSpec& spec) {
-    result.points = stack(points);
-    result.outputs = stack(outputs);
-    result.noise_variance = stack(noise);
+    const auto m = static_cast<Eigen::Index>(spec.targets.size());
+    result.points = detail::rows(points, dimension());
+    result.outputs = detail::rows(outputs, m);
+    result.noise_variance = detail::rows(noise, m);
     for (size_t k = 0; k < result.best_values.size(); ++k) {
       result.best_values[k] = from_unit(spec.parameters[static_cast<size_t>(runner.searched[k])], result.best_values[k]);
     }
@@ -70,11 +72,6 @@ struct BaselineRun {
 
  private:
   std::vector<Eigen::VectorXd> points, outputs, noise;
-  static Eigen::MatrixXd stack(const std::vector<Eigen::VectorXd>& rows) {
-    Eigen::MatrixXd m(static_cast<Eigen::Index>(rows.size()), rows.empty() ? 0 : rows.front().size());
-    for (size_t i = 0; i < rows.size(); ++i) m.row(static_cast<Eigen::Index>(i)) = rows[i].transpose();
-    return m;
-  }
   static CalibrationOptions options_with_threads(int threads) {
     CalibrationOptions o;
     o.threads = threads;

@@ -646,10 +646,7 @@ CalibrationResult calibrate(const JobSpec& spec, Evaluator& evaluator, const Cal
 
 PointEstimate estimate_at(const JobSpec& spec, const Eigen::MatrixXd& points, const Eigen::MatrixXd& outputs,
                           const Eigen::MatrixXd& noise_variance, const Eigen::VectorXd& u) {
-  std::vector<int> searched;
-  for (size_t i = 0; i < spec.parameters.size(); ++i) {
-    if (!spec.parameters[i].linear) searched.push_back(static_cast<int>(i));
-  }
+  const std::vector<int> searched = searched_parameters(spec);
   const CalibrationProblem pb = problem_of(spec, searched.size(), target_experiments(spec).size());
   if (pb.d == 0) throw ConfigError("parameters", "estimate_at needs at least one searched parameter");
   if (points.cols() != pb.d || u.size() != pb.d || outputs.cols() != pb.m || points.rows() != outputs.rows() ||

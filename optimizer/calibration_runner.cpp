@@ -34,9 +34,7 @@ double replicate_noise_variance(const json& result, const std::string& field) {
 
 Runner::Runner(const JobSpec& spec, Evaluator& ev, const CalibrationOptions& options)
     : spec_(spec), ev_(ev), options_(options), experiments_(target_experiments(spec)), start_(std::chrono::steady_clock::now()) {
-  for (size_t i = 0; i < spec.parameters.size(); ++i) {
-    if (!spec.parameters[i].linear) searched.push_back(static_cast<int>(i));
-  }
+  searched = searched_parameters(spec);
   context_.threads = options.threads;
   context_.cancel = options.cancel;
   for (const auto& id : experiments_) {

@@ -363,4 +363,12 @@ std::vector<std::string> target_experiments(const JobSpec& spec) {
   return out;
 }
 
+std::vector<int> searched_parameters(const JobSpec& spec) {
+  std::vector<int> out;
+  for (size_t i = 0; i < spec.parameters.size(); ++i) {
+    if (!spec.parameters[i].linear) out.push_back(static_cast<int>(i));
+  }
+  return out;
+}
+
 }  // namespace regocal

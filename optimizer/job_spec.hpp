@@ -118,6 +118,9 @@ json experiment_config(const JobSpec& spec, const std::string& experiment, const
 // Ids of the experiments that have at least one target (only these are run).
 std::vector<std::string> target_experiments(const JobSpec& spec);
 
+// Indices (spec order) of the searched parameters: every parameter not solved in closed form.
+std::vector<int> searched_parameters(const JobSpec& spec);
+
 // Looks up a dotted path in a result; null when absent.
 const json* find_result_field(const json& result, const std::string& dotted);
 // Every numeric leaf of a result as a dotted path (used to say which fields exist).

@@ -155,12 +155,24 @@ json ridge_job(const json& targets_values, int budget, unsigned long seed) {
 // (a quarter of a grain diameter); the DEM's own seed-to-seed scatter is measured by the loop (noise
 // seeds) and enters the GP noise, the stopping rule and the standard errors. The pin: its predicted
 // mass change at R30, linear in k, at a fixed friction (twin_pin).
+// The searched parameters of the two-heap twins: sliding friction (0.05-0.8) on the dry and the
+// cohesive heap, the surface energy (log, [lo, hi] J/m^2) on the cohesive one; then `more`, if any.
+json heap_twin_parameters(double surface_energy_lo, double surface_energy_hi, const json& more = nullptr) {
+  const std::string fr = "pairs.lhs1-lhs1.sliding_friction", ge = "pairs.lhs1-lhs1.surface_energy_J_m2";
+  json out = {{{"name", "sliding_friction"}, {"unit", "1"}, {"bounds", {0.05, 0.8}},
+               {"keys", {{{"experiment", "dry"}, {"key", fr}}, {{"experiment", "cohesive"}, {"key", fr}}}}},
+              {{"name", "surface_energy_J_m2"}, {"unit", "J/m^2"}, {"bounds", {surface_energy_lo, surface_energy_hi}}, {"log_scale", true},
+               {"keys", {{{"experiment", "cohesive"}, {"key", ge}}}}}};
+  if (!more.is_null()) out.push_back(more);
+  return out;
+}
+
 struct Truth {
   double mu = 0.2, gamma_J_m2 = 0.03, k_m3_J = 2e-11;
 };
 
 json twin_job(const json& targets_values, int budget, unsigned long seed) {
-  const std::string fr = "pairs.lhs1-lhs1.sliding_friction", ge = "pairs.lhs1-lhs1.surface_energy_J_m2";
+  const std::string ge = "pairs.lhs1-lhs1.surface_energy_J_m2";
   json targets = json::array();
   for (const char* heap : {"dry", "cohesive"}) {
     const std::string h = heap;
@@ -179,12 +191,9 @@ json twin_job(const json& targets_values, int budget, unsigned long seed) {
       {"simulant", "twin"},
       {"experiments", {{"dry", dry}, {"cohesive", twin_repose(0.030, 0.002)}, {"pin", twin_pin()}}},
       {"parameters",
-       {{{"name", "sliding_friction"}, {"unit", "1"}, {"bounds", {0.05, 0.8}},
-         {"keys", {{{"experiment", "dry"}, {"key", fr}}, {{"experiment", "cohesive"}, {"key", fr}}}}},
-        {{"name", "surface_energy_J_m2"}, {"unit", "J/m^2"}, {"bounds", {0.01, 0.045}}, {"log_scale", true},
-         {"keys", {{{"experiment", "cohesive"}, {"key", ge}}}}},
-        {{"name", "wear_coefficient_m3_J"}, {"unit", "m^3/J"}, {"bounds", {1e-13, 1e-9}}, {"solve", "linear"},
-         {"keys", {{{"experiment", "pin"}, {"key", "wear.volume_per_shear_work_m3_J"}}}}}}},
+       heap_twin_parameters(0.01, 0.045,
+                            {{"name", "wear_coefficient_m3_J"}, {"unit", "m^3/J"}, {"bounds", {1e-13, 1e-9}}, {"solve", "linear"},
+                             {"keys", {{{"experiment", "pin"}, {"key", "wear.volume_per_shear_work_m3_J"}}}}})},
       {"targets", targets},
       {"budget", budget},
       {"seed", seed},
@@ -212,21 +221,11 @@ json twin_targets(Evaluator& ev, const Truth& t, int threads) {
 
 // Serves repeated configs from memory (the benchmark's methods and seeds revisit points, e.g. the
 // box centre); every request still counts as an evaluation in the methods' own counters. Sums the
-// CPU seconds of the runs it simulates (with threads = 1 and one run at a time, process CPU time
-// is the runs' own).
+// CPU seconds of the runs it simulates (process CPU time: the runs side by side in a batch are
+// all counted, and nothing else runs meanwhile).
 class MemoEvaluator final : public Evaluator {
  public:
-  Evaluation evaluate(const json& config, const RunContext& context) override {
-    std::string key = config.dump();
-    auto it = memo_.find(key);
-    if (it != memo_.end()) return it->second;
-    ++simulated;
-    const std::clock_t start = std::clock();
-    Evaluation e = engine_.evaluate(config, context);
-    cpu_s += static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC;
-    memo_[key] = e;
-    return e;
-  }
+  Evaluation evaluate(const json& config, const RunContext& context) override { return evaluate_batch({config}, context).front(); }
   // A batch's new configs run side by side (replicate seeds included), as the engine's own batch.
   std::vector<Evaluation> evaluate_batch(const std::vector<json>& configs, const RunContext& context) override {
     std::vector<json> fresh;
@@ -502,17 +501,12 @@ json efficiency_heap(double surface_energy_J_m2, long seed) {
 // The job of benchmark seed s: its DEM seeds 10 s .. 10 s + 2 at every point of every method (so
 // BOBYQA too sees another realisation at each s), the targets made at seeds 1000 + 10 s .. + 2.
 json efficiency_job(const json& targets, int seed, int budget) {
-  const std::string fr = "pairs.lhs1-lhs1.sliding_friction", ge = "pairs.lhs1-lhs1.surface_energy_J_m2";
   const long dem_seed = 10L * seed;
   return json{
       {"name", "efficiency twin: friction, surface energy"},
       {"simulant", "twin"},
       {"experiments", {{"dry", efficiency_heap(1e-7, dem_seed)}, {"cohesive", efficiency_heap(0.02, dem_seed)}}},
-      {"parameters",
-       {{{"name", "sliding_friction"}, {"unit", "1"}, {"bounds", {0.05, 0.8}},
-         {"keys", {{{"experiment", "dry"}, {"key", fr}}, {{"experiment", "cohesive"}, {"key", fr}}}}},
-        {{"name", "surface_energy_J_m2"}, {"unit", "J/m^2"}, {"bounds", {0.005, 0.05}}, {"log_scale", true},
-         {"keys", {{{"experiment", "cohesive"}, {"key", ge}}}}}}},
+      {"parameters", heap_twin_parameters(0.005, 0.05)},
       {"targets",
        {{{"name", "dry h/r"}, {"experiment", "dry"}, {"field", "angles_deg.h_over_r"}, {"value", targets.at("dry_h_over_r")},
          {"sigma", 1.0}, {"unit", "deg"}},
@@ -650,7 +644,7 @@ namespace {
 // cheap one, both at 2 replicate seeds (their seed sd is the noise floor); friction and surface
 // energy searched, no pin (the question is the heap's fidelity).
 json two_fidelity_twin_job(const json& targets_values, unsigned long seed, double relative_cost, bool cheap) {
-  const std::string fr = "pairs.lhs1-lhs1.sliding_friction", ge = "pairs.lhs1-lhs1.surface_energy_J_m2";
+  const std::string ge = "pairs.lhs1-lhs1.surface_energy_J_m2";
   json dry = twin_repose(0.030, 0.0015), cohesive = twin_repose(0.030, 0.0015);
   apply_override(dry, ge, 1e-7);
   for (json* c : {&dry, &cohesive}) apply_override(*c, "replicates", json{{"count", 2}});
@@ -658,11 +652,7 @@ json two_fidelity_twin_job(const json& targets_values, unsigned long seed, doubl
       {"name", "two-fidelity engine twin"},
       {"simulant", "twin"},
       {"experiments", {{"dry", dry}, {"cohesive", cohesive}}},
-      {"parameters",
-       {{{"name", "sliding_friction"}, {"unit", "1"}, {"bounds", {0.05, 0.8}},
-         {"keys", {{{"experiment", "dry"}, {"key", fr}}, {{"experiment", "cohesive"}, {"key", fr}}}}},
-        {{"name", "surface_energy_J_m2"}, {"unit", "J/m^2"}, {"bounds", {0.01, 0.045}}, {"log_scale", true},
-         {"keys", {{{"experiment", "cohesive"}, {"key", ge}}}}}}},
+      {"parameters", heap_twin_parameters(0.01, 0.045)},
       {"targets",
        {{{"name", "dry h/r"}, {"experiment", "dry"}, {"field", "angles_deg.h_over_r"}, {"value", targets_values.at("dry_h_over_r")},
          {"sigma", 1.41}, {"unit", "deg"}},
