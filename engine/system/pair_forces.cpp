@@ -2,74 +2,198 @@
 // once, its force and torque added to the first particle, the reaction stored per contact; and the
 // first step of pass 2, which gathers those reactions onto the second particles in pair order.
 // Histories and reactions are kept only for pairs in contact (engine/contact/contact_pool.hpp).
+//
+// Each thread takes its rows (first particles) in blocks: the pairs of a block that pass the
+// distance screen are staged into structure-of-arrays, the contact law runs on four of them at once
+// (engine/contact/contact_lanes.hpp: bit for bit the scalar law), and the results are added to each
+// row's particle in pair order, as the scalar loop did. Contacts the four-lane kernel leaves alone
+// (beginning, ending, in JKR tension) and blocks of mixed or unsupported laws go through the scalar
+// law, pair by pair (pair_contact_scalar).
 #include <algorithm>
 #include <cmath>
 #include <omp.h>
 
+#include "engine/contact/contact_lanes.hpp"
+#include "engine/system/pair_contact.hpp"
 #include "engine/system/system.hpp"
 
 namespace regocal {
+namespace {
 
-void System::add_pair_forces(StepStats& tally) {
+// Rows are staged until a block holds this many screened pairs (then it is computed): enough to
+// fill the four lanes across rows (a row has ~2-3 contacts), few enough to stay in L1.
+constexpr std::size_t kBlockEntries = 64;
+
+// The static schedule's rows of `thread` among `threads` (contiguous, as schedule(static)).
+std::pair<std::size_t, std::size_t> rows_of(std::size_t n, int thread, int threads) {
+  const std::size_t chunk = n / threads, extra = n % threads;
+  const std::size_t t = static_cast<std::size_t>(thread);
+  const std::size_t begin = t * chunk + std::min(t, extra);
+  return {begin, begin + chunk + (t < extra ? 1 : 0)};
+}
+
+}  // namespace
+
+// One pair through the scalar law: its force and torque added to f_i, t_i, its reaction stored (or
+// recorded with a begun contact), an ended contact recorded. Returns whether it is in contact.
+bool System::pair_contact_scalar(std::size_t i, std::uint32_t k, int thread, Vec3& f_i, Vec3& t_i, double& max_ratio) {
   Particles& p = particles_;
-  const std::size_t n = p.size();
-  const double dt = settings_.time_step_s;
   PairList& pl = neighbors_.pairs();
-  std::size_t contacts = 0;
-  double max_ratio = 0;
-#pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(+ : contacts) reduction(max : max_ratio)
-  for (std::size_t i = 0; i < n; ++i) {
-    const int thread = omp_get_thread_num();
+  const std::uint32_t j = pl.partner[k];
+  const std::uint32_t slot = pl.contact[k];
+  const double r_i = p.radius_m[i], r_j = p.radius_m[j];
+  const PairLaw& law = materials_.pair(p.material[i], p.material[j]);
+  const ContactGeometry g = pair_contact_geometry(p, i, j, uses_rolling_inertia(law));
+  const double a_i = r_i - 0.5 * std::max(g.overlap_m, 0.0), a_j = r_j - 0.5 * std::max(g.overlap_m, 0.0);
+  ContactForce cf;
+  ContactHistory fresh;  // a contact that begins now starts from the empty history
+  ContactHistory& h = slot != kNoContact ? pl.history[slot] : fresh;
+  if (!contact_force(law, g, h, settings_.time_step_s, cf)) {
+    if (slot != kNoContact) pair_events_[thread].ended.push_back(k);
+    return false;
+  }
+  max_ratio = std::max(max_ratio, g.overlap_m / std::min(r_i, r_j));
+  const Vec3 n_x_ft = cross(g.normal, cf.tangential_force_N);
+  f_i += cf.force_N;
+  t_i += cf.rolling_torque_Nm - a_i * n_x_ft;
+  const Reaction reaction{-cf.force_N, -cf.rolling_torque_Nm - a_j * n_x_ft};
+  if (slot != kNoContact) {
+    pair_reaction_[slot] = reaction;
+  } else {
+    pair_events_[thread].began.emplace_back(k, h);
+    pair_began_reaction_[thread].push_back(reaction);
+  }
+  return true;
+}
+
+// Stages the screened pairs of row i into the thread's block (ContactLanes + the pair index of each
+// entry). Idle neighbour pairs cost their distance and a slot index: no history is read for them.
+// The screen has no branch (it would mispredict on about half the pairs): every pair's index is
+// written at the next entry, which only a pair that passes keeps; then the kept pairs' data are
+// copied into the columns. Returns false when a pair's law differs from the block's (the block is
+// then computed scalar).
+bool System::stage_pair_row(std::size_t i, PairBlock& b) {
+  const Particles& p = particles_;
+  const PairList& pl = neighbors_.pairs();
+  ContactLanes& c = b.lanes;
+  const std::uint32_t row_begin = pl.row_start[i], row_end = pl.row_start[i + 1];
+  c.reserve_entries(c.count + (row_end - row_begin) + 4);
+  if (b.pair.size() < c.dx.size()) b.pair.resize(c.dx.size());
+  const std::size_t first = c.count;
+  std::size_t count = first;
+  {
+    const Vec3 x_i = p.position_m[i];
+    const double reach_i = p.radius_m[i] + range_m_;
+    const Vec3* __restrict x = p.position_m.data();
+    const double* __restrict r = p.radius_m.data();
+    const std::uint32_t* __restrict partner = pl.partner.data();
+    const std::uint32_t* __restrict slot = pl.contact.data();
+    std::uint32_t* __restrict kept = b.pair.data();
+    for (std::uint32_t k = row_begin; k < row_end; ++k) {
+      const std::uint32_t j = partner[k];
+      const double touch = reach_i + r[j];
+      kept[count] = k;
+      count += (norm2(x_i - x[j]) < touch * touch) | (slot[k] != kNoContact);
+    }
+  }
+  const Vec3 x_i = p.position_m[i], v_i = p.velocity_m_s[i], w_i = p.angular_velocity_rad_s[i];
+  const double r_i = p.radius_m[i], inv_m_i = p.inv_mass_1_kg[i];
+  bool one_law = true;
+  for (std::size_t e = first; e < count; ++e) {
+    const std::uint32_t k = b.pair[e], j = pl.partner[k], slot = pl.contact[k];
+    const Vec3 d = x_i - p.position_m[j];
+    c.dx[e] = d.x, c.dy[e] = d.y, c.dz[e] = d.z, c.dist2[e] = norm2(d);
+    c.r_i[e] = r_i, c.r_j[e] = p.radius_m[j], c.inv_m_i[e] = inv_m_i, c.inv_m_j[e] = p.inv_mass_1_kg[j];
+    const Vec3 v_j = p.velocity_m_s[j], w_j = p.angular_velocity_rad_s[j];
+    c.vix[e] = v_i.x, c.viy[e] = v_i.y, c.viz[e] = v_i.z, c.vjx[e] = v_j.x, c.vjy[e] = v_j.y, c.vjz[e] = v_j.z;
+    c.wix[e] = w_i.x, c.wiy[e] = w_i.y, c.wiz[e] = w_i.z, c.wjx[e] = w_j.x, c.wjy[e] = w_j.y, c.wjz[e] = w_j.z;
+    const bool has_history = slot != kNoContact;
+    const ContactHistory h = has_history ? pl.history[slot] : ContactHistory{};
+    c.sx[e] = h.tangential_spring_m.x, c.sy[e] = h.tangential_spring_m.y, c.sz[e] = h.tangential_spring_m.z;
+    c.mx[e] = h.rolling_torque_Nm.x, c.my[e] = h.rolling_torque_Nm.y, c.mz[e] = h.rolling_torque_Nm.z;
+    c.jkr_a[e] = h.touching ? h.jkr_contact_radius_m : 0.0;  // the scalar law's warm start
+    c.sliding[e] = h.sliding ? 1.0 : 0.0;
+    c.has_history[e] = has_history ? 1.0 : 0.0;
+    const PairLaw* law = &materials_.pair(p.material[i], p.material[j]);
+    if (b.law == nullptr) b.law = law;
+    one_law = one_law && law == b.law;
+  }
+  c.count = count;
+  b.row_end.push_back(count);
+  return one_law;
+}
+
+// Computes a staged block (rows first_row .. first_row + row_end.size()) and adds each pair to its
+// row's particle in pair order: regular entries from the four-lane kernel, the rest scalar.
+void System::finish_pair_block(std::size_t first_row, PairBlock& b, bool one_law, int thread, std::size_t& contacts,
+                               double& max_ratio) {
+  ContactLanes& c = b.lanes;
+  PairList& pl = neighbors_.pairs();
+  const std::size_t n = c.count;
+  const bool vector = settings_.four_lane_contacts && n > 0 && one_law && lanes_support(*b.law);
+  if (vector) {
+    for (std::size_t e = n; e % 4 != 0; ++e) {  // padding: copies of the last entry (finite inputs)
+      for (ContactLanes::Column<double>* col : {&c.dx, &c.dy, &c.dz, &c.dist2, &c.r_i, &c.r_j, &c.inv_m_i, &c.inv_m_j, &c.vix,
+                                                &c.viy, &c.viz, &c.vjx, &c.vjy, &c.vjz, &c.wix, &c.wiy, &c.wiz, &c.wjx, &c.wjy,
+                                                &c.wjz, &c.sx, &c.sy, &c.sz, &c.mx, &c.my, &c.mz, &c.jkr_a, &c.sliding,
+                                                &c.has_history})
+        (*col)[e] = (*col)[n - 1];
+    }
+    contact_force_lanes(*b.law, settings_.time_step_s, c);
+  }
+  Particles& p = particles_;
+  std::size_t e = 0;
+  for (std::size_t r = 0; r < b.row_end.size(); ++r) {
+    const std::size_t i = first_row + r;
     Vec3 f_i{}, t_i{};
-    const Vec3 x_i = p.position_m[i], v_i = p.velocity_m_s[i], w_i = p.angular_velocity_rad_s[i];
-    const double r_i = p.radius_m[i], inv_m_i = p.inv_mass_1_kg[i];
-    for (std::uint32_t k = pl.row_start[i]; k < pl.row_start[i + 1]; ++k) {
-      const std::uint32_t j = pl.partner[k];
-      const Vec3 d = x_i - p.position_m[j];
-      const double r_j = p.radius_m[j];
-      const double dist2 = norm2(d);
-      const double touch = r_i + r_j + range_m_;
-      // Idle neighbour pairs cost their distance and a slot index: no history is read for them.
-      const std::uint32_t slot = pl.contact[k];
-      if (dist2 >= touch * touch && slot == kNoContact) continue;
-      const double dist = std::sqrt(dist2);
-      ContactGeometry g;
-      g.normal = d * (1.0 / dist);
-      g.overlap_m = r_i + r_j - dist;
-      const double a_i = r_i - 0.5 * std::max(g.overlap_m, 0.0), a_j = r_j - 0.5 * std::max(g.overlap_m, 0.0);
-      const Vec3 w_j = p.angular_velocity_rad_s[j];
-      g.relative_velocity_m_s = (v_i - a_i * cross(w_i, g.normal)) - (p.velocity_m_s[j] + a_j * cross(w_j, g.normal));
-      g.relative_spin_rad_s = w_i - w_j;
-      g.radius_eff_m = r_i * r_j / (r_i + r_j);
-      g.mass_eff_kg = 1.0 / (inv_m_i + p.inv_mass_1_kg[j]);  // m_i m_j / (m_i + m_j) in one division
-      const PairLaw& law = materials_.pair(p.material[i], p.material[j]);
-      if (uses_rolling_inertia(law)) {
-        const double m_i = 1.0 / inv_m_i, m_j = 1.0 / p.inv_mass_1_kg[j];
-        const double ri_i = solid_sphere_rolling_inertia_kg_m2(m_i, r_i), ri_j = solid_sphere_rolling_inertia_kg_m2(m_j, r_j);
-        g.rolling_inertia_kg_m2 = ri_i * ri_j / (ri_i + ri_j);
-      }
-      ContactForce cf;
-      ContactHistory fresh;  // a contact that begins now starts from the empty history
-      ContactHistory& h = slot != kNoContact ? pl.history[slot] : fresh;
-      if (!contact_force(law, g, h, dt, cf)) {
-        if (slot != kNoContact) pair_events_[thread].ended.push_back(k);
+    for (; e < b.row_end[r]; ++e) {
+      const std::uint32_t k = b.pair[e];
+      if (!vector || !c.regular[e]) {
+        if (pair_contact_scalar(i, k, thread, f_i, t_i, max_ratio)) ++contacts;
         continue;
       }
       ++contacts;
-      max_ratio = std::max(max_ratio, g.overlap_m / std::min(r_i, r_j));
-      const Vec3 n_x_ft = cross(g.normal, cf.tangential_force_N);
-      f_i += cf.force_N;
-      t_i += cf.rolling_torque_Nm - a_i * n_x_ft;
-      const Reaction reaction{-cf.force_N, -cf.rolling_torque_Nm - a_j * n_x_ft};
-      if (slot != kNoContact) {
-        pair_reaction_[slot] = reaction;
-      } else {
-        pair_events_[thread].began.emplace_back(k, h);
-        pair_began_reaction_[thread].push_back(reaction);
-      }
+      max_ratio = std::max(max_ratio, c.overlap_ratio[e]);
+      const Vec3 force{c.fx[e], c.fy[e], c.fz[e]};
+      f_i += force;
+      t_i += Vec3{c.tix[e], c.tiy[e], c.tiz[e]};
+      const std::uint32_t slot = pl.contact[k];
+      ContactHistory& h = pl.history[slot];
+      h.tangential_spring_m = {c.sx[e], c.sy[e], c.sz[e]};
+      h.rolling_torque_Nm = {c.mx[e], c.my[e], c.mz[e]};
+      h.jkr_contact_radius_m = c.jkr_a[e];
+      h.touching = 1;
+      h.sliding = c.sliding[e] != 0.0 ? 1 : 0;
+      pair_reaction_[slot] = Reaction{-force, Vec3{c.tjx[e], c.tjy[e], c.tjz[e]}};
     }
     p.force_N[i] = f_i;
     p.torque_N_m[i] = t_i;
+  }
+  c.count = 0;
+  b.row_end.clear();
+  b.law = nullptr;
+}
+
+void System::add_pair_forces(StepStats& tally) {
+  const std::size_t n = particles_.size();
+  PairList& pl = neighbors_.pairs();
+  std::size_t contacts = 0;
+  double max_ratio = 0;
+#pragma omp parallel num_threads(settings_.threads) reduction(+ : contacts) reduction(max : max_ratio)
+  {
+    const int thread = omp_get_thread_num();
+    PairBlock& b = pair_blocks_[thread];
+    const auto [begin, end] = rows_of(n, thread, omp_get_num_threads());
+    std::size_t first_row = begin;
+    bool one_law = true;
+    for (std::size_t i = begin; i < end; ++i) {
+      one_law = stage_pair_row(i, b) && one_law;
+      if (b.lanes.count >= kBlockEntries || i + 1 == end) {
+        finish_pair_block(first_row, b, one_law, thread, contacts, max_ratio);
+        first_row = i + 1;
+        one_law = true;
+      }
+    }
   }
   apply_contact_events(pair_events_, pl.contact, pl.history, [&](std::size_t t, std::size_t k, std::uint32_t s) {
     if (s >= pair_reaction_.size()) pair_reaction_.resize(pl.history.capacity());

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/contact/contact_lanes.hpp"
 #include "engine/materials/material_table.hpp"
 #include "engine/neighbor/neighbor_list.hpp"
 #include "engine/particles/particles.hpp"
@@ -37,6 +38,11 @@ struct SystemSettings {
   double max_overlap_fraction = 0.5;  // of the smaller radius; beyond it the run stops
   double max_speed_m_s = 100.0;       // beyond it the run stops (a particle escaping at huge speed)
   int threads = 1;
+  // The contact law of particle pairs four contacts at a time (engine/contact/contact_lanes.hpp);
+  // false computes every pair with the scalar law. The results are the same bits either way
+  // (tests/engine/contact_lanes_test.cpp): the switch exists so that tests and regocal_bench can
+  // compare the two in one binary.
+  bool four_lane_contacts = true;
 
   // False, with the reason in `why` (may be null), for settings the integrator cannot run with:
   // gravity not finite, time_step_s not positive and finite, skin_m negative or not finite,
@@ -133,6 +139,18 @@ class System {
   // thread count. The tally counts contacts and the deepest overlap of the calling thread.
   void compute_forces();
   void add_pair_forces(StepStats& tally);       // pair_forces.cpp: pass 1
+  // Pass 1's steps (pair_forces.cpp): a thread's rows are staged in blocks (PairBlock), computed
+  // four contacts at a time, and added in pair order; other pairs through the scalar law.
+  struct PairBlock {
+    ContactLanes lanes;
+    std::vector<std::uint32_t> pair;   // pair index of each entry
+    std::vector<std::size_t> row_end;  // entries end of each staged row
+    const PairLaw* law = nullptr;      // of the first entry
+  };
+  bool stage_pair_row(std::size_t i, PairBlock& b);
+  void finish_pair_block(std::size_t first_row, PairBlock& b, bool one_law, int thread, std::size_t& contacts,
+                         double& max_ratio);
+  bool pair_contact_scalar(std::size_t i, std::uint32_t k, int thread, Vec3& f_i, Vec3& t_i, double& max_ratio);
   void gather_pair_reactions();                 // pair_forces.cpp
   void add_plane_forces(StepStats& tally);      // wall_forces.cpp
   void add_cylinder_forces(StepStats& tally);   // wall_forces.cpp
@@ -166,6 +184,7 @@ class System {
   std::vector<Reaction> pair_reaction_;
   std::vector<ContactEvents<ContactHistory>> pair_events_;
   std::vector<std::vector<Reaction>> pair_began_reaction_;
+  std::vector<PairBlock> pair_blocks_;  // per thread
   // Per wall: the histories of its contacts with particles (planes, cylinders; contact_pool.hpp),
   // and per particle and measuring plane its force.
   std::vector<ParticleWallHistories> plane_history_, cylinder_history_;

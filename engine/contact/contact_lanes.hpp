@@ -1,0 +1,70 @@
+#pragma once
+// The particle-particle contact law on four contacts at once (docs/benchmarks.md, "Four contacts at
+// once"). The pair pass (engine/system/pair_forces.cpp) stages the pairs of a block of rows that are
+// in contact into structure-of-arrays (ContactLanes), this kernel computes them four at a time, and
+// the pass adds the results to the particles in the order the scalar loop did.
+//
+// Bit for bit the scalar law. Every lane performs the same IEEE operations, in the same order, as
+// contact_force() (contact_force.hpp and its sub-model headers) with the pair geometry of
+// pair_forces.cpp: +, -, *, / and sqrt are correctly rounded in vector registers as in scalar ones,
+// and the engine is compiled without fused multiply-adds (-ffp-contract=off, engine/CMakeLists.txt).
+// So results do not change, at any thread count, and the engine version stays. Each expression
+// below is written in the scalar code's association order ((a * b) * c where the scalar code says
+// a * b * c); tests/engine/contact_lanes_test.cpp compares the two on random contacts, bit for bit.
+// A change of a formula in a sub-model header must be made here too: that test fails until it is.
+//
+// What the kernel leaves to the scalar law: a lane is `regular` only when the contact existed at the
+// last step (it has a history), is compressed (overlap > 0; a JKR contact in tension needs the
+// separation distance, a cube root) and, with JKR, its warm-started Halley solve converged (the
+// cold start needs a cube root). Other lanes are computed again, one by one, by contact_force():
+// contacts that begin or end, a few per step. Laws with the viscous part of EPSD rolling
+// (uses_rolling_inertia) are not taken here at all.
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "engine/contact/contact_force.hpp"
+#include "engine/core/cache_line_allocator.hpp"
+
+namespace regocal {
+
+// The contacts of a block of rows, one entry per listed pair that passed the pair pass's distance
+// screen, as arrays of their components (the kernel's inputs, then its outputs). Sized in
+// multiples of 4; entries past `count` are padding the kernel computes and nobody reads.
+struct ContactLanes {
+  template <class T>
+  using Column = std::vector<T, CacheLineAllocator<T>>;
+  std::size_t count = 0;
+  // Inputs: separation x_i - x_j and its square, radii, inverse masses, velocities, spins.
+  Column<double> dx, dy, dz, dist2, r_i, r_j, inv_m_i, inv_m_j;
+  Column<double> vix, viy, viz, vjx, vjy, vjz, wix, wiy, wiz, wjx, wjy, wjz;
+  // The contact history (read and written): tangential spring, rolling torque, JKR radius, and
+  // has_history (1 when the pair has a history slot: only those lanes can be regular).
+  Column<double> sx, sy, sz, mx, my, mz, jkr_a, sliding, has_history;
+  // Outputs: force on i, torque on i (rolling torque - a_i n x F_t), reaction torque on j
+  // (-M - a_j n x F_t), overlap / smaller radius, and whether the lane was computed here.
+  Column<double> fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz, overlap_ratio;
+  Column<std::uint8_t> regular;
+
+  void reserve_entries(std::size_t n);  // capacity for n entries (rounded up to 4)
+};
+
+inline void ContactLanes::reserve_entries(std::size_t n) {
+  const std::size_t padded = (n + 3) / 4 * 4;
+  if (dx.size() >= padded) return;
+  for (Column<double>* c : {&dx, &dy, &dz, &dist2, &r_i, &r_j, &inv_m_i, &inv_m_j, &vix, &viy, &viz, &vjx, &vjy, &vjz,
+                            &wix, &wiy, &wiz, &wjx, &wjy, &wjz, &sx, &sy, &sz, &mx, &my, &mz, &jkr_a, &sliding,
+                            &has_history, &fx, &fy, &fz, &tix, &tiy, &tiz, &tjx, &tjy, &tjz, &overlap_ratio})
+    c->resize(padded, 0.0);
+  regular.resize(padded, 0);
+}
+
+// True when contact_force_lanes can compute contacts of this law (see the file comment).
+inline bool lanes_support(const PairLaw& law) { return !uses_rolling_inertia(law); }
+
+// Computes entries [0, count) of `c` (count rounded up to 4; the padding must hold finite inputs),
+// all of one pair law, with time step dt_s. Writes outputs and updated histories of the regular
+// lanes; `regular` is 0 for the lanes the caller must compute with contact_force().
+void contact_force_lanes(const PairLaw& law, double dt_s, ContactLanes& c);
+
+}  // namespace regocal
