@@ -167,9 +167,26 @@ V3 rolling_torque(const PairLaw& law, const Geometry4& g, V3& spring_torque, dou
   return spring_torque;
 }
 
-// One group of four entries starting at e: contact_force() and the pair pass's torques.
-void four_contacts(const PairLaw& law, double dt_s, ContactLanes& c, std::size_t e) {
-  const Geometry4 g = pair_geometry(c, e);
+// A wall contact's geometry from its staged normal and overlap (wall_contact.hpp, wall_geometry):
+// lever arm r - max(overlap, 0), contact point velocity minus the wall's, R* = r, m* = m.
+Geometry4 wall_geometry(const ContactLanes& c, std::size_t e) {
+  Geometry4 g;
+  g.normal = load3(c.nx, c.ny, c.nz, e);
+  g.overlap = load(c.overlap, e);
+  const Lanes4 r = load(c.r_i, e);
+  g.a_i = r - select4(g.overlap < 0.0, lanes::splat(0.0), g.overlap);  // std::max(overlap, 0.0)
+  g.a_j = g.a_i;  // (no second body)
+  const V3 w = load3(c.wix, c.wiy, c.wiz, e);
+  g.relative_velocity = load3(c.vix, c.viy, c.viz, e) - g.a_i * lanes::cross(w, g.normal) - load3(c.vjx, c.vjy, c.vjz, e);
+  g.relative_spin = w;
+  g.radius_eff = r;
+  g.mass_eff = 1.0 / load(c.inv_m_i, e);
+  return g;
+}
+
+// contact_force() on four lanes of geometry g (entries e..e+3), then the torques on both bodies
+// (pair_forces.cpp; a wall's is the first): writes the outputs and the updated histories.
+void four_contacts(const PairLaw& law, double dt_s, const Geometry4& g, ContactLanes& c, std::size_t e) {
   LaneMask4 regular = (load(c.has_history, e) != 0.0) & (g.overlap > 0.0);
 
   // Normal sub-model, elastic part (elastic_normal).
@@ -205,7 +222,7 @@ void four_contacts(const PairLaw& law, double dt_s, ContactLanes& c, std::size_t
   const V3 rolling = rolling_torque(law, g, spring_torque, dt_s, a, tangential_stiffness, friction_normal_N);
   const V3 force = normal_N * g.normal + f_t;
 
-  // The pair pass's torques (pair_forces.cpp).
+  // The torques (pair_forces.cpp; add_wall_contact with the arm a_i).
   const V3 n_x_ft = lanes::cross(g.normal, f_t);
   const V3 minus_rolling{-rolling.x, -rolling.y, -rolling.z};
   store3(c.fx, c.fy, c.fz, e, force);
@@ -223,7 +240,11 @@ void four_contacts(const PairLaw& law, double dt_s, ContactLanes& c, std::size_t
 }  // namespace
 
 void contact_force_lanes(const PairLaw& law, double dt_s, ContactLanes& c) {
-  for (std::size_t e = 0; e < c.count; e += 4) four_contacts(law, dt_s, c, e);
+  for (std::size_t e = 0; e < c.count; e += 4) four_contacts(law, dt_s, pair_geometry(c, e), c, e);
+}
+
+void wall_contact_force_lanes(const PairLaw& law, double dt_s, ContactLanes& c) {
+  for (std::size_t e = 0; e < c.count; e += 4) four_contacts(law, dt_s, wall_geometry(c, e), c, e);
 }
 
 }  // namespace regocal

@@ -35,9 +35,12 @@ struct ContactLanes {
   template <class T>
   using Column = std::vector<T, CacheLineAllocator<T>>;
   std::size_t count = 0;
-  // Inputs: separation x_i - x_j and its square, radii, inverse masses, velocities, spins.
+  // Inputs of a pair: separation x_i - x_j and its square, radii, inverse masses, velocities, spins.
+  // Of a wall contact: its normal and overlap; r_i, inv_m_i, v_i, w_i of the particle, the wall's
+  // velocity at the contact in vj, and r_j = r_i (the overlap ratio's smaller radius).
   Column<double> dx, dy, dz, dist2, r_i, r_j, inv_m_i, inv_m_j;
   Column<double> vix, viy, viz, vjx, vjy, vjz, wix, wiy, wiz, wjx, wjy, wjz;
+  Column<double> nx, ny, nz, overlap;
   // The contact history (read and written): tangential spring, rolling torque, JKR radius, and
   // has_history (1 when the pair has a history slot: only those lanes can be regular).
   Column<double> sx, sy, sz, mx, my, mz, jkr_a, sliding, has_history;
@@ -52,7 +55,7 @@ struct ContactLanes {
 inline void ContactLanes::reserve_entries(std::size_t n) {
   const std::size_t padded = (n + 3) / 4 * 4;
   if (dx.size() >= padded) return;
-  for (Column<double>* c : {&dx, &dy, &dz, &dist2, &r_i, &r_j, &inv_m_i, &inv_m_j, &vix, &viy, &viz, &vjx, &vjy, &vjz,
+  for (Column<double>* c : {&dx, &dy, &dz, &dist2, &nx, &ny, &nz, &overlap, &r_i, &r_j, &inv_m_i, &inv_m_j, &vix, &viy, &viz, &vjx, &vjy, &vjz,
                             &wix, &wiy, &wiz, &wjx, &wjy, &wjz, &sx, &sy, &sz, &mx, &my, &mz, &jkr_a, &sliding,
                             &has_history, &fx, &fy, &fz, &tix, &tiy, &tiz, &tjx, &tjy, &tjz, &overlap_ratio})
     c->resize(padded, 0.0);
@@ -66,5 +69,8 @@ inline bool lanes_support(const PairLaw& law) { return !uses_rolling_inertia(law
 // all of one pair law, with time step dt_s. Writes outputs and updated histories of the regular
 // lanes; `regular` is 0 for the lanes the caller must compute with contact_force().
 void contact_force_lanes(const PairLaw& law, double dt_s, ContactLanes& c);
+// The same for contacts of particles with a plane or cylinder (the wall inputs above): the law of
+// add_wall_contact (wall_contact.hpp), with the torque on the particle in ti (tj is not used).
+void wall_contact_force_lanes(const PairLaw& law, double dt_s, ContactLanes& c);
 
 }  // namespace regocal

@@ -100,6 +100,7 @@ void System::rebuild_lists(const std::vector<char>* remove) {
   pair_events_.resize(settings_.threads);
   pair_began_reaction_.resize(settings_.threads);
   pair_blocks_.resize(settings_.threads);
+  wall_blocks_.resize(settings_.threads);
   for (auto& l : mesh_lists_) l.slot_block = reordered_slots(l.slot_block, order);  // packed by the candidates below
   const std::size_t n = p.size();
   position_at_build_ = p.position_m;

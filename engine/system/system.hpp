@@ -88,6 +88,17 @@ struct StepStats {
   double max_overlap_ratio = 0;   // max overlap / smaller radius
 };
 
+// Staged wall contacts of a block of particles (wall_forces.cpp): per wall, its contacts in
+// ContactLanes (the four-lane kernel runs per wall, on that wall's law), and per staged particle
+// and wall its entry.
+struct WallContactBlock {
+  static constexpr std::uint32_t kNoEntry = 0xffffffffu;
+  std::vector<ContactLanes> lanes;    // per wall
+  std::vector<const PairLaw*> law;    // per wall: the law of its first entry (others go scalar)
+  std::vector<std::size_t> particle;  // staged particles, in order
+  std::vector<std::uint32_t> entry;   // per staged particle and wall
+};
+
 class System {
  public:
   System(MaterialTable materials, SystemSettings settings);
@@ -153,6 +164,9 @@ class System {
   bool pair_contact_scalar(std::size_t i, std::uint32_t k, int thread, Vec3& f_i, Vec3& t_i, double& max_ratio);
   void gather_pair_reactions();                 // pair_forces.cpp
   void add_plane_forces(StepStats& tally);      // wall_forces.cpp
+  template <class Wall, class WallVelocity>
+  void wall_pass(const std::vector<Wall>& walls, WallVelocity&& velocity_of, std::vector<ParticleWallHistories>& histories,
+                 std::vector<std::vector<Vec3>>* measured, StepStats& tally);
   void add_cylinder_forces(StepStats& tally);   // wall_forces.cpp
   void add_mesh_forces(StepStats& tally);       // mesh_contact_slots.cpp
   void add_gravity();
@@ -185,6 +199,7 @@ class System {
   std::vector<ContactEvents<ContactHistory>> pair_events_;
   std::vector<std::vector<Reaction>> pair_began_reaction_;
   std::vector<PairBlock> pair_blocks_;  // per thread
+  std::vector<WallContactBlock> wall_blocks_;  // per thread
   // Per wall: the histories of its contacts with particles (planes, cylinders; contact_pool.hpp),
   // and per particle and measuring plane its force.
   std::vector<ParticleWallHistories> plane_history_, cylinder_history_;

@@ -1,6 +1,9 @@
 // The plane and cylinder steps of force pass 2 (see System::compute_forces), and the serial sum of
 // the measured plane forces. Each wall of a kind in turn, per particle, in wall order.
+#include <algorithm>
 #include <omp.h>
+
+#include "engine/contact/contact_lanes.hpp"
 
 #include "engine/system/system.hpp"
 #include "engine/system/wall_contact.hpp"
@@ -52,33 +55,147 @@ template <class Wall>
 
 }  // namespace
 
-void System::add_plane_forces(StepStats& tally) {
-  if (planes_.empty()) return;  // the same for every thread: all or none meet the loop
+namespace {
+
+// Whether a wall's per-particle forces are kept for its measured total (plane.hpp).
+inline bool measures_force(const PlaneWall& w) { return w.measure_force; }
+inline bool measures_force(const CylinderWall&) { return false; }
+
+// Stages the contacts of particle i with `walls` that may touch it, or had a contact at the last
+// step; writes zero measured forces for the walls it cannot touch (measured: per wall, or null).
+template <class Wall, class WallVelocity>
+void stage_wall_particle(const std::vector<Wall>& walls, WallVelocity&& velocity_of, const MaterialTable& materials,
+                         const Particles& p, std::size_t i, double range_m, std::vector<ParticleWallHistories>& histories,
+                         std::vector<std::vector<Vec3>>* measured, WallContactBlock& b) {
+  const std::size_t first_entry = b.entry.size();
+  bool any = false;
+  for (std::size_t w = 0; w < walls.size(); ++w) {
+    const Wall& wall = walls[w];
+    const std::uint32_t slot = histories[w].slot[i];
+    double gap = 0;
+    Vec3 normal;
+    const bool may = may_touch(wall, p, i, range_m, slot != kNoContact, gap, normal);
+    if (!may && slot == kNoContact) {
+      if (measures_force(wall)) (*measured)[w][i] = Vec3{};
+      b.entry.push_back(WallContactBlock::kNoEntry);
+      continue;
+    }
+    any = true;
+    ContactLanes& c = b.lanes[w];
+    c.reserve_entries(c.count + 4);
+    const std::size_t e = c.count++;
+    b.entry.push_back(static_cast<std::uint32_t>(e));
+    const PairLaw* law = &materials.pair(p.material[i], wall.material);
+    if (e == 0) b.law[w] = law;
+    const Vec3 v = p.velocity_m_s[i], s = p.angular_velocity_rad_s[i], u = velocity_of(wall);
+    c.nx[e] = normal.x, c.ny[e] = normal.y, c.nz[e] = normal.z, c.overlap[e] = -gap;
+    c.r_i[e] = p.radius_m[i], c.r_j[e] = p.radius_m[i], c.inv_m_i[e] = p.inv_mass_1_kg[i];
+    c.vix[e] = v.x, c.viy[e] = v.y, c.viz[e] = v.z, c.wix[e] = s.x, c.wiy[e] = s.y, c.wiz[e] = s.z;
+    c.vjx[e] = u.x, c.vjy[e] = u.y, c.vjz[e] = u.z;
+    const bool has_history = slot != kNoContact;
+    const ContactHistory h = has_history ? histories[w].pool[slot] : ContactHistory{};
+    c.sx[e] = h.tangential_spring_m.x, c.sy[e] = h.tangential_spring_m.y, c.sz[e] = h.tangential_spring_m.z;
+    c.mx[e] = h.rolling_torque_Nm.x, c.my[e] = h.rolling_torque_Nm.y, c.mz[e] = h.rolling_torque_Nm.z;
+    c.jkr_a[e] = h.touching ? h.jkr_contact_radius_m : 0.0;
+    c.sliding[e] = h.sliding ? 1.0 : 0.0;
+    // Only a contact with a history, which may touch, of the wall's first law can be regular.
+    c.has_history[e] = has_history && may && law == b.law[w] ? 1.0 : 0.0;
+  }
+  if (any) b.particle.push_back(i);
+  else b.entry.resize(first_entry);
+}
+
+// Pads a wall's entries to a multiple of 4 with copies of the last (finite inputs).
+void pad_wall_lanes(ContactLanes& c) {
+  const std::size_t n = c.count;
+  for (std::size_t e = n; e % 4 != 0; ++e)
+    for (ContactLanes::Column<double>* col : {&c.nx, &c.ny, &c.nz, &c.overlap, &c.r_i, &c.r_j, &c.inv_m_i, &c.vix, &c.viy,
+                                              &c.viz, &c.wix, &c.wiy, &c.wiz, &c.vjx, &c.vjy, &c.vjz, &c.sx, &c.sy, &c.sz,
+                                              &c.mx, &c.my, &c.mz, &c.jkr_a, &c.sliding, &c.has_history})
+      (*col)[e] = (*col)[n - 1];
+}
+
+}  // namespace
+
+// One wall kind's step of pass 2 (planes or cylinders): the particles of this thread's static
+// share in blocks, each wall's staged contacts through the four-lane kernel, then each particle's
+// contacts added in wall order (irregular ones through wall_step, the scalar law), as the loop
+// over particles and walls did.
+template <class Wall, class WallVelocity>
+void System::wall_pass(const std::vector<Wall>& walls, WallVelocity&& velocity_of, std::vector<ParticleWallHistories>& histories,
+                       std::vector<std::vector<Vec3>>* measured, StepStats& tally) {
   Particles& p = particles_;
   const double dt = settings_.time_step_s;
-  for_each_particle_sum(p, [&](std::size_t i, Vec3& f, Vec3& t) {
-    for (std::size_t w = 0; w < planes_.size(); ++w) {
-      const PlaneWall& pw = planes_[w];
-      WallContact c;
-      const bool touching = wall_step(pw, pw.velocity_m_s + pw.surface_velocity_m_s, materials_.pair(p.material[i], pw.material),
-                                      p, i, range_m_, dt, plane_history_[w], f, t, tally, c);
-      if (pw.measure_force) plane_particle_force_[w][i] = touching ? -c.force.force_N : Vec3{};
+  WallContactBlock& b = wall_blocks_[omp_get_thread_num()];
+  b.lanes.resize(std::max(b.lanes.size(), walls.size()));
+  b.law.assign(walls.size(), nullptr);
+  auto finish = [&] {
+    const std::size_t nw = walls.size();
+    std::vector<std::uint8_t> vector(nw, 0);
+    for (std::size_t w = 0; w < nw; ++w) {
+      ContactLanes& c = b.lanes[w];
+      vector[w] = settings_.four_lane_contacts && c.count > 0 && lanes_support(*b.law[w]);
+      if (!vector[w]) continue;
+      pad_wall_lanes(c);
+      wall_contact_force_lanes(*b.law[w], dt, c);
     }
-  });
+    for (std::size_t q = 0; q < b.particle.size(); ++q) {
+      const std::size_t i = b.particle[q];
+      Vec3 f = p.force_N[i], t = p.torque_N_m[i];
+      for (std::size_t w = 0; w < nw; ++w) {
+        const std::uint32_t e = b.entry[q * nw + w];
+        if (e == WallContactBlock::kNoEntry) continue;
+        Vec3* measured_force = measures_force(walls[w]) ? &(*measured)[w][i] : nullptr;
+        const ContactLanes& c = b.lanes[w];
+        if (!vector[w] || !c.regular[e]) {
+          WallContact contact;
+          const Wall& wall = walls[w];
+          const bool touching = wall_step(wall, velocity_of(wall), materials_.pair(p.material[i], wall.material), p, i, range_m_,
+                                          dt, histories[w], f, t, tally, contact);
+          if (measured_force != nullptr) *measured_force = touching ? -contact.force.force_N : Vec3{};
+          continue;
+        }
+        ++tally.contacts;
+        tally.max_overlap_ratio = std::max(tally.max_overlap_ratio, c.overlap_ratio[e]);
+        const Vec3 force{c.fx[e], c.fy[e], c.fz[e]};
+        f += force;
+        t += Vec3{c.tix[e], c.tiy[e], c.tiz[e]};
+        ContactHistory& h = histories[w].pool[histories[w].slot[i]];
+        h.tangential_spring_m = {c.sx[e], c.sy[e], c.sz[e]};
+        h.rolling_torque_Nm = {c.mx[e], c.my[e], c.mz[e]};
+        h.jkr_contact_radius_m = c.jkr_a[e];
+        h.touching = 1;
+        h.sliding = c.sliding[e] != 0.0 ? 1 : 0;
+        if (measured_force != nullptr) *measured_force = -force;
+      }
+      p.force_N[i] = f;
+      p.torque_N_m[i] = t;
+    }
+    for (std::size_t w = 0; w < nw; ++w) b.lanes[w].count = 0;
+    b.particle.clear();
+    b.entry.clear();
+    b.law.assign(nw, nullptr);
+  };
+  const std::size_t n = p.size();
+  // The same static schedule over the same count as every step of pass 2 (compute_forces): each
+  // thread stages, and later sums, only its own particles.
+#pragma omp for schedule(static) nowait
+  for (std::size_t i = 0; i < n; ++i) {
+    stage_wall_particle(walls, velocity_of, materials_, p, i, range_m_, histories, measured, b);
+    if (b.particle.size() >= 32) finish();
+  }
+  finish();
+}
+
+void System::add_plane_forces(StepStats& tally) {
+  if (planes_.empty()) return;  // the same for every thread: all or none meet the loop
+  wall_pass(planes_, [](const PlaneWall& w) { return w.velocity_m_s + w.surface_velocity_m_s; }, plane_history_,
+            &plane_particle_force_, tally);
 }
 
 void System::add_cylinder_forces(StepStats& tally) {
   if (cylinders_.empty()) return;
-  Particles& p = particles_;
-  const double dt = settings_.time_step_s;
-  for_each_particle_sum(p, [&](std::size_t i, Vec3& f, Vec3& t) {
-    for (std::size_t w = 0; w < cylinders_.size(); ++w) {
-      const CylinderWall& cw = cylinders_[w];
-      WallContact c;
-      wall_step(cw, cw.velocity_m_s, materials_.pair(p.material[i], cw.material), p, i, range_m_, dt, cylinder_history_[w], f,
-                t, tally, c);
-    }
-  });
+  wall_pass(cylinders_, [](const CylinderWall& w) { return w.velocity_m_s; }, cylinder_history_, nullptr, tally);
 }
 
 void System::apply_wall_contact_events() {

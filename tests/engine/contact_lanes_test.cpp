@@ -178,8 +178,9 @@ TEST_CASE("the laws the kernel leaves to the scalar law: the viscous part of EPS
 }
 
 namespace {
-// 300 polydisperse cohesive grains with rolling resistance settling in a box for `settle_s`.
-System cohesive_box(bool four_lanes, int threads) {
+// 300 polydisperse cohesive grains with rolling resistance settling for 0.12 s in a box of five
+// planes, or in a tube (a cylinder on a floor plane) that lifts at 5 cm/s after 0.06 s.
+System cohesive_packing(bool four_lanes, int threads, bool tube) {
   PairProps pp;
   pp.restitution = 0.4;
   pp.friction = 0.5;
@@ -193,35 +194,50 @@ System cohesive_box(bool four_lanes, int threads) {
   System s(one_material_table(E, nu, rho, pp), st);
   const Vec3 L{0.006, 0.006, 0.02};
   json sd = {{"kind", "uniform"}, {"min_radius_m", 3e-4}, {"max_radius_m", 6e-4}};
-  insert_particles(s.particles(), InsertionRegion::box({0, 0, 0}, L), 300,
-                   SizeDistribution::from_config(FieldReader(sd, "size_distribution", nullptr)), 0, rho, 3, "n");
-  const Vec3 normals[5] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}};
-  const Vec3 points[5] = {{0, 0, 0}, {L.x, 0, 0}, {0, 0, 0}, {0, L.y, 0}, {0, 0, 0}};
-  for (int k = 0; k < 5; ++k) {
+  const InsertionRegion region = tube ? InsertionRegion::cylinder(0, 0, 0.0033, 0, 0.02) : InsertionRegion::box({0, 0, 0}, L);
+  insert_particles(s.particles(), region, 300, SizeDistribution::from_config(FieldReader(sd, "size_distribution", nullptr)), 0,
+                   rho, 3, "n");
+  const Vec3 normals[5] = {{0, 0, 1}, {1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}};
+  const Vec3 points[5] = {{0, 0, 0}, {0, 0, 0}, {L.x, 0, 0}, {0, 0, 0}, {0, L.y, 0}};
+  for (int k = 0; k < (tube ? 1 : 5); ++k) {
     PlaneWall w;
     w.material = 1;
     w.point_m = points[k];
     w.normal = normals[k];
+    w.measure_force = k == 0;
     s.add_plane(w);
   }
-  s.run(static_cast<long>(0.12 / st.time_step_s));
+  if (tube) {
+    CylinderWall c;
+    c.material = 1;
+    c.radius_m = 0.004;
+    c.height_m = 0.025;
+    s.add_cylinder(c);
+  }
+  s.run(static_cast<long>(0.06 / st.time_step_s));
+  if (tube) s.cylinder(0).velocity_m_s = {0, 0, 0.05};
+  s.run(static_cast<long>(0.06 / st.time_step_s));
   return s;
 }
 }  // namespace
 
-TEST_CASE("a cohesive rolling packing settles to the same bits with the four-lane kernel on and off, at 1 and 2 threads",
+TEST_CASE("a cohesive rolling packing in a box and in a lifting tube gives the same bits with the four-lane kernel on and off, at 1 and 2 threads",
           "[contact][lanes][determinism]") {
-  const System scalar = cohesive_box(false, 1);
-  REQUIRE(scalar.stats().contacts > scalar.particles().size());  // a packing, in contact
-  for (int threads : {1, 2}) {
-    const System lanes = cohesive_box(true, threads);
-    REQUIRE(lanes.particles().size() == scalar.particles().size());
-    bool same = true;
-    for (std::size_t i = 0; i < scalar.particles().size(); ++i) {
-      const Particles &a = scalar.particles(), &b = lanes.particles();
-      same = same && a.id[i] == b.id[i] && same_bits(a.position_m[i], b.position_m[i]) &&
-             same_bits(a.velocity_m_s[i], b.velocity_m_s[i]) && same_bits(a.angular_velocity_rad_s[i], b.angular_velocity_rad_s[i]);
+  for (bool tube : {false, true}) {
+    const System scalar = cohesive_packing(false, 1, tube);
+    REQUIRE(scalar.stats().contacts > scalar.particles().size());  // a packing, in contact
+    for (int threads : {1, 2}) {
+      const System lanes = cohesive_packing(true, threads, tube);
+      REQUIRE(lanes.particles().size() == scalar.particles().size());
+      bool same = true;
+      for (std::size_t i = 0; i < scalar.particles().size(); ++i) {
+        const Particles &a = scalar.particles(), &b = lanes.particles();
+        same = same && a.id[i] == b.id[i] && same_bits(a.position_m[i], b.position_m[i]) &&
+               same_bits(a.velocity_m_s[i], b.velocity_m_s[i]) && same_bits(a.angular_velocity_rad_s[i], b.angular_velocity_rad_s[i]);
+      }
+      CHECK(same);
+      CHECK(same_bits(lanes.plane_force_N(0), scalar.plane_force_N(0)));  // the floor's measured force
+      CHECK(scalar.plane_force_N(0).z < 0);  // the grains press on it
     }
-    CHECK(same);
   }
 }
