@@ -108,6 +108,7 @@ void System::rebuild_lists(const std::vector<char>* remove) {
   for (auto& f : plane_particle_force_) f.assign(n, Vec3{});
 
   rebuild_mesh_candidates(extra);
+  walls_screened_ = false;  // particles re-ordered: screen_walls_if_needed before the next forces
   needs_rebuild_ = false;
 }
 
@@ -124,6 +125,7 @@ std::size_t System::remove_particles_if(const std::function<bool(std::size_t)>& 
 }
 
 void System::compute_forces() {
+  screen_walls_if_needed();
   StepStats tally;
   add_pair_forces(tally);
   std::size_t contacts = tally.contacts;
@@ -259,6 +261,7 @@ double System::bytes_per_particle() const {
   bytes += pl.history.capacity() * sizeof(ContactHistory) + pair_reaction_.size() * sizeof(Reaction);
   bytes += (pl.row_start.size() + pl.incoming_start.size()) * sizeof(std::uint32_t);
   bytes += position_at_build_.size() * sizeof(Vec3);
+  bytes += (plane_candidates_.size() + cylinder_candidates_.size()) * sizeof(std::uint32_t);
   for (const auto* walls : {&plane_history_, &cylinder_history_})
     for (const auto& h : *walls) bytes += h.slot.size() * sizeof(std::uint32_t) + h.pool.capacity() * sizeof(ContactHistory);
   for (const MeshLists& l : mesh_lists_) {

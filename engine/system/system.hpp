@@ -165,8 +165,11 @@ class System {
   void gather_pair_reactions();                 // pair_forces.cpp
   void add_plane_forces(StepStats& tally);      // wall_forces.cpp
   template <class Wall, class WallVelocity>
-  void wall_pass(const std::vector<Wall>& walls, WallVelocity&& velocity_of, std::vector<ParticleWallHistories>& histories,
-                 std::vector<std::vector<Vec3>>* measured, StepStats& tally);
+  void wall_pass(const std::vector<Wall>& walls, const std::vector<std::uint32_t>& candidates, WallVelocity&& velocity_of,
+                 std::vector<ParticleWallHistories>& histories, std::vector<std::vector<Vec3>>* measured, StepStats& tally);
+  // The walls each particle may touch (wall_forces.cpp): screened again when the particles were
+  // re-listed, or a wall moved more than half a skin or changed shape since it was screened.
+  void screen_walls_if_needed();
   void add_cylinder_forces(StepStats& tally);   // wall_forces.cpp
   void add_mesh_forces(StepStats& tally);       // mesh_contact_slots.cpp
   void add_gravity();
@@ -207,6 +210,13 @@ class System {
   std::vector<Vec3> plane_force_;
   // Mesh walls: candidate triangles per particle (CSR) and per-feature histories (fixed slots).
   std::vector<MeshLists> mesh_lists_;
+
+  // Per particle, bit w set when it may touch plane (cylinder) w before the walls are screened again;
+  // the walls as they were screened. (Kinds with more than 32 walls are not culled.)
+  std::vector<std::uint32_t> plane_candidates_, cylinder_candidates_;
+  std::vector<PlaneWall> planes_at_screen_;
+  std::vector<CylinderWall> cylinders_at_screen_;
+  bool walls_screened_ = false;
 
   std::vector<Vec3> position_at_build_;
   double range_m_ = 0;  // largest adhesive contact range among the pair laws

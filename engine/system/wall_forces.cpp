@@ -1,11 +1,13 @@
 // The plane and cylinder steps of force pass 2 (see System::compute_forces), and the serial sum of
 // the measured plane forces. Each wall of a kind in turn, per particle, in wall order.
 #include <algorithm>
+#include <limits>
 #include <omp.h>
 
 #include "engine/contact/contact_lanes.hpp"
 
 #include "engine/system/system.hpp"
+#include "engine/system/wall_screen.hpp"
 #include "engine/system/wall_contact.hpp"
 
 namespace regocal {
@@ -64,13 +66,18 @@ inline bool measures_force(const CylinderWall&) { return false; }
 // Stages the contacts of particle i with `walls` that may touch it, or had a contact at the last
 // step; writes zero measured forces for the walls it cannot touch (measured: per wall, or null).
 template <class Wall, class WallVelocity>
-void stage_wall_particle(const std::vector<Wall>& walls, WallVelocity&& velocity_of, const MaterialTable& materials,
-                         const Particles& p, std::size_t i, double range_m, std::vector<ParticleWallHistories>& histories,
-                         std::vector<std::vector<Vec3>>* measured, WallContactBlock& b) {
+void stage_wall_particle(const std::vector<Wall>& walls, std::uint32_t candidates, WallVelocity&& velocity_of,
+                         const MaterialTable& materials, const Particles& p, std::size_t i, double range_m,
+                         std::vector<ParticleWallHistories>& histories, std::vector<std::vector<Vec3>>* measured,
+                         WallContactBlock& b) {
   const std::size_t first_entry = b.entry.size();
   bool any = false;
   for (std::size_t w = 0; w < walls.size(); ++w) {
     const Wall& wall = walls[w];
+    if (w < 32 && !((candidates >> w) & 1u)) {  // cannot touch it (screen_walls_if_needed): nothing to do
+      b.entry.push_back(WallContactBlock::kNoEntry);
+      continue;
+    }
     const std::uint32_t slot = histories[w].slot[i];
     double gap = 0;
     Vec3 normal;
@@ -105,6 +112,37 @@ void stage_wall_particle(const std::vector<Wall>& walls, WallVelocity&& velocity
   else b.entry.resize(first_entry);
 }
 
+// True when the walls of a kind must be screened again: another count, a changed shape, or one
+// moved more than `allowed_m` since `then`.
+template <class Wall>
+bool walls_changed(const std::vector<Wall>& now, const std::vector<Wall>& then, double allowed_m) {
+  if (now.size() != then.size()) return true;
+  for (std::size_t w = 0; w < now.size(); ++w)
+    if (!same_shape(now[w], then[w]) || !(moved_m(now[w], then[w]) <= allowed_m)) return true;
+  return false;
+}
+
+// Screens every particle against every wall of a kind: bit w of candidates[i] when particle i may
+// reach wall w, or is in contact with it. Measured per-particle forces of the particles left out are
+// zero (they are not in contact; the wall pass no longer writes them).
+template <class Wall>
+void screen(const std::vector<Wall>& walls, const Particles& p, const std::vector<ParticleWallHistories>& histories,
+            double range_m, double margin_m, std::vector<std::uint32_t>& candidates, std::vector<std::vector<Vec3>>* measured) {
+  const std::size_t n = p.size();
+  if (walls.size() > 32) {
+    candidates.assign(n, ~0u);
+    return;
+  }
+  candidates.assign(n, 0u);
+  for (std::size_t w = 0; w < walls.size(); ++w)
+    for (std::size_t i = 0; i < n; ++i) {
+      if (histories[w].slot[i] != kNoContact || may_reach(walls[w], p.position_m[i], p.radius_m[i], range_m, margin_m))
+        candidates[i] |= 1u << w;
+      else if (measured != nullptr && measures_force(walls[w]))
+        (*measured)[w][i] = Vec3{};
+    }
+}
+
 // Pads a wall's entries to a multiple of 4 with copies of the last (finite inputs).
 void pad_wall_lanes(ContactLanes& c) {
   const std::size_t n = c.count;
@@ -122,8 +160,8 @@ void pad_wall_lanes(ContactLanes& c) {
 // contacts added in wall order (irregular ones through wall_step, the scalar law), as the loop
 // over particles and walls did.
 template <class Wall, class WallVelocity>
-void System::wall_pass(const std::vector<Wall>& walls, WallVelocity&& velocity_of, std::vector<ParticleWallHistories>& histories,
-                       std::vector<std::vector<Vec3>>* measured, StepStats& tally) {
+void System::wall_pass(const std::vector<Wall>& walls, const std::vector<std::uint32_t>& candidates, WallVelocity&& velocity_of,
+                       std::vector<ParticleWallHistories>& histories, std::vector<std::vector<Vec3>>* measured, StepStats& tally) {
   Particles& p = particles_;
   const double dt = settings_.time_step_s;
   WallContactBlock& b = wall_blocks_[omp_get_thread_num()];
@@ -181,21 +219,41 @@ void System::wall_pass(const std::vector<Wall>& walls, WallVelocity&& velocity_o
   // thread stages, and later sums, only its own particles.
 #pragma omp for schedule(static) nowait
   for (std::size_t i = 0; i < n; ++i) {
-    stage_wall_particle(walls, velocity_of, materials_, p, i, range_m_, histories, measured, b);
+    if (candidates[i] == 0) continue;  // near no wall of this kind (walls.size() > 32: all bits set)
+    stage_wall_particle(walls, candidates[i], velocity_of, materials_, p, i, range_m_, histories, measured, b);
     if (b.particle.size() >= 32) finish();
   }
   finish();
 }
 
+// Between two screens a particle moves at most a skin (half a skin before the screen since its last
+// re-listing, half after: System::step re-lists beyond that) and a wall half a skin (screened again
+// beyond that): the screen's margin is twice the skin, which leaves room for rounding.
+void System::screen_walls_if_needed() {
+  const double allowed_m = 0.5 * settings_.skin_m, margin_m = 2.0 * settings_.skin_m;
+  const bool planes_changed = !walls_screened_ || walls_changed(planes_, planes_at_screen_, allowed_m);
+  const bool cylinders_changed = !walls_screened_ || walls_changed(cylinders_, cylinders_at_screen_, allowed_m);
+  if (planes_changed) {
+    screen(planes_, particles_, plane_history_, range_m_, margin_m, plane_candidates_, &plane_particle_force_);
+    planes_at_screen_ = planes_;
+  }
+  if (cylinders_changed) {
+    screen(cylinders_, particles_, cylinder_history_, range_m_, margin_m, cylinder_candidates_, nullptr);
+    cylinders_at_screen_ = cylinders_;
+  }
+  walls_screened_ = true;
+}
+
 void System::add_plane_forces(StepStats& tally) {
   if (planes_.empty()) return;  // the same for every thread: all or none meet the loop
-  wall_pass(planes_, [](const PlaneWall& w) { return w.velocity_m_s + w.surface_velocity_m_s; }, plane_history_,
-            &plane_particle_force_, tally);
+  wall_pass(planes_, plane_candidates_, [](const PlaneWall& w) { return w.velocity_m_s + w.surface_velocity_m_s; },
+            plane_history_, &plane_particle_force_, tally);
 }
 
 void System::add_cylinder_forces(StepStats& tally) {
   if (cylinders_.empty()) return;
-  wall_pass(cylinders_, [](const CylinderWall& w) { return w.velocity_m_s; }, cylinder_history_, nullptr, tally);
+  wall_pass(cylinders_, cylinder_candidates_, [](const CylinderWall& w) { return w.velocity_m_s; }, cylinder_history_, nullptr,
+            tally);
 }
 
 void System::apply_wall_contact_events() {
