@@ -239,6 +239,15 @@ void four_contacts(const PairLaw& law, double dt_s, const Geometry4& g, ContactL
 
 }  // namespace
 
+void ContactLanes::grow(std::size_t n) {
+  const std::size_t padded = (n + 3) / 4 * 4;
+  for (Column<double>* c : {&dx, &dy, &dz, &dist2, &nx, &ny, &nz, &overlap, &r_i, &r_j, &inv_m_i, &inv_m_j, &vix, &viy, &viz,
+                            &vjx, &vjy, &vjz, &wix, &wiy, &wiz, &wjx, &wjy, &wjz, &sx, &sy, &sz, &mx, &my, &mz, &jkr_a,
+                            &sliding, &has_history, &fx, &fy, &fz, &tix, &tiy, &tiz, &tjx, &tjy, &tjz, &overlap_ratio})
+    if (c->size() < padded) c->resize(padded, 0.0);
+  if (regular.size() < padded) regular.resize(padded, 0);
+}
+
 void contact_force_lanes(const PairLaw& law, double dt_s, ContactLanes& c) {
   for (std::size_t e = 0; e < c.count; e += 4) four_contacts(law, dt_s, pair_geometry(c, e), c, e);
 }

@@ -50,16 +50,11 @@ struct ContactLanes {
   Column<std::uint8_t> regular;
 
   void reserve_entries(std::size_t n);  // capacity for n entries (rounded up to 4)
+  void grow(std::size_t n);            // contact_lanes.cpp
 };
 
 inline void ContactLanes::reserve_entries(std::size_t n) {
-  const std::size_t padded = (n + 3) / 4 * 4;
-  if (dx.size() >= padded) return;
-  for (Column<double>* c : {&dx, &dy, &dz, &dist2, &nx, &ny, &nz, &overlap, &r_i, &r_j, &inv_m_i, &inv_m_j, &vix, &viy, &viz, &vjx, &vjy, &vjz,
-                            &wix, &wiy, &wiz, &wjx, &wjy, &wjz, &sx, &sy, &sz, &mx, &my, &mz, &jkr_a, &sliding,
-                            &has_history, &fx, &fy, &fz, &tix, &tiy, &tiz, &tjx, &tjy, &tjz, &overlap_ratio})
-    c->resize(padded, 0.0);
-  regular.resize(padded, 0);
+  if (dx.size() < (n + 3) / 4 * 4) grow(n);  // inlined: the common case has room already
 }
 
 // True when contact_force_lanes can compute contacts of this law (see the file comment).
