@@ -22,6 +22,9 @@ for n in 1 2; do
   echo "| run | load (1 min) | regocal $n thread(s): particle-steps/s | per thread | LIGGGHTS $n rank(s): particle-steps/s | per rank | ratio |"
   echo "|---|---|---|---|---|---|---|"
   for r in $(seq 1 "$repeats"); do
+    # (The engine picks its OpenMP wait policy from the runnable tasks at start: give the MPI
+    # processes of the previous LIGGGHTS run time to exit, or it picks PASSIVE, the busy-machine one.)
+    sleep 2
     load=$(cut -d' ' -f1 /proc/loadavg)
     ours=$(build/bench/regocal_bench --case cylinder_5000 --threads "$n" --repeats 1 | awk -F'|' '/cylinder_5000/ {gsub(/ /,"",$4); print $4}')
     launch=(liggghts)
