@@ -5,6 +5,7 @@
 // (contact_lanes.hpp).
 #include "engine/contact/contact_lanes.hpp"
 
+#include <array>
 #include <cmath>
 
 #include <immintrin.h>
@@ -239,13 +240,32 @@ void four_contacts(const PairLaw& law, double dt_s, const Geometry4& g, ContactL
 
 }  // namespace
 
+namespace {
+// The staged columns (inputs and histories, of pairs and of walls), then the outputs.
+template <class Lanes>
+auto staged_columns(Lanes& c) {
+  return std::array{&c.dx, &c.dy, &c.dz, &c.dist2, &c.nx, &c.ny, &c.nz, &c.overlap, &c.r_i, &c.r_j, &c.inv_m_i, &c.inv_m_j,
+                    &c.vix, &c.viy, &c.viz, &c.vjx, &c.vjy, &c.vjz, &c.wix, &c.wiy, &c.wiz, &c.wjx, &c.wjy, &c.wjz, &c.sx,
+                    &c.sy, &c.sz, &c.mx, &c.my, &c.mz, &c.jkr_a, &c.sliding, &c.has_history};
+}
+template <class Lanes>
+auto output_columns(Lanes& c) {
+  return std::array{&c.fx, &c.fy, &c.fz, &c.tix, &c.tiy, &c.tiz, &c.tjx, &c.tjy, &c.tjz, &c.overlap_ratio};
+}
+}  // namespace
+
 void ContactLanes::grow(std::size_t n) {
   const std::size_t padded = (n + 3) / 4 * 4;
-  for (Column<double>* c : {&dx, &dy, &dz, &dist2, &nx, &ny, &nz, &overlap, &r_i, &r_j, &inv_m_i, &inv_m_j, &vix, &viy, &viz,
-                            &vjx, &vjy, &vjz, &wix, &wiy, &wiz, &wjx, &wjy, &wjz, &sx, &sy, &sz, &mx, &my, &mz, &jkr_a,
-                            &sliding, &has_history, &fx, &fy, &fz, &tix, &tiy, &tiz, &tjx, &tjy, &tjz, &overlap_ratio})
+  for (Column<double>* c : staged_columns(*this))
+    if (c->size() < padded) c->resize(padded, 0.0);
+  for (Column<double>* c : output_columns(*this))
     if (c->size() < padded) c->resize(padded, 0.0);
   if (regular.size() < padded) regular.resize(padded, 0);
+}
+
+void ContactLanes::pad() {
+  for (std::size_t e = count; e % 4 != 0; ++e)
+    for (Column<double>* c : staged_columns(*this)) (*c)[e] = (*c)[count - 1];
 }
 
 void contact_force_lanes(const PairLaw& law, double dt_s, ContactLanes& c) {

@@ -51,10 +51,33 @@ struct ContactLanes {
 
   void reserve_entries(std::size_t n);  // capacity for n entries (rounded up to 4)
   void grow(std::size_t n);            // contact_lanes.cpp
+  // Entry e's history columns from the contact's history (the empty one when it has none), and
+  // back: what the pair and wall passes stage and, for a regular lane, store.
+  void stage_history(std::size_t e, const ContactHistory& h, bool has_history);
+  void store_history(std::size_t e, ContactHistory& h) const;
+  // Fills the entries from count up to a multiple of 4 with copies of the last one (finite inputs
+  // for the padding lanes); count > 0.
+  void pad();
 };
 
 inline void ContactLanes::reserve_entries(std::size_t n) {
   if (dx.size() < (n + 3) / 4 * 4) grow(n);  // inlined: the common case has room already
+}
+
+inline void ContactLanes::stage_history(std::size_t e, const ContactHistory& h, bool history) {
+  sx[e] = h.tangential_spring_m.x, sy[e] = h.tangential_spring_m.y, sz[e] = h.tangential_spring_m.z;
+  mx[e] = h.rolling_torque_Nm.x, my[e] = h.rolling_torque_Nm.y, mz[e] = h.rolling_torque_Nm.z;
+  jkr_a[e] = h.touching ? h.jkr_contact_radius_m : 0.0;  // the scalar law's warm start
+  sliding[e] = h.sliding ? 1.0 : 0.0;
+  has_history[e] = history ? 1.0 : 0.0;
+}
+
+inline void ContactLanes::store_history(std::size_t e, ContactHistory& h) const {
+  h.tangential_spring_m = {sx[e], sy[e], sz[e]};
+  h.rolling_torque_Nm = {mx[e], my[e], mz[e]};
+  h.jkr_contact_radius_m = jkr_a[e];
+  h.touching = 1;  // a regular lane is in contact
+  h.sliding = sliding[e] != 0.0 ? 1 : 0;
 }
 
 // True when contact_force_lanes can compute contacts of this law (see the file comment).

@@ -24,14 +24,6 @@ namespace {
 // fill the four lanes across rows (a row has ~2-3 contacts), few enough to stay in L1.
 constexpr std::size_t kBlockEntries = 64;
 
-// The static schedule's rows of `thread` among `threads` (contiguous, as schedule(static)).
-std::pair<std::size_t, std::size_t> rows_of(std::size_t n, int thread, int threads) {
-  const std::size_t chunk = n / threads, extra = n % threads;
-  const std::size_t t = static_cast<std::size_t>(thread);
-  const std::size_t begin = t * chunk + std::min(t, extra);
-  return {begin, begin + chunk + (t < extra ? 1 : 0)};
-}
-
 }  // namespace
 
 // One pair through the scalar law: its force and torque added to f_i, t_i, its reaction stored (or
@@ -70,9 +62,9 @@ bool System::pair_contact_scalar(std::size_t i, std::uint32_t k, int thread, Vec
 // entry). Idle neighbour pairs cost their distance and a slot index: no history is read for them.
 // The screen has no branch (it would mispredict on about half the pairs): every pair's index is
 // written at the next entry, which only a pair that passes keeps; then the kept pairs' data are
-// copied into the columns. Returns false when a pair's law differs from the block's (the block is
-// then computed scalar).
-bool System::stage_pair_row(std::size_t i, PairBlock& b) {
+// copied into the columns. A pair whose law differs from the block's makes the whole block scalar
+// (b.one_law).
+void System::stage_pair_row(std::size_t i, PairBlock& b) {
   const Particles& p = particles_;
   const PairList& pl = neighbors_.pairs();
   ContactLanes& c = b.lanes;
@@ -98,7 +90,6 @@ bool System::stage_pair_row(std::size_t i, PairBlock& b) {
   }
   const Vec3 x_i = p.position_m[i], v_i = p.velocity_m_s[i], w_i = p.angular_velocity_rad_s[i];
   const double r_i = p.radius_m[i], inv_m_i = p.inv_mass_1_kg[i];
-  bool one_law = true;
   for (std::size_t e = first; e < count; ++e) {
     const std::uint32_t k = b.pair[e], j = pl.partner[k], slot = pl.contact[k];
     const Vec3 d = x_i - p.position_m[j];
@@ -108,43 +99,30 @@ bool System::stage_pair_row(std::size_t i, PairBlock& b) {
     c.vix[e] = v_i.x, c.viy[e] = v_i.y, c.viz[e] = v_i.z, c.vjx[e] = v_j.x, c.vjy[e] = v_j.y, c.vjz[e] = v_j.z;
     c.wix[e] = w_i.x, c.wiy[e] = w_i.y, c.wiz[e] = w_i.z, c.wjx[e] = w_j.x, c.wjy[e] = w_j.y, c.wjz[e] = w_j.z;
     const bool has_history = slot != kNoContact;
-    const ContactHistory h = has_history ? pl.history[slot] : ContactHistory{};
-    c.sx[e] = h.tangential_spring_m.x, c.sy[e] = h.tangential_spring_m.y, c.sz[e] = h.tangential_spring_m.z;
-    c.mx[e] = h.rolling_torque_Nm.x, c.my[e] = h.rolling_torque_Nm.y, c.mz[e] = h.rolling_torque_Nm.z;
-    c.jkr_a[e] = h.touching ? h.jkr_contact_radius_m : 0.0;  // the scalar law's warm start
-    c.sliding[e] = h.sliding ? 1.0 : 0.0;
-    c.has_history[e] = has_history ? 1.0 : 0.0;
+    c.stage_history(e, has_history ? pl.history[slot] : ContactHistory{}, has_history);
     const PairLaw* law = &materials_.pair(p.material[i], p.material[j]);
     if (b.law == nullptr) b.law = law;
-    one_law = one_law && law == b.law;
+    b.one_law = b.one_law && law == b.law;
   }
   c.count = count;
   b.row_end.push_back(count);
-  return one_law;
 }
 
-// Computes a staged block (rows first_row .. first_row + row_end.size()) and adds each pair to its
+// Computes a staged block (rows b.first_row .. b.first_row + row_end.size()) and adds each pair to its
 // row's particle in pair order: regular entries from the four-lane kernel, the rest scalar.
-void System::finish_pair_block(std::size_t first_row, PairBlock& b, bool one_law, int thread, std::size_t& contacts,
-                               double& max_ratio) {
+void System::finish_pair_block(PairBlock& b, int thread, std::size_t& contacts, double& max_ratio) {
   ContactLanes& c = b.lanes;
   PairList& pl = neighbors_.pairs();
   const std::size_t n = c.count;
-  const bool vector = settings_.four_lane_contacts && n > 0 && one_law && lanes_support(*b.law);
+  const bool vector = settings_.four_lane_contacts && n > 0 && b.one_law && lanes_support(*b.law);
   if (vector) {
-    for (std::size_t e = n; e % 4 != 0; ++e) {  // padding: copies of the last entry (finite inputs)
-      for (ContactLanes::Column<double>* col : {&c.dx, &c.dy, &c.dz, &c.dist2, &c.r_i, &c.r_j, &c.inv_m_i, &c.inv_m_j, &c.vix,
-                                                &c.viy, &c.viz, &c.vjx, &c.vjy, &c.vjz, &c.wix, &c.wiy, &c.wiz, &c.wjx, &c.wjy,
-                                                &c.wjz, &c.sx, &c.sy, &c.sz, &c.mx, &c.my, &c.mz, &c.jkr_a, &c.sliding,
-                                                &c.has_history})
-        (*col)[e] = (*col)[n - 1];
-    }
+    c.pad();
     contact_force_lanes(*b.law, settings_.time_step_s, c);
   }
   Particles& p = particles_;
   std::size_t e = 0;
   for (std::size_t r = 0; r < b.row_end.size(); ++r) {
-    const std::size_t i = first_row + r;
+    const std::size_t i = b.first_row + r;
     Vec3 f_i{}, t_i{};
     for (; e < b.row_end[r]; ++e) {
       const std::uint32_t k = b.pair[e];
@@ -158,12 +136,7 @@ void System::finish_pair_block(std::size_t first_row, PairBlock& b, bool one_law
       f_i += force;
       t_i += Vec3{c.tix[e], c.tiy[e], c.tiz[e]};
       const std::uint32_t slot = pl.contact[k];
-      ContactHistory& h = pl.history[slot];
-      h.tangential_spring_m = {c.sx[e], c.sy[e], c.sz[e]};
-      h.rolling_torque_Nm = {c.mx[e], c.my[e], c.mz[e]};
-      h.jkr_contact_radius_m = c.jkr_a[e];
-      h.touching = 1;
-      h.sliding = c.sliding[e] != 0.0 ? 1 : 0;
+      c.store_history(e, pl.history[slot]);
       pair_reaction_[slot] = Reaction{-force, Vec3{c.tjx[e], c.tjy[e], c.tjz[e]}};
     }
     p.force_N[i] = f_i;
@@ -172,6 +145,7 @@ void System::finish_pair_block(std::size_t first_row, PairBlock& b, bool one_law
   c.count = 0;
   b.row_end.clear();
   b.law = nullptr;
+  b.one_law = true;
 }
 
 void System::add_pair_forces(StepStats& tally) {
@@ -183,17 +157,15 @@ void System::add_pair_forces(StepStats& tally) {
   {
     const int thread = omp_get_thread_num();
     PairBlock& b = pair_blocks_[thread];
-    const auto [begin, end] = rows_of(n, thread, omp_get_num_threads());
-    std::size_t first_row = begin;
-    bool one_law = true;
-    for (std::size_t i = begin; i < end; ++i) {
-      one_law = stage_pair_row(i, b) && one_law;
-      if (b.lanes.count >= kBlockEntries || i + 1 == end) {
-        finish_pair_block(first_row, b, one_law, thread, contacts, max_ratio);
-        first_row = i + 1;
-        one_law = true;
-      }
+    // A static schedule gives each thread one run of consecutive rows, so a block's rows follow
+    // from its first.
+#pragma omp for schedule(static) nowait
+    for (std::size_t i = 0; i < n; ++i) {
+      if (b.row_end.empty()) b.first_row = i;
+      stage_pair_row(i, b);
+      if (b.lanes.count >= kBlockEntries) finish_pair_block(b, thread, contacts, max_ratio);
     }
+    if (!b.row_end.empty()) finish_pair_block(b, thread, contacts, max_ratio);
   }
   apply_contact_events(pair_events_, pl.contact, pl.history, [&](std::size_t t, std::size_t k, std::uint32_t s) {
     if (s >= pair_reaction_.size()) pair_reaction_.resize(pl.history.capacity());

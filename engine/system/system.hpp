@@ -95,6 +95,7 @@ struct WallContactBlock {
   static constexpr std::uint32_t kNoEntry = 0xffffffffu;
   std::vector<ContactLanes> lanes;    // per wall
   std::vector<const PairLaw*> law;    // per wall: the law of its first entry (others go scalar)
+  std::vector<std::uint8_t> computed;  // per wall: its entries went through the four-lane kernel
   std::vector<std::size_t> particle;  // staged particles, in order
   std::vector<std::uint32_t> entry;   // per staged particle and wall
 };
@@ -156,11 +157,12 @@ class System {
     ContactLanes lanes;
     std::vector<std::uint32_t> pair;   // pair index of each entry
     std::vector<std::size_t> row_end;  // entries end of each staged row
+    std::size_t first_row = 0;         // the block's first row; the others follow it
     const PairLaw* law = nullptr;      // of the first entry
+    bool one_law = true;               // every entry has that law (else the block goes scalar)
   };
-  bool stage_pair_row(std::size_t i, PairBlock& b);
-  void finish_pair_block(std::size_t first_row, PairBlock& b, bool one_law, int thread, std::size_t& contacts,
-                         double& max_ratio);
+  void stage_pair_row(std::size_t i, PairBlock& b);
+  void finish_pair_block(PairBlock& b, int thread, std::size_t& contacts, double& max_ratio);
   bool pair_contact_scalar(std::size_t i, std::uint32_t k, int thread, Vec3& f_i, Vec3& t_i, double& max_ratio);
   void gather_pair_reactions();                 // pair_forces.cpp
   void add_plane_forces(StepStats& tally);      // wall_forces.cpp

@@ -52,7 +52,8 @@ struct WallContact {
   return true;
 }
 
-// The loop of every wall step of force pass 2: an orphaned `omp for schedule(static) nowait` over
+// The loop of the mesh step of force pass 2 (planes and cylinders stage their contacts in blocks
+// instead: wall_forces.cpp, System::wall_pass): an orphaned `omp for schedule(static) nowait` over
 // the particles (System::compute_forces says why that keeps each particle's sum in order), with the
 // particle's force and torque summed in registers by `add(i, force_N, torque_N_m)` and stored
 // once. A template, so that `add` is inlined: no call per particle or contact.

@@ -5,7 +5,6 @@
 #include <omp.h>
 
 #include "engine/contact/contact_lanes.hpp"
-
 #include "engine/system/system.hpp"
 #include "engine/system/wall_screen.hpp"
 #include "engine/system/wall_contact.hpp"
@@ -100,13 +99,8 @@ void stage_wall_particle(const std::vector<Wall>& walls, std::uint32_t candidate
     c.vix[e] = v.x, c.viy[e] = v.y, c.viz[e] = v.z, c.wix[e] = s.x, c.wiy[e] = s.y, c.wiz[e] = s.z;
     c.vjx[e] = u.x, c.vjy[e] = u.y, c.vjz[e] = u.z;
     const bool has_history = slot != kNoContact;
-    const ContactHistory h = has_history ? histories[w].pool[slot] : ContactHistory{};
-    c.sx[e] = h.tangential_spring_m.x, c.sy[e] = h.tangential_spring_m.y, c.sz[e] = h.tangential_spring_m.z;
-    c.mx[e] = h.rolling_torque_Nm.x, c.my[e] = h.rolling_torque_Nm.y, c.mz[e] = h.rolling_torque_Nm.z;
-    c.jkr_a[e] = h.touching ? h.jkr_contact_radius_m : 0.0;
-    c.sliding[e] = h.sliding ? 1.0 : 0.0;
     // Only a contact with a history, which may touch, of the wall's first law can be regular.
-    c.has_history[e] = has_history && may && law == b.law[w] ? 1.0 : 0.0;
+    c.stage_history(e, has_history ? histories[w].pool[slot] : ContactHistory{}, has_history && may && law == b.law[w]);
   }
   if (any) b.particle.push_back(i);
   else b.entry.resize(first_entry);
@@ -143,16 +137,6 @@ void screen(const std::vector<Wall>& walls, const Particles& p, const std::vecto
     }
 }
 
-// Pads a wall's entries to a multiple of 4 with copies of the last (finite inputs).
-void pad_wall_lanes(ContactLanes& c) {
-  const std::size_t n = c.count;
-  for (std::size_t e = n; e % 4 != 0; ++e)
-    for (ContactLanes::Column<double>* col : {&c.nx, &c.ny, &c.nz, &c.overlap, &c.r_i, &c.r_j, &c.inv_m_i, &c.vix, &c.viy,
-                                              &c.viz, &c.wix, &c.wiy, &c.wiz, &c.vjx, &c.vjy, &c.vjz, &c.sx, &c.sy, &c.sz,
-                                              &c.mx, &c.my, &c.mz, &c.jkr_a, &c.sliding, &c.has_history})
-      (*col)[e] = (*col)[n - 1];
-}
-
 }  // namespace
 
 // One wall kind's step of pass 2 (planes or cylinders): the particles of this thread's static
@@ -167,14 +151,14 @@ void System::wall_pass(const std::vector<Wall>& walls, const std::vector<std::ui
   WallContactBlock& b = wall_blocks_[omp_get_thread_num()];
   b.lanes.resize(std::max(b.lanes.size(), walls.size()));
   b.law.assign(walls.size(), nullptr);
+  b.computed.assign(walls.size(), 0);
   auto finish = [&] {
     const std::size_t nw = walls.size();
-    std::vector<std::uint8_t> vector(nw, 0);
     for (std::size_t w = 0; w < nw; ++w) {
       ContactLanes& c = b.lanes[w];
-      vector[w] = settings_.four_lane_contacts && c.count > 0 && lanes_support(*b.law[w]);
-      if (!vector[w]) continue;
-      pad_wall_lanes(c);
+      b.computed[w] = settings_.four_lane_contacts && c.count > 0 && lanes_support(*b.law[w]);
+      if (!b.computed[w]) continue;
+      c.pad();
       wall_contact_force_lanes(*b.law[w], dt, c);
     }
     for (std::size_t q = 0; q < b.particle.size(); ++q) {
@@ -185,7 +169,7 @@ void System::wall_pass(const std::vector<Wall>& walls, const std::vector<std::ui
         if (e == WallContactBlock::kNoEntry) continue;
         Vec3* measured_force = measures_force(walls[w]) ? &(*measured)[w][i] : nullptr;
         const ContactLanes& c = b.lanes[w];
-        if (!vector[w] || !c.regular[e]) {
+        if (!b.computed[w] || !c.regular[e]) {
           WallContact contact;
           const Wall& wall = walls[w];
           const bool touching = wall_step(wall, velocity_of(wall), materials_.pair(p.material[i], wall.material), p, i, range_m_,
@@ -198,12 +182,7 @@ void System::wall_pass(const std::vector<Wall>& walls, const std::vector<std::ui
         const Vec3 force{c.fx[e], c.fy[e], c.fz[e]};
         f += force;
         t += Vec3{c.tix[e], c.tiy[e], c.tiz[e]};
-        ContactHistory& h = histories[w].pool[histories[w].slot[i]];
-        h.tangential_spring_m = {c.sx[e], c.sy[e], c.sz[e]};
-        h.rolling_torque_Nm = {c.mx[e], c.my[e], c.mz[e]};
-        h.jkr_contact_radius_m = c.jkr_a[e];
-        h.touching = 1;
-        h.sliding = c.sliding[e] != 0.0 ? 1 : 0;
+        c.store_history(e, histories[w].pool[histories[w].slot[i]]);
         if (measured_force != nullptr) *measured_force = -force;
       }
       p.force_N[i] = f;

@@ -75,12 +75,7 @@ void stage(ContactLanes& c, std::size_t e, const Particles& p, std::size_t i, st
   const Vec3 vi = p.velocity_m_s[i], vj = p.velocity_m_s[j], wi = p.angular_velocity_rad_s[i], wj = p.angular_velocity_rad_s[j];
   c.vix[e] = vi.x, c.viy[e] = vi.y, c.viz[e] = vi.z, c.vjx[e] = vj.x, c.vjy[e] = vj.y, c.vjz[e] = vj.z;
   c.wix[e] = wi.x, c.wiy[e] = wi.y, c.wiz[e] = wi.z, c.wjx[e] = wj.x, c.wjy[e] = wj.y, c.wjz[e] = wj.z;
-  const ContactHistory& h = k.history;
-  c.sx[e] = h.tangential_spring_m.x, c.sy[e] = h.tangential_spring_m.y, c.sz[e] = h.tangential_spring_m.z;
-  c.mx[e] = h.rolling_torque_Nm.x, c.my[e] = h.rolling_torque_Nm.y, c.mz[e] = h.rolling_torque_Nm.z;
-  c.jkr_a[e] = h.touching ? h.jkr_contact_radius_m : 0.0;
-  c.sliding[e] = h.sliding ? 1.0 : 0.0;
-  c.has_history[e] = k.has_history ? 1.0 : 0.0;
+  c.stage_history(e, k.history, k.has_history);
 }
 
 struct Tally {
