@@ -168,7 +168,7 @@ void System::add_pair_forces(StepStats& tally) {
     if (!b.row_end.empty()) finish_pair_block(b, thread, contacts, max_ratio);
   }
   apply_contact_events(pair_events_, pl.contact, pl.history, [&](std::size_t t, std::size_t k, std::uint32_t s) {
-    if (s >= pair_reaction_.size()) pair_reaction_.resize(pl.history.capacity());
+    if (s + 1 >= pair_reaction_.size()) size_pair_reactions();
     pair_reaction_[s] = pair_began_reaction_[t][k];
   });
   for (auto& r : pair_began_reaction_) r.clear();
@@ -176,18 +176,34 @@ void System::add_pair_forces(StepStats& tally) {
   tally.max_overlap_ratio = std::max(tally.max_overlap_ratio, max_ratio);
 }
 
+namespace {
+// Adding -0.0 leaves every double as it was (x + -0.0 == x, bit for bit, -0.0 and +0.0 included;
+// +0.0 would turn a -0.0 into +0.0), so the gather may add this for a pair without a contact.
+constexpr double kMinusZero = -0.0;
+}  // namespace
+
+void System::size_pair_reactions() {
+  const std::size_t size = neighbors_.pairs().history.capacity() + 1;
+  pair_reaction_.reserve(size);  // exactly: resize alone would double the allocation
+  pair_reaction_.resize(size);
+  pair_reaction_.back() = Reaction{{kMinusZero, kMinusZero, kMinusZero}, {kMinusZero, kMinusZero, kMinusZero}};
+}
+
 void System::gather_pair_reactions() {
   Particles& p = particles_;
   const std::size_t n = p.size();
   const PairList& pl = neighbors_.pairs();
+  const std::uint32_t none = static_cast<std::uint32_t>(pair_reaction_.size() - 1);  // "no reaction"
 #pragma omp for schedule(static) nowait
   for (std::size_t i = 0; i < n; ++i) {
     Vec3 f = p.force_N[i], t = p.torque_N_m[i];
+    // Branch-free: whether a listed pair is in contact is as good as random here, and a
+    // mispredicted branch per listed pair cost more than the adds.
     for (std::uint32_t q = pl.incoming_start[i]; q < pl.incoming_start[i + 1]; ++q) {
-      const std::uint32_t s = pl.contact[pl.incoming_pair[q]];
-      if (s == kNoContact) continue;
-      f += pair_reaction_[s].force_N;
-      t += pair_reaction_[s].torque_N_m;
+      const std::uint32_t slot = pl.contact[pl.incoming_pair[q]];
+      const Reaction& r = pair_reaction_[slot == kNoContact ? none : slot];
+      f += r.force_N;
+      t += r.torque_N_m;
     }
     p.force_N[i] = f;
     p.torque_N_m[i] = t;

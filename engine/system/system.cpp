@@ -104,7 +104,8 @@ void System::rebuild_lists(const std::vector<char>* remove) {
   for (auto& l : mesh_lists_) l.slot_block = reordered_slots(l.slot_block, order);  // packed by the candidates below
   const std::size_t n = p.size();
   position_at_build_ = p.position_m;
-  pair_reaction_.assign(neighbors_.pairs().history.capacity(), Reaction{});
+  pair_reaction_.clear();
+  size_pair_reactions();
   for (auto& f : plane_particle_force_) f.assign(n, Vec3{});
 
   rebuild_mesh_candidates(extra);
