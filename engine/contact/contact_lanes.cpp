@@ -60,18 +60,14 @@ struct Geometry4 {
   Lanes4 overlap, a_i, a_j, radius_eff, mass_eff;
 };
 
-Lanes4 load(const ContactLanes::Column<double>& c, std::size_t e) {
+Lanes4 load(const double* c, std::size_t e) {
   Lanes4 v;
-  __builtin_memcpy(&v, c.data() + e, sizeof v);
+  __builtin_memcpy(&v, c + e, sizeof v);
   return v;
 }
-void store(ContactLanes::Column<double>& c, std::size_t e, Lanes4 v) { __builtin_memcpy(c.data() + e, &v, sizeof v); }
-V3 load3(const ContactLanes::Column<double>& x, const ContactLanes::Column<double>& y, const ContactLanes::Column<double>& z,
-         std::size_t e) {
-  return {load(x, e), load(y, e), load(z, e)};
-}
-void store3(ContactLanes::Column<double>& x, ContactLanes::Column<double>& y, ContactLanes::Column<double>& z, std::size_t e,
-            const V3& v) {
+void store(double* c, std::size_t e, Lanes4 v) { __builtin_memcpy(c + e, &v, sizeof v); }
+V3 load3(const double* x, const double* y, const double* z, std::size_t e) { return {load(x, e), load(y, e), load(z, e)}; }
+void store3(double* x, double* y, double* z, std::size_t e, const V3& v) {
   store(x, e, v.x);
   store(y, e, v.y);
   store(z, e, v.z);
@@ -241,31 +237,17 @@ void four_contacts(const PairLaw& law, double dt_s, const Geometry4& g, ContactL
 }  // namespace
 
 namespace {
-// The staged columns (inputs and histories, of pairs and of walls), then the outputs.
-template <class Lanes>
-auto staged_columns(Lanes& c) {
-  return std::array{&c.dx, &c.dy, &c.dz, &c.dist2, &c.nx, &c.ny, &c.nz, &c.overlap, &c.r_i, &c.r_j, &c.inv_m_i, &c.inv_m_j,
-                    &c.vix, &c.viy, &c.viz, &c.vjx, &c.vjy, &c.vjz, &c.wix, &c.wiy, &c.wiz, &c.wjx, &c.wjy, &c.wjz, &c.sx,
-                    &c.sy, &c.sz, &c.mx, &c.my, &c.mz, &c.jkr_a, &c.sliding, &c.has_history};
-}
-template <class Lanes>
-auto output_columns(Lanes& c) {
-  return std::array{&c.fx, &c.fy, &c.fz, &c.tix, &c.tiy, &c.tiz, &c.tjx, &c.tjy, &c.tjz, &c.overlap_ratio};
+// The staged columns (inputs and histories, of pairs and of walls).
+auto staged_columns(ContactLanes& c) {
+  return std::array<double*, 33>{c.dx,  c.dy,  c.dz,  c.dist2, c.nx,  c.ny,  c.nz,  c.overlap, c.r_i, c.r_j, c.inv_m_i,
+                                 c.inv_m_j, c.vix, c.viy, c.viz, c.vjx, c.vjy, c.vjz, c.wix, c.wiy, c.wiz, c.wjx,
+                                 c.wjy, c.wjz, c.sx,  c.sy,  c.sz,  c.mx,  c.my,  c.mz,  c.jkr_a, c.sliding, c.has_history};
 }
 }  // namespace
 
-void ContactLanes::grow(std::size_t n) {
-  const std::size_t padded = (n + 3) / 4 * 4;
-  for (Column<double>* c : staged_columns(*this))
-    if (c->size() < padded) c->resize(padded, 0.0);
-  for (Column<double>* c : output_columns(*this))
-    if (c->size() < padded) c->resize(padded, 0.0);
-  if (regular.size() < padded) regular.resize(padded, 0);
-}
-
 void ContactLanes::pad() {
   for (std::size_t e = count; e % 4 != 0; ++e)
-    for (Column<double>* c : staged_columns(*this)) (*c)[e] = (*c)[count - 1];
+    for (double* c : staged_columns(*this)) c[e] = c[count - 1];
 }
 
 void contact_force_lanes(const PairLaw& law, double dt_s, ContactLanes& c) {

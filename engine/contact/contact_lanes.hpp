@@ -24,33 +24,37 @@
 #include <vector>
 
 #include "engine/contact/contact_force.hpp"
-#include "engine/core/cache_line_allocator.hpp"
 
 namespace regocal {
 
 // The contacts of a block of rows, one entry per listed pair that passed the pair pass's distance
-// screen, as arrays of their components (the kernel's inputs, then its outputs). Sized in
-// multiples of 4; entries past `count` are padding the kernel computes and nobody reads.
-struct ContactLanes {
-  template <class T>
-  using Column = std::vector<T, CacheLineAllocator<T>>;
+// screen, as arrays of their components (the kernel's inputs, then its outputs); entries past
+// `count`, up to a multiple of 4, are padding the kernel computes and nobody reads.
+//
+// The columns are arrays of a fixed size inside the struct rather than vectors: every column is
+// then at a constant offset from one base address, so staging an entry (~40 stores) and the kernel's
+// loads address each column as base + offset + 8 e. With one pointer per column the staging loop
+// ran out of registers and reloaded a column's pointer from the stack before every store.
+struct alignas(64) ContactLanes {
+  static constexpr std::size_t kCapacity = 128;  // entries (a multiple of 4)
+  using Column = double[kCapacity];
   std::size_t count = 0;
   // Inputs of a pair: separation x_i - x_j and its square, radii, inverse masses, velocities, spins.
   // Of a wall contact: its normal and overlap; r_i, inv_m_i, v_i, w_i of the particle, the wall's
   // velocity at the contact in vj, and r_j = r_i (the overlap ratio's smaller radius).
-  Column<double> dx, dy, dz, dist2, r_i, r_j, inv_m_i, inv_m_j;
-  Column<double> vix, viy, viz, vjx, vjy, vjz, wix, wiy, wiz, wjx, wjy, wjz;
-  Column<double> nx, ny, nz, overlap;
+  Column dx, dy, dz, dist2, r_i, r_j, inv_m_i, inv_m_j;
+  Column vix, viy, viz, vjx, vjy, vjz, wix, wiy, wiz, wjx, wjy, wjz;
+  Column nx, ny, nz, overlap;
   // The contact history (read and written): tangential spring, rolling torque, JKR radius, and
   // has_history (1 when the pair has a history slot: only those lanes can be regular).
-  Column<double> sx, sy, sz, mx, my, mz, jkr_a, sliding, has_history;
+  Column sx, sy, sz, mx, my, mz, jkr_a, sliding, has_history;
   // Outputs: force on i, torque on i (rolling torque - a_i n x F_t), reaction torque on j
   // (-M - a_j n x F_t), overlap / smaller radius, and whether the lane was computed here.
-  Column<double> fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz, overlap_ratio;
-  Column<std::uint8_t> regular;
+  Column fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz, overlap_ratio;
+  std::uint8_t regular[kCapacity];
 
-  void reserve_entries(std::size_t n);  // capacity for n entries (rounded up to 4)
-  void grow(std::size_t n);            // contact_lanes.cpp
+  // Whether n more entries fit (with the padding to a multiple of 4).
+  bool has_room(std::size_t n) const { return count + n <= kCapacity; }
   // Entry e's history columns from the contact's history (the empty one when it has none), and
   // back: what the pair and wall passes stage and, for a regular lane, store.
   void stage_history(std::size_t e, const ContactHistory& h, bool has_history);
@@ -59,10 +63,6 @@ struct ContactLanes {
   // for the padding lanes); count > 0.
   void pad();
 };
-
-inline void ContactLanes::reserve_entries(std::size_t n) {
-  if (dx.size() < (n + 3) / 4 * 4) grow(n);  // inlined: the common case has room already
-}
 
 inline void ContactLanes::stage_history(std::size_t e, const ContactHistory& h, bool history) {
   sx[e] = h.tangential_spring_m.x, sy[e] = h.tangential_spring_m.y, sz[e] = h.tangential_spring_m.z;

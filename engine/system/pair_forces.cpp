@@ -69,9 +69,7 @@ void System::stage_pair_row(std::size_t i, PairBlock& b) {
   const PairList& pl = neighbors_.pairs();
   ContactLanes& c = b.lanes;
   const std::uint32_t row_begin = pl.row_start[i], row_end = pl.row_start[i + 1];
-  c.reserve_entries(c.count + (row_end - row_begin) + 4);
-  if (b.pair.size() < c.dx.size()) b.pair.resize(c.dx.size());
-  const std::size_t first = c.count;
+  const std::size_t first = c.count;  // room for the whole row: add_pair_forces checked
   std::size_t count = first;
   {
     const Vec3 x_i = p.position_m[i];
@@ -80,7 +78,7 @@ void System::stage_pair_row(std::size_t i, PairBlock& b) {
     const double* __restrict r = p.radius_m.data();
     const std::uint32_t* __restrict partner = pl.partner.data();
     const std::uint32_t* __restrict slot = pl.contact.data();
-    std::uint32_t* __restrict kept = b.pair.data();
+    std::uint32_t* __restrict kept = b.pair;
     for (std::uint32_t k = row_begin; k < row_end; ++k) {
       const std::uint32_t j = partner[k];
       const double touch = reach_i + r[j];
@@ -114,7 +112,7 @@ void System::finish_pair_block(PairBlock& b, int thread, std::size_t& contacts, 
   ContactLanes& c = b.lanes;
   PairList& pl = neighbors_.pairs();
   const std::size_t n = c.count;
-  const bool vector = settings_.four_lane_contacts && n > 0 && b.one_law && lanes_support(*b.law);
+  const bool vector = n > 0 && b.one_law && lanes_support(*b.law);
   if (vector) {
     c.pad();
     contact_force_lanes(*b.law, settings_.time_step_s, c);
@@ -148,6 +146,31 @@ void System::finish_pair_block(PairBlock& b, int thread, std::size_t& contacts, 
   b.one_law = true;
 }
 
+// Row i pair by pair through the scalar law, the same screen first: every row without the four-lane
+// kernel (SystemSettings::four_lane_contacts false, the reference its tests compare with), and with
+// it a row too long for a block (a large grain among many small ones).
+void System::pair_row_scalar(std::size_t i, int thread, std::size_t& contacts, double& max_ratio) {
+  const Particles& p = particles_;
+  const PairList& pl = neighbors_.pairs();
+  const double reach_i = p.radius_m[i] + range_m_;
+  Vec3 f_i{}, t_i{};
+  for (std::uint32_t k = pl.row_start[i]; k < pl.row_start[i + 1]; ++k) {
+    const std::uint32_t j = pl.partner[k];
+    const double touch = reach_i + p.radius_m[j];
+    if (!(norm2(p.position_m[i] - p.position_m[j]) < touch * touch) && pl.contact[k] == kNoContact) continue;
+    if (pair_contact_scalar(i, k, thread, f_i, t_i, max_ratio)) ++contacts;
+  }
+  particles_.force_N[i] = f_i;
+  particles_.torque_N_m[i] = t_i;
+}
+
+std::size_t System::longest_pair_row() const {
+  const PairList& pl = neighbors_.pairs();
+  std::size_t longest = 0;
+  for (std::size_t i = 0; i + 1 < pl.row_start.size(); ++i) longest = std::max<std::size_t>(longest, pl.row_start[i + 1] - pl.row_start[i]);
+  return longest;
+}
+
 void System::add_pair_forces(StepStats& tally) {
   const std::size_t n = particles_.size();
   PairList& pl = neighbors_.pairs();
@@ -161,6 +184,15 @@ void System::add_pair_forces(StepStats& tally) {
     // from its first.
 #pragma omp for schedule(static) nowait
     for (std::size_t i = 0; i < n; ++i) {
+      // The screen writes up to one entry per listed pair: a row that does not fit computes the
+      // block first, one longer than a block goes scalar, as every row does without the kernel.
+      const std::size_t listed = pl.row_start[i + 1] - pl.row_start[i];
+      const bool scalar_row = !settings_.four_lane_contacts || listed > ContactLanes::kCapacity;
+      if ((scalar_row || !b.lanes.has_room(listed)) && !b.row_end.empty()) finish_pair_block(b, thread, contacts, max_ratio);
+      if (scalar_row) {
+        pair_row_scalar(i, thread, contacts, max_ratio);
+        continue;
+      }
       if (b.row_end.empty()) b.first_row = i;
       stage_pair_row(i, b);
       if (b.lanes.count >= kBlockEntries) finish_pair_block(b, thread, contacts, max_ratio);

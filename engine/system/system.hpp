@@ -135,6 +135,7 @@ class System {
   long step_count() const { return steps_; }
   const StepStats& stats() const { return stats_; }
   std::size_t neighbor_builds() const { return neighbors_.builds(); }
+  std::size_t longest_pair_row() const;  // the most listed pairs of one particle (its half-list row)
   EnergyBreakdown energy() const;
   // Bytes held per particle in the state, lists and histories (for the benchmark).
   double bytes_per_particle() const;
@@ -155,7 +156,7 @@ class System {
   // four contacts at a time, and added in pair order; other pairs through the scalar law.
   struct PairBlock {
     ContactLanes lanes;
-    std::vector<std::uint32_t> pair;   // pair index of each entry
+    std::uint32_t pair[ContactLanes::kCapacity];  // pair index of each entry
     std::vector<std::size_t> row_end;  // entries end of each staged row
     std::size_t first_row = 0;         // the block's first row; the others follow it
     const PairLaw* law = nullptr;      // of the first entry
@@ -164,6 +165,7 @@ class System {
   void stage_pair_row(std::size_t i, PairBlock& b);
   void finish_pair_block(PairBlock& b, int thread, std::size_t& contacts, double& max_ratio);
   bool pair_contact_scalar(std::size_t i, std::uint32_t k, int thread, Vec3& f_i, Vec3& t_i, double& max_ratio);
+  void pair_row_scalar(std::size_t i, int thread, std::size_t& contacts, double& max_ratio);
   void gather_pair_reactions();                 // pair_forces.cpp
   void add_plane_forces(StepStats& tally);      // wall_forces.cpp
   template <class Wall, class WallVelocity>

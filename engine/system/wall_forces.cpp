@@ -13,6 +13,10 @@ namespace regocal {
 
 namespace {
 
+// Particles staged per block of the wall pass; each wall's lanes get at most one entry per particle.
+constexpr std::size_t kWallBlockParticles = 32;
+static_assert(kWallBlockParticles <= ContactLanes::kCapacity);
+
 // The gap (negative: overlap) and contact normal of a sphere and a wall, one signature for both
 // kinds; false when the wall cannot touch it (behind a plane, outside a finite plate, well inside
 // the tube: see plane.hpp and cylinder.hpp). Gaps beyond reach_m need not be exact.
@@ -87,8 +91,7 @@ void stage_wall_particle(const std::vector<Wall>& walls, std::uint32_t candidate
       continue;
     }
     any = true;
-    ContactLanes& c = b.lanes[w];
-    c.reserve_entries(c.count + 4);
+    ContactLanes& c = b.lanes[w];  // room: a block has at most kWallBlockParticles particles
     const std::size_t e = c.count++;
     b.entry.push_back(static_cast<std::uint32_t>(e));
     const PairLaw* law = &materials.pair(p.material[i], wall.material);
@@ -200,7 +203,7 @@ void System::wall_pass(const std::vector<Wall>& walls, const std::vector<std::ui
   for (std::size_t i = 0; i < n; ++i) {
     if (candidates[i] == 0) continue;  // near no wall of this kind (walls.size() > 32: all bits set)
     stage_wall_particle(walls, candidates[i], velocity_of, materials_, p, i, range_m_, histories, measured, b);
-    if (b.particle.size() >= 32) finish();
+    if (b.particle.size() >= kWallBlockParticles) finish();
   }
   finish();
 }

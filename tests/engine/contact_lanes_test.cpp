@@ -4,6 +4,7 @@
 // with the kernel on and off, at 1 and 2 threads.
 #include <catch2/catch.hpp>
 #include <cstring>
+#include <memory>
 #include <random>
 
 #include "engine/contact/contact_lanes.hpp"
@@ -88,19 +89,25 @@ Tally compare_on_random_contacts(const PairLaw& law, unsigned seed, int n) {
   Particles p;
   std::vector<Case> cases;
   for (int c = 0; c < n; ++c) cases.push_back(random_pair(rng, law, p));
-  ContactLanes lanes;
-  lanes.reserve_entries(n);
-  for (int c = 0; c < n; ++c) stage(lanes, c, p, 2 * c, 2 * c + 1, cases[c]);
-  lanes.count = n;
+  // In blocks of the lanes' capacity, as the pair pass computes them.
+  const auto block = std::make_unique<ContactLanes>();
+  ContactLanes& lanes = *block;
+  const int capacity = static_cast<int>(ContactLanes::kCapacity);
   const double dt = 2e-6;
-  contact_force_lanes(law, dt, lanes);
   Tally t;
   for (int c = 0; c < n; ++c) {
+    if (c % capacity == 0) {
+      lanes.count = std::min(capacity, n - c);
+      for (int e = 0; e < static_cast<int>(lanes.count); ++e) stage(lanes, e, p, 2 * (c + e), 2 * (c + e) + 1, cases[c + e]);
+      if (lanes.count % 4 != 0) lanes.pad();
+      contact_force_lanes(law, dt, lanes);
+    }
     const std::size_t i = 2 * c, j = i + 1;
     const ContactGeometry g = pair_contact_geometry(p, i, j, false);
     const bool expected_regular_possible = cases[c].has_history && g.overlap_m > 0;
     t.compressed_with_history += expected_regular_possible;
-    if (!lanes.regular[c]) continue;
+    const std::size_t e = c % capacity;
+    if (!lanes.regular[e]) continue;
     ++t.regular;
     if (!expected_regular_possible) {
       ++t.regular_outside;
@@ -111,13 +118,13 @@ Tally compare_on_random_contacts(const PairLaw& law, unsigned seed, int n) {
     REQUIRE(contact_force(law, g, h, dt, cf));
     const double a_i = p.radius_m[i] - 0.5 * g.overlap_m, a_j = p.radius_m[j] - 0.5 * g.overlap_m;
     const Vec3 n_x_ft = cross(g.normal, cf.tangential_force_N);
-    const bool same = same_bits(cf.force_N, {lanes.fx[c], lanes.fy[c], lanes.fz[c]}) &&
-                      same_bits(cf.rolling_torque_Nm - a_i * n_x_ft, {lanes.tix[c], lanes.tiy[c], lanes.tiz[c]}) &&
-                      same_bits(-cf.rolling_torque_Nm - a_j * n_x_ft, {lanes.tjx[c], lanes.tjy[c], lanes.tjz[c]}) &&
-                      same_bits(h.tangential_spring_m, {lanes.sx[c], lanes.sy[c], lanes.sz[c]}) &&
-                      same_bits(h.rolling_torque_Nm, {lanes.mx[c], lanes.my[c], lanes.mz[c]}) &&
-                      same_bits(h.jkr_contact_radius_m, lanes.jkr_a[c]) && (h.sliding ? 1.0 : 0.0) == lanes.sliding[c] &&
-                      same_bits(g.overlap_m / std::min(p.radius_m[i], p.radius_m[j]), lanes.overlap_ratio[c]);
+    const bool same = same_bits(cf.force_N, {lanes.fx[e], lanes.fy[e], lanes.fz[e]}) &&
+                      same_bits(cf.rolling_torque_Nm - a_i * n_x_ft, {lanes.tix[e], lanes.tiy[e], lanes.tiz[e]}) &&
+                      same_bits(-cf.rolling_torque_Nm - a_j * n_x_ft, {lanes.tjx[e], lanes.tjy[e], lanes.tjz[e]}) &&
+                      same_bits(h.tangential_spring_m, {lanes.sx[e], lanes.sy[e], lanes.sz[e]}) &&
+                      same_bits(h.rolling_torque_Nm, {lanes.mx[e], lanes.my[e], lanes.mz[e]}) &&
+                      same_bits(h.jkr_contact_radius_m, lanes.jkr_a[e]) && (h.sliding ? 1.0 : 0.0) == lanes.sliding[e] &&
+                      same_bits(g.overlap_m / std::min(p.radius_m[i], p.radius_m[j]), lanes.overlap_ratio[e]);
     t.mismatches += !same;
     t.slid += h.sliding;
     // The rolling cap: a capped torque has the limit's magnitude mu_r R* |F_n| (Hertz: F_n is the
@@ -234,5 +241,57 @@ TEST_CASE("a cohesive rolling packing in a box and in a lifting tube gives the s
       CHECK(same_bits(lanes.plane_force_N(0), scalar.plane_force_N(0)));  // the floor's measured force
       CHECK(scalar.plane_force_N(0).z < 0);  // the grains press on it
     }
+  }
+}
+
+namespace {
+// A grain of 4 mm radius on the floor of a box, buried by 700 grains of 0.3-0.4 mm: its row of the
+// half list holds more pairs than a block of lanes (ContactLanes::kCapacity), so the pair pass
+// computes it through the scalar law (pair_row_scalar) while the other rows go four at a time.
+System big_grain_packing(bool four_lanes, int threads) {
+  PairProps pp;
+  pp.restitution = 0.4;
+  pp.friction = 0.5;
+  pp.rolling = 0.2;
+  pp.rolling_model = "epsd2";
+  pp.surface_energy_J_m2 = 0.02;
+  SystemSettings st = settings_for(3e-4, E, nu, rho, 0.2, {0, 0, -9.81});
+  st.threads = threads;
+  st.four_lane_contacts = four_lanes;
+  System s(one_material_table(E, nu, rho, pp), st);
+  const Vec3 L{0.012, 0.012, 0.016};
+  s.particles().add({0.006, 0.006, 0.004}, 0.004, 0, rho);
+  json sd = {{"kind", "uniform"}, {"min_radius_m", 3e-4}, {"max_radius_m", 4e-4}};
+  insert_particles(s.particles(), InsertionRegion::box({0, 0, 0}, L), 700,
+                   SizeDistribution::from_config(FieldReader(sd, "size_distribution", nullptr)), 0, rho, 5, "n");
+  const Vec3 normals[5] = {{0, 0, 1}, {1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}};
+  const Vec3 points[5] = {{0, 0, 0}, {0, 0, 0}, {L.x, 0, 0}, {0, 0, 0}, {0, L.y, 0}};
+  for (int k = 0; k < 5; ++k) {
+    PlaneWall w;
+    w.material = 1;
+    w.point_m = points[k];
+    w.normal = normals[k];
+    s.add_plane(w);
+  }
+  s.run(static_cast<long>(0.08 / st.time_step_s));
+  return s;
+}
+}  // namespace
+
+TEST_CASE("a pair row longer than a block of lanes goes through the scalar law: the same bits with the kernel on and off",
+          "[contact][lanes][determinism]") {
+  const System scalar = big_grain_packing(false, 1);
+  REQUIRE(scalar.longest_pair_row() > ContactLanes::kCapacity);
+  REQUIRE(scalar.stats().contacts > scalar.particles().size());
+  for (int threads : {1, 2}) {
+    const System lanes = big_grain_packing(true, threads);
+    REQUIRE(lanes.longest_pair_row() == scalar.longest_pair_row());
+    bool same = lanes.particles().size() == scalar.particles().size();
+    for (std::size_t i = 0; same && i < scalar.particles().size(); ++i) {
+      const Particles &a = scalar.particles(), &b = lanes.particles();
+      same = a.id[i] == b.id[i] && same_bits(a.position_m[i], b.position_m[i]) && same_bits(a.velocity_m_s[i], b.velocity_m_s[i]) &&
+             same_bits(a.angular_velocity_rad_s[i], b.angular_velocity_rad_s[i]);
+    }
+    CHECK(same);
   }
 }
