@@ -344,3 +344,54 @@ TEST_CASE("an array of objects is read entry by entry, and a bad one is named by
   CHECK_THAT(error("bad", 0), Catch::StartsWith("job.bad[1] |") && Catch::Contains("must be a JSON object"));
   CHECK_THAT(error("missing", 0), Catch::StartsWith("job.missing |") && Catch::Contains("required"));
 }
+
+TEST_CASE("pair forces conserve momentum and angular momentum: the reactions gathered onto the second particles balance every contact",
+          "[system][momentum]") {
+  // 343 grains on a jittered lattice 1 % closer than touching (radii within 1 %), with random velocities and spins,
+  // no walls, no gravity: every force and torque is a pair's. Newton's third law makes the forces
+  // sum to zero; the torques about the origin sum to zero too, since a pair's tangential torques
+  // have the lever arms a_i + a_j = the distance between the centres (pair_contact.hpp) and its
+  // rolling torques are opposite. Both to rounding, at each of 12 steps as contacts begin and end.
+  // (Without adhesion: a JKR contact in tension keeps the lever arms r_i + r_j, longer than the
+  // distance, which leaves |overlap| n x F_t of torque unbalanced; docs/engine.md.)
+  PairProps pp;
+  pp.restitution = 0.5;
+  pp.friction = 0.5;
+  pp.rolling = 0.2;
+  pp.rolling_model = "epsd2";
+  const double r = 5e-4;
+  System s(one_material_table(E, nu, rho, pp), settings_for(r, E, nu, rho, 0.2));
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1);
+  const double spacing = 2 * r * 0.99;
+  for (int a = 0; a < 7; ++a)
+    for (int b = 0; b < 7; ++b)
+      for (int c = 0; c < 7; ++c) {
+        const Vec3 x{(a - 3) * spacing + 0.002 * r * u(rng), (b - 3) * spacing + 0.002 * r * u(rng), (c - 3) * spacing + 0.002 * r * u(rng)};
+        s.particles().add(x, r * (1 + 0.01 * u(rng)), 0, rho);
+      }
+  for (std::size_t i = 0; i < s.particles().size(); ++i) {
+    s.particles().velocity_m_s[i] = {0.05 * u(rng), 0.05 * u(rng), 0.05 * u(rng)};
+    s.particles().angular_velocity_rad_s[i] = {50 * u(rng), 50 * u(rng), 50 * u(rng)};
+  }
+  double worst_force = 0, worst_torque = 0;
+  std::size_t fewest_contacts = s.particles().size() * 10;
+  for (int step = 0; step < 12; ++step) {
+    s.step();
+    const Particles& p = s.particles();
+    Vec3 force{}, torque{};
+    double force_scale = 0, torque_scale = 0;
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      force += p.force_N[i];
+      torque += p.torque_N_m[i] + cross(p.position_m[i], p.force_N[i]);
+      force_scale += norm(p.force_N[i]);
+      torque_scale += norm(p.torque_N_m[i]) + norm(p.position_m[i]) * norm(p.force_N[i]);
+    }
+    worst_force = std::max(worst_force, norm(force) / force_scale);
+    worst_torque = std::max(worst_torque, norm(torque) / torque_scale);
+    fewest_contacts = std::min(fewest_contacts, s.stats().contacts);
+  }
+  REQUIRE(fewest_contacts > 2 * s.particles().size());  // many pairs in contact throughout
+  CHECK(worst_force < 1e-12);
+  CHECK(worst_torque < 1e-12);
+}
