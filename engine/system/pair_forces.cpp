@@ -171,19 +171,38 @@ std::size_t System::longest_pair_row() const {
   return longest;
 }
 
-void System::add_pair_forces(StepStats& tally) {
+// The first row of thread t of nt in pass 1: the rows are split where the running count of listed
+// pairs, plus kRowCostPairs per row, crosses t / nt of its total. In a settling packing the dense
+// bottom rows hold several times the pairs of the loose top ones, so an even split by count left
+// one thread waiting for the other. Which thread computes a row changes no bit: each row's pairs
+// are added in pair order, and the contact events are applied in row order.
+std::size_t System::first_pair_row(int t, int nt) const {
+  constexpr std::size_t kRowCostPairs = 2;  // a row's own work (its particle, its block entry)
+  const PairList& pl = neighbors_.pairs();
   const std::size_t n = particles_.size();
+  const auto cost = [&](std::size_t i) { return pl.row_start[i] + kRowCostPairs * i; };
+  const double target = static_cast<double>(cost(n)) * t / nt;
+  std::size_t lo = 0, hi = n;  // the first row whose cost before it reaches the target
+  while (lo < hi) {
+    const std::size_t mid = lo + (hi - lo) / 2;
+    if (static_cast<double>(cost(mid)) < target) lo = mid + 1;
+    else hi = mid;
+  }
+  return lo;
+}
+
+void System::add_pair_forces(StepStats& tally) {
   PairList& pl = neighbors_.pairs();
   std::size_t contacts = 0;
   double max_ratio = 0;
 #pragma omp parallel num_threads(settings_.threads) reduction(+ : contacts) reduction(max : max_ratio)
   {
-    const int thread = omp_get_thread_num();
+    const int thread = omp_get_thread_num(), threads = omp_get_num_threads();
     PairBlock& b = pair_blocks_[thread];
-    // A static schedule gives each thread one run of consecutive rows, so a block's rows follow
-    // from its first.
-#pragma omp for schedule(static) nowait
-    for (std::size_t i = 0; i < n; ++i) {
+    // Each thread takes one run of consecutive rows (so a block's rows follow from its first),
+    // split by cost rather than by count (first_pair_row).
+    const std::size_t end = first_pair_row(thread + 1, threads);
+    for (std::size_t i = first_pair_row(thread, threads); i < end; ++i) {
       // The screen writes up to one entry per listed pair: a row that does not fit computes the
       // block first, one longer than a block goes scalar, as every row does without the kernel.
       const std::size_t listed = pl.row_start[i + 1] - pl.row_start[i];

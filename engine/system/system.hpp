@@ -166,6 +166,7 @@ class System {
   void finish_pair_block(PairBlock& b, int thread, std::size_t& contacts, double& max_ratio);
   bool pair_contact_scalar(std::size_t i, std::uint32_t k, int thread, Vec3& f_i, Vec3& t_i, double& max_ratio);
   void pair_row_scalar(std::size_t i, int thread, std::size_t& contacts, double& max_ratio);
+  std::size_t first_pair_row(int t, int nt) const;
   void gather_pair_reactions();                 // pair_forces.cpp
   void add_plane_forces(StepStats& tally);      // wall_forces.cpp
   template <class Wall, class WallVelocity>
