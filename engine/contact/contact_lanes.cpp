@@ -239,9 +239,9 @@ void four_contacts(const PairLaw& law, double dt_s, const Geometry4& g, ContactL
 namespace {
 // The staged columns (inputs and histories, of pairs and of walls).
 auto staged_columns(ContactLanes& c) {
-  return std::array<double*, 33>{c.dx,  c.dy,  c.dz,  c.dist2, c.nx,  c.ny,  c.nz,  c.overlap, c.r_i, c.r_j, c.inv_m_i,
-                                 c.inv_m_j, c.vix, c.viy, c.viz, c.vjx, c.vjy, c.vjz, c.wix, c.wiy, c.wiz, c.wjx,
-                                 c.wjy, c.wjz, c.sx,  c.sy,  c.sz,  c.mx,  c.my,  c.mz,  c.jkr_a, c.sliding, c.has_history};
+  return std::array{c.dx,  c.dy,  c.dz,  c.dist2, c.nx,  c.ny,  c.nz,  c.overlap, c.r_i,   c.r_j,   c.inv_m_i,
+                    c.inv_m_j, c.vix, c.viy, c.viz, c.vjx, c.vjy, c.vjz, c.wix, c.wiy, c.wiz, c.wjx,
+                    c.wjy, c.wjz, c.sx,  c.sy,  c.sz,  c.mx,  c.my,  c.mz,  c.jkr_a, c.sliding, c.has_history};
 }
 }  // namespace
 

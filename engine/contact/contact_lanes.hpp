@@ -21,7 +21,6 @@
 // (uses_rolling_inertia) are not taken here at all.
 #include <cstddef>
 #include <cstdint>
-#include <vector>
 
 #include "engine/contact/contact_force.hpp"
 

@@ -167,7 +167,8 @@ void System::pair_row_scalar(std::size_t i, int thread, std::size_t& contacts, d
 std::size_t System::longest_pair_row() const {
   const PairList& pl = neighbors_.pairs();
   std::size_t longest = 0;
-  for (std::size_t i = 0; i + 1 < pl.row_start.size(); ++i) longest = std::max<std::size_t>(longest, pl.row_start[i + 1] - pl.row_start[i]);
+  for (std::size_t i = 0; i + 1 < pl.row_start.size(); ++i)
+    longest = std::max<std::size_t>(longest, pl.row_start[i + 1] - pl.row_start[i]);
   return longest;
 }
 

@@ -200,8 +200,8 @@ class System {
   // Per pair in contact, by its history slot (PairList::contact): the reaction (force and torque on
   // the second particle), read in pass 2. Contacts that begin or end in pass 1 are recorded per
   // thread and applied after it (contact_pool.hpp), with the reactions of the begun ones.
-  // One element more than the history pool: the last is all -0.0 ("no reaction"), which the gather adds for a
-  // listed pair that is not in contact, so that it needs no branch.
+  // One element more than the history pool: the last is all -0.0 ("no reaction"), which the gather
+  // adds for a listed pair that is not in contact, so that it needs no branch.
   struct Reaction {
     Vec3 force_N, torque_N_m;
   };

@@ -6,6 +6,7 @@
 #include <cstring>
 #include <memory>
 #include <random>
+#include <vector>
 
 #include "engine/contact/contact_lanes.hpp"
 #include "engine/particles/insertion.hpp"
@@ -180,9 +181,9 @@ TEST_CASE("the laws the kernel leaves to the scalar law: the viscous part of EPS
 }
 
 namespace {
-// 300 polydisperse cohesive grains with rolling resistance settling for 0.12 s in a box of five
-// planes, or in a tube (a cylinder on a floor plane) that lifts at 5 cm/s after 0.06 s.
-System cohesive_packing(bool four_lanes, int threads, bool tube) {
+// An empty system of cohesive, rolling grains (material 0) and walls (material 1), the kernel on
+// or off, at `threads` threads.
+System cohesive_system(bool four_lanes, int threads) {
   PairProps pp;
   pp.restitution = 0.4;
   pp.friction = 0.5;
@@ -193,15 +194,14 @@ System cohesive_packing(bool four_lanes, int threads, bool tube) {
   SystemSettings st = settings_for(3e-4, E, nu, rho, 0.2, {0, 0, -9.81});
   st.threads = threads;
   st.four_lane_contacts = four_lanes;
-  System s(one_material_table(E, nu, rho, pp), st);
-  const Vec3 L{0.006, 0.006, 0.02};
-  json sd = {{"kind", "uniform"}, {"min_radius_m", 3e-4}, {"max_radius_m", 6e-4}};
-  const InsertionRegion region = tube ? InsertionRegion::cylinder(0, 0, 0.0033, 0, 0.02) : InsertionRegion::box({0, 0, 0}, L);
-  insert_particles(s.particles(), region, 300, SizeDistribution::from_config(FieldReader(sd, "size_distribution", nullptr)), 0,
-                   rho, 3, "n");
+  return System(one_material_table(E, nu, rho, pp), st);
+}
+
+// The floor (measuring its force) and, with `sides`, the four side planes of a box of base L.
+void add_floor(System& s, const Vec3& L, bool sides) {
   const Vec3 normals[5] = {{0, 0, 1}, {1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}};
   const Vec3 points[5] = {{0, 0, 0}, {0, 0, 0}, {L.x, 0, 0}, {0, 0, 0}, {0, L.y, 0}};
-  for (int k = 0; k < (tube ? 1 : 5); ++k) {
+  for (int k = 0; k < (sides ? 5 : 1); ++k) {
     PlaneWall w;
     w.material = 1;
     w.point_m = points[k];
@@ -209,6 +209,29 @@ System cohesive_packing(bool four_lanes, int threads, bool tube) {
     w.measure_force = k == 0;
     s.add_plane(w);
   }
+}
+
+// The same particles in the same order with the same positions, velocities and spins, bit for bit.
+bool same_state(const System& x, const System& y) {
+  const Particles &a = x.particles(), &b = y.particles();
+  bool same = a.size() == b.size();
+  for (std::size_t i = 0; same && i < a.size(); ++i)
+    same = a.id[i] == b.id[i] && same_bits(a.position_m[i], b.position_m[i]) && same_bits(a.velocity_m_s[i], b.velocity_m_s[i]) &&
+           same_bits(a.angular_velocity_rad_s[i], b.angular_velocity_rad_s[i]);
+  return same;
+}
+
+// 300 polydisperse cohesive grains with rolling resistance settling for 0.12 s in a box of five
+// planes, or in a tube (a cylinder on a floor plane) that lifts at 5 cm/s after 0.06 s.
+System cohesive_packing(bool four_lanes, int threads, bool tube) {
+  System s = cohesive_system(four_lanes, threads);
+  const double dt = s.settings().time_step_s;
+  const Vec3 L{0.006, 0.006, 0.02};
+  json sd = {{"kind", "uniform"}, {"min_radius_m", 3e-4}, {"max_radius_m", 6e-4}};
+  const InsertionRegion region = tube ? InsertionRegion::cylinder(0, 0, 0.0033, 0, 0.02) : InsertionRegion::box({0, 0, 0}, L);
+  insert_particles(s.particles(), region, 300, SizeDistribution::from_config(FieldReader(sd, "size_distribution", nullptr)), 0,
+                   rho, 3, "n");
+  add_floor(s, L, !tube);
   if (tube) {
     CylinderWall c;
     c.material = 1;
@@ -216,9 +239,9 @@ System cohesive_packing(bool four_lanes, int threads, bool tube) {
     c.height_m = 0.025;
     s.add_cylinder(c);
   }
-  s.run(static_cast<long>(0.06 / st.time_step_s));
+  s.run(static_cast<long>(0.06 / dt));
   if (tube) s.cylinder(0).velocity_m_s = {0, 0, 0.05};
-  s.run(static_cast<long>(0.06 / st.time_step_s));
+  s.run(static_cast<long>(0.06 / dt));
   return s;
 }
 }  // namespace
@@ -230,14 +253,7 @@ TEST_CASE("a cohesive rolling packing in a box and in a lifting tube gives the s
     REQUIRE(scalar.stats().contacts > scalar.particles().size());  // a packing, in contact
     for (int threads : {1, 2}) {
       const System lanes = cohesive_packing(true, threads, tube);
-      REQUIRE(lanes.particles().size() == scalar.particles().size());
-      bool same = true;
-      for (std::size_t i = 0; i < scalar.particles().size(); ++i) {
-        const Particles &a = scalar.particles(), &b = lanes.particles();
-        same = same && a.id[i] == b.id[i] && same_bits(a.position_m[i], b.position_m[i]) &&
-               same_bits(a.velocity_m_s[i], b.velocity_m_s[i]) && same_bits(a.angular_velocity_rad_s[i], b.angular_velocity_rad_s[i]);
-      }
-      CHECK(same);
+      CHECK(same_state(lanes, scalar));
       CHECK(same_bits(lanes.plane_force_N(0), scalar.plane_force_N(0)));  // the floor's measured force
       CHECK(scalar.plane_force_N(0).z < 0);  // the grains press on it
     }
@@ -249,31 +265,14 @@ namespace {
 // half list holds more pairs than a block of lanes (ContactLanes::kCapacity), so the pair pass
 // computes it through the scalar law (pair_row_scalar) while the other rows go four at a time.
 System big_grain_packing(bool four_lanes, int threads) {
-  PairProps pp;
-  pp.restitution = 0.4;
-  pp.friction = 0.5;
-  pp.rolling = 0.2;
-  pp.rolling_model = "epsd2";
-  pp.surface_energy_J_m2 = 0.02;
-  SystemSettings st = settings_for(3e-4, E, nu, rho, 0.2, {0, 0, -9.81});
-  st.threads = threads;
-  st.four_lane_contacts = four_lanes;
-  System s(one_material_table(E, nu, rho, pp), st);
+  System s = cohesive_system(four_lanes, threads);
   const Vec3 L{0.012, 0.012, 0.016};
   s.particles().add({0.006, 0.006, 0.004}, 0.004, 0, rho);
   json sd = {{"kind", "uniform"}, {"min_radius_m", 3e-4}, {"max_radius_m", 4e-4}};
   insert_particles(s.particles(), InsertionRegion::box({0, 0, 0}, L), 700,
                    SizeDistribution::from_config(FieldReader(sd, "size_distribution", nullptr)), 0, rho, 5, "n");
-  const Vec3 normals[5] = {{0, 0, 1}, {1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}};
-  const Vec3 points[5] = {{0, 0, 0}, {0, 0, 0}, {L.x, 0, 0}, {0, 0, 0}, {0, L.y, 0}};
-  for (int k = 0; k < 5; ++k) {
-    PlaneWall w;
-    w.material = 1;
-    w.point_m = points[k];
-    w.normal = normals[k];
-    s.add_plane(w);
-  }
-  s.run(static_cast<long>(0.08 / st.time_step_s));
+  add_floor(s, L, true);
+  s.run(static_cast<long>(0.08 / s.settings().time_step_s));
   return s;
 }
 }  // namespace
@@ -286,12 +285,6 @@ TEST_CASE("a pair row longer than a block of lanes goes through the scalar law: 
   for (int threads : {1, 2}) {
     const System lanes = big_grain_packing(true, threads);
     REQUIRE(lanes.longest_pair_row() == scalar.longest_pair_row());
-    bool same = lanes.particles().size() == scalar.particles().size();
-    for (std::size_t i = 0; same && i < scalar.particles().size(); ++i) {
-      const Particles &a = scalar.particles(), &b = lanes.particles();
-      same = a.id[i] == b.id[i] && same_bits(a.position_m[i], b.position_m[i]) && same_bits(a.velocity_m_s[i], b.velocity_m_s[i]) &&
-             same_bits(a.angular_velocity_rad_s[i], b.angular_velocity_rad_s[i]);
-    }
-    CHECK(same);
+    CHECK(same_state(lanes, scalar));
   }
 }
