@@ -36,6 +36,7 @@ namespace regocal {
 // ran out of registers and reloaded a column's pointer from the stack before every store.
 struct alignas(64) ContactLanes {
   static constexpr std::size_t kCapacity = 128;  // entries (a multiple of 4)
+  static_assert(kCapacity % 4 == 0, "has_room leaves room for the padding only at a multiple of 4");
   using Column = double[kCapacity];
   std::size_t count = 0;
   // Inputs of a pair: separation x_i - x_j and its square, radii, inverse masses, velocities, spins.

@@ -24,6 +24,15 @@ namespace {
 // fill the four lanes across rows (a row has ~2-3 contacts), few enough to stay in L1.
 constexpr std::size_t kBlockEntries = 64;
 
+// The pair pass's screen: pair (i, j) is computed when within reach (reach_i = r_i + the adhesive
+// range) or in contact at the last step (`slot`: a JKR contact in tension outlasts touching).
+// Written with | so that the screen of a row has no branch.
+[[gnu::always_inline]] inline bool passes_pair_screen(const Vec3& x_i, double reach_i, const Vec3& x_j, double r_j,
+                                                      std::uint32_t slot) {
+  const double touch = reach_i + r_j;
+  return (norm2(x_i - x_j) < touch * touch) | (slot != kNoContact);
+}
+
 }  // namespace
 
 // One pair through the scalar law: its force and torque added to f_i, t_i, its reaction stored (or
@@ -81,9 +90,8 @@ void System::stage_pair_row(std::size_t i, PairBlock& b) {
     std::uint32_t* __restrict kept = b.pair;
     for (std::uint32_t k = row_begin; k < row_end; ++k) {
       const std::uint32_t j = partner[k];
-      const double touch = reach_i + r[j];
       kept[count] = k;
-      count += (norm2(x_i - x[j]) < touch * touch) | (slot[k] != kNoContact);
+      count += passes_pair_screen(x_i, reach_i, x[j], r[j], slot[k]);
     }
   }
   const Vec3 x_i = p.position_m[i], v_i = p.velocity_m_s[i], w_i = p.angular_velocity_rad_s[i];
@@ -156,8 +164,7 @@ void System::pair_row_scalar(std::size_t i, int thread, std::size_t& contacts, d
   Vec3 f_i{}, t_i{};
   for (std::uint32_t k = pl.row_start[i]; k < pl.row_start[i + 1]; ++k) {
     const std::uint32_t j = pl.partner[k];
-    const double touch = reach_i + p.radius_m[j];
-    if (!(norm2(p.position_m[i] - p.position_m[j]) < touch * touch) && pl.contact[k] == kNoContact) continue;
+    if (!passes_pair_screen(p.position_m[i], reach_i, p.position_m[j], p.radius_m[j], pl.contact[k])) continue;
     if (pair_contact_scalar(i, k, thread, f_i, t_i, max_ratio)) ++contacts;
   }
   particles_.force_N[i] = f_i;
