@@ -36,9 +36,21 @@ DiagnosisReport Diagnosis::run() {
   seed_sd_ = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(m_));
   sig_ = sigma_meas_;
 
+  rep.refits = spec_.refits;
+  rep.jacobians = local_refits() ? "common-seed differences at the incumbent (stages 3-4), reused by every refit and polish"
+                                 : "common-seed differences: at the incumbent for the score tests, at each fit's start for its polish";
   find_incumbent(rep);      // 1.
-  seed_incumbent(rep);      // 2.
-  base_jacobian();          // 3.
+  seed_incumbent();         // 2.
+  if (local_refits()) {
+    // The base Jacobian first: the base polish steps on it, as every later fit does.
+    base_jacobian();        // 3.
+    polish_base(rep);
+    whiten_base_jacobian();
+  } else {
+    polish_base(rep);
+    base_jacobian();        // 3.
+  }
+  finish_incumbent(rep);
   incumbent_stderrs(rep);
   consistency_checks(rep);
   effect_signatures();      // 4.
@@ -81,26 +93,34 @@ void Diagnosis::find_incumbent(DiagnosisReport& rep) {
   rep.incumbent_calibrated = true;
 }
 
-// 2. Seeds at the incumbent: mean, seed-to-seed scatter, sigma_total, gap map.
-void Diagnosis::seed_incumbent(DiagnosisReport& rep) {
+// 2. Seeds at the incumbent: mean, seed-to-seed scatter, sigma_total; then (polish_base) the base
+// model polished and (finish_incumbent) its gap map.
+void Diagnosis::seed_incumbent() {
   progress("seeds", std::to_string(seeds_.size()) + " seeds at the incumbent", 1);
   base_ = predict(theta_, {});
-  seed_sd_ = base_.sd;
+  set_seed_scatter(base_);
+}
+
+void Diagnosis::set_seed_scatter(const Prediction& p) {
+  seed_sd_ = p.sd;
   sig_all_ = sigma_total(m_);
   sig_ = sig_all_.head(static_cast<Eigen::Index>(n_));
-  if (rep.incumbent_calibrated && spec_.polish_steps > 0) {
-    // The base model is polished like every refit, so that delta BIC compares two optima (a base
-    // fit left short of its optimum credits any effect with the base parameters' own gain).
-    Point q{theta_, {}, base_, 0.0};
-    polish(q, {}, all_targets());
-    if (q.theta != theta_) {
-      theta_ = q.theta;
-      base_ = q.pred;
-      seed_sd_ = base_.sd;
-      sig_all_ = sigma_total(m_);
-      sig_ = sig_all_.head(static_cast<Eigen::Index>(n_));
-    }
+}
+
+void Diagnosis::polish_base(const DiagnosisReport& rep) {
+  if (!rep.incumbent_calibrated || spec_.polish_steps <= 0) return;
+  // The base model is polished like every refit, so that delta BIC compares two optima (a base
+  // fit left short of its optimum credits any effect with the base parameters' own gain).
+  Point q{theta_, {}, base_, 0.0};
+  polish(q, {}, all_targets());
+  if (q.theta != theta_) {
+    theta_ = q.theta;
+    base_ = q.pred;
+    set_seed_scatter(base_);
   }
+}
+
+void Diagnosis::finish_incumbent(DiagnosisReport& rep) {
   for (size_t k = 0; k < theta_.size(); ++k) {
     const auto& p = spec_.job.parameters[k];
     rep.incumbent.push_back({p.name, p.unit, theta_[k], 0.0, std::abs(to_unit(p, theta_[k])) < 1e-6 || std::abs(to_unit(p, theta_[k]) - 1) < 1e-6});
@@ -112,16 +132,24 @@ void Diagnosis::seed_incumbent(DiagnosisReport& rep) {
 // 3. Jacobian of the base parameters in unit coordinates, whitened (rows: job targets then probes).
 void Diagnosis::base_jacobian() {
   progress("jacobian", "base parameters", searched_);
-  jt_.resize(static_cast<Eigen::Index>(m_), searched_);
+  jt_raw_.resize(static_cast<Eigen::Index>(m_), searched_);
   for (int j = 0; j < searched_; ++j) {
     const auto& p = spec_.job.parameters[static_cast<size_t>(j)];
     double u = to_unit(p, theta_[static_cast<size_t>(j)]);
-    double h = u + 0.05 <= 1.0 ? 0.05 : -0.05;
+    const double step = local_refits() ? kLocalJacobianStep : 0.05;
+    double h = u + step <= 1.0 ? step : -step;
     std::vector<double> th = theta_;
     th[static_cast<size_t>(j)] = from_unit(p, u + h);
     Prediction q = predict(th, {});
-    jt_.col(j) = ((q.mean - base_.mean).array() / h / sig_all_.array()).matrix();
+    jt_raw_.col(j) = ((q.mean - base_.mean).array() / h).matrix();
   }
+  whiten_base_jacobian();
+}
+
+// sigma_total follows the seed scatter of the current incumbent (the local method's base polish
+// moves it after the Jacobian was taken).
+void Diagnosis::whiten_base_jacobian() {
+  jt_ = (jt_raw_.array().colwise() / sig_all_.array()).matrix();
 }
 
 // Standard errors of the incumbent: the Gauss-Newton covariance (J'J)^-1 of the whitened target
@@ -130,25 +158,12 @@ void Diagnosis::base_jacobian() {
 // not constrain (eigenvalue of J'J below 1e-10 of the largest) gets an infinite error: reported
 // as null, "not determined" in report.md.
 void Diagnosis::incumbent_stderrs(DiagnosisReport& rep) const {
-  const Eigen::MatrixXd Jn = jt_.topRows(static_cast<Eigen::Index>(n_));
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Jn.transpose() * Jn);
-  const Eigen::VectorXd lam = eig.eigenvalues();
-  const Eigen::MatrixXd V = eig.eigenvectors();
-  const double floor = 1e-10 * std::max(lam.maxCoeff(), 1e-300);
+  const Eigen::VectorXd unit_var = gauss_newton_unit_variances(jt_.topRows(static_cast<Eigen::Index>(n_)));
   for (int j = 0; j < searched_; ++j) {
-    double var = 0;
-    for (Eigen::Index k = 0; k < lam.size(); ++k) {
-      const double v2 = V(j, k) * V(j, k);
-      if (lam(k) <= floor) {
-        if (v2 > 1e-6) var = std::numeric_limits<double>::infinity();
-      } else {
-        var += v2 / lam(k);
-      }
-    }
+    const double var = unit_var(j);
     const auto& p = spec_.job.parameters[static_cast<size_t>(j)];
-    const double u0 = to_unit(p, theta_[static_cast<size_t>(j)]), du = u0 + 1e-4 <= 1.0 ? 1e-4 : -1e-4;
-    const double slope = std::abs(from_unit(p, u0 + du) - from_unit(p, u0)) / std::abs(du);
-    rep.incumbent[static_cast<size_t>(j)].stderr_ = std::sqrt(var) * slope;
+    rep.incumbent[static_cast<size_t>(j)].stderr_ =
+        physical_stderr(var, to_unit(p, theta_[static_cast<size_t>(j)]), [&](double u) { return from_unit(p, u); });
   }
 }
 

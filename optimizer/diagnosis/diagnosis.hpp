@@ -17,7 +17,8 @@
 //   "effects": ["rolling_resistance", {"name": "cohesion", "experiments": ["repose"]}],  // default: all
 //   "probes": [{"name": "apex angle", "experiment": "repose", "field": "angles_deg.top", "sigma": 1, "unit": "deg"}],
 //   "holdouts": [{"name": "early wear from late", "fit": ["R15", "R30"], "predict": ["R2", "R6"]}],
-//   "max_effects": 3, "max_refits": 4, "refit_budget": 60, "polish_steps": 4, "alpha": 0.05
+//   "max_effects": 3, "max_refits": 4, "refit_budget": 60, "polish_steps": 4, "alpha": 0.05,
+//   "refits": "calibration"                    // or "local" (below)
 // }
 // A job parameter with "solve": "linear" (Archard k) is searched like the others, but its DEM runs
 // stay at the reference value and the fields of targets that "depends_linearly_on" it are scaled.
@@ -28,6 +29,21 @@
 // than its start (the current model with the new effect at its null). Cost per polished fit: one
 // prediction (seeds x experiments runs) per DEM-level coordinate for the Jacobian plus one per
 // step; 0 turns the polish off.
+//
+// `refits` chooses how the refits (effects, hold-outs) and the base polish are fitted:
+// * "calibration" (default): each refit is a calibration (the Bayesian loop over the base and effect
+//   parameters, DEM runs at every point it asks for) and then the polish above, whose Jacobian is
+//   finite differences at the refit's start. A refit costs its budget plus the polish.
+// * "local": no calibration and no new Jacobian. The DEM response is linearised at the incumbent
+//   from the common-seed differences the score test already ran (stage 3: the base parameters;
+//   stage 4: each engine effect's amplitudes), and every fit is the polish's bounded Gauss-Newton
+//   steps on that linear model (a chord method), each step confirmed by one DEM prediction at the
+//   seeds and taken only when the predicted chi-square falls. Observation-effect parameters are
+//   profiled exactly on stored results, as in every fit. A refit costs 1-3 predictions per step
+//   (polish_steps), a held-out refit the same; the standard errors are the Gauss-Newton ones of the
+//   linear model on the fit's targets. It finds the optimum near the current model, which is where
+//   a nested refit starts; a far optimum that only a global search would find is what
+//   "calibration" buys at its price.
 #include <atomic>
 #include <functional>
 #include <limits>
@@ -98,6 +114,7 @@ struct DiagnosisSpec {
   int max_effects = 3, max_refits = 4, refit_budget = 0;
   int polish_steps = 4;  // local Gauss-Newton steps on the real predictions after each fit
   double alpha = 0.05;
+  std::string refits = "calibration";  // or "local": fits linearised at the incumbent (header comment)
 };
 
 // `base_dir` resolves job_file and the job's config_file paths.
@@ -105,7 +122,7 @@ DiagnosisSpec parse_diagnosis_spec(const json& spec, const std::string& base_dir
 DiagnosisSpec load_diagnosis_spec(const std::string& path, const JobSpecOptions& options = {});
 
 struct DiagnosisProgress {
-  std::string stage;  // "base", "seeds", "jacobian", "refit", "polish", "holdout", "transfer"
+  std::string stage;  // "base", "seeds", "jacobian", "refit", "scan", "polish", "holdout", "transfer"
   std::string message;
   int evaluations = 0, cached = 0;
   double elapsed_s = 0.0;  // wall seconds since the diagnosis started
@@ -231,6 +248,8 @@ struct DiagnosisReport {
   std::vector<HoldoutResult> holdouts;
   std::vector<std::string> not_applicable;
   int evaluations = 0, cached = 0;
+  // How the refits were fitted (the spec's `refits`) and where their DEM-level Jacobians came from.
+  std::string refits = "calibration", jacobians;
 };
 
 DiagnosisReport diagnose(const DiagnosisSpec& spec, Evaluator& evaluator, const DiagnosisOptions& options = {});

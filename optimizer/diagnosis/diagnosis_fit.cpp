@@ -3,6 +3,7 @@
 // Gauss-Newton polish on the real predictions, and a refit through calibrate().
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "optimizer/diagnosis/diagnosis_run.hpp"
 #include "optimizer/nlopt_search.hpp"
@@ -218,16 +219,19 @@ namespace {
 // them costs a prediction), then the observation parameters (profiled on stored results).
 class PolishCoordinates {
  public:
-  struct Coord {
-    int base;  // index of a base parameter, or -1 for an engine-effect parameter
-    std::string effect;
-    size_t k;
-  };
+  using Coord = FitJacobian::Coordinate;
   PolishCoordinates(const JobSpec& job, const EffectLayer& layer, std::vector<Coord> coords, std::vector<ObsSlot> slots)
       : job_(job), layer_(layer), coords_(std::move(coords)), slots_(std::move(slots)) {}
 
   size_t dem_level() const { return coords_.size(); }
   size_t size() const { return coords_.size() + slots_.size(); }
+  const Coord& dem_coordinate(size_t c) const { return coords_[c]; }
+  // Every coordinate, the observation slots as parameters of their effects.
+  std::vector<Coord> all() const {
+    std::vector<Coord> out = coords_;
+    for (const auto& s : slots_) out.push_back({-1, s.effect, s.k});
+    return out;
+  }
 
   template <typename P>
   double get(const P& p, size_t c) const {
@@ -263,11 +267,17 @@ class PolishCoordinates {
 };
 
 // The bounded linear least-squares step of the polish: min |r0 + A dx|^2 + 1e-6 |dx|^2 over
-// u0 + dx in the unit box (the small damping picks the shortest step along directions A does not see).
-Eigen::VectorXd bounded_gauss_newton_step(const Eigen::MatrixXd& A, const Eigen::VectorXd& r0, const Eigen::VectorXd& u0) {
+// u0 + dx in the unit box (the small damping picks the shortest step along directions A does not
+// see), and |dx_c| <= max_step_c where max_step is given (0 freezes a coordinate).
+Eigen::VectorXd bounded_gauss_newton_step(const Eigen::MatrixXd& A, const Eigen::VectorXd& r0, const Eigen::VectorXd& u0,
+                                          const Eigen::VectorXd& max_step = Eigen::VectorXd()) {
   const size_t d = static_cast<size_t>(u0.size());
   std::vector<double> x(d, 0.0), lo(d), hi(d);
-  for (size_t c = 0; c < d; ++c) lo[c] = -u0(static_cast<Eigen::Index>(c)), hi[c] = 1.0 - u0(static_cast<Eigen::Index>(c));
+  for (size_t c = 0; c < d; ++c) {
+    const auto k = static_cast<Eigen::Index>(c);
+    lo[c] = -u0(k), hi[c] = 1.0 - u0(k);
+    if (max_step.size() == u0.size()) lo[c] = std::max(lo[c], -max_step(k)), hi[c] = std::min(hi[c], max_step(k));
+  }
   const NloptObjective q2 = [&](const std::vector<double>& xv, std::vector<double>& g) {
     Eigen::Map<const Eigen::VectorXd> dxv(xv.data(), static_cast<Eigen::Index>(d));
     Eigen::VectorXd rr = r0 + A * dxv;
@@ -286,13 +296,54 @@ Eigen::VectorXd bounded_gauss_newton_step(const Eigen::MatrixXd& A, const Eigen:
 
 }  // namespace
 
-// Local polish on the real predictions: Gauss-Newton (chord) steps from a finite-difference
-// Jacobian at the start, over the DEM-level coordinates (base parameters, engine effects) jointly
-// with the observation parameters, each step bounded to the unit box and accepted only when the
-// predicted chi-square falls (else halved twice); observation parameters re-profiled at every point.
-void Diagnosis::polish(Point& q, const std::vector<std::string>& effects, const std::vector<size_t>& rows) {
+Eigen::VectorXd gauss_newton_unit_variances(const Eigen::MatrixXd& J) {
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(J.transpose() * J);
+  const Eigen::VectorXd lam = eig.eigenvalues();
+  const Eigen::MatrixXd V = eig.eigenvectors();
+  const double floor = 1e-10 * std::max(lam.maxCoeff(), 1e-300);
+  Eigen::VectorXd out(J.cols());
+  for (Eigen::Index j = 0; j < J.cols(); ++j) {
+    double var = 0;
+    for (Eigen::Index k = 0; k < lam.size(); ++k) {
+      const double v2 = V(j, k) * V(j, k);
+      if (lam(k) <= floor) {
+        if (v2 > 1e-6) var = std::numeric_limits<double>::infinity();
+      } else {
+        var += v2 / lam(k);
+      }
+    }
+    out(j) = var;
+  }
+  return out;
+}
+
+Eigen::VectorXd Diagnosis::stored_column(int base, const std::string& effect, size_t k, const std::vector<size_t>& rows) const {
+  const auto R = static_cast<Eigen::Index>(rows.size());
+  auto take = [&](const Eigen::MatrixXd& J, Eigen::Index col) {
+    Eigen::VectorXd c(R);
+    for (Eigen::Index i = 0; i < R; ++i) c(i) = -J(static_cast<Eigen::Index>(rows[static_cast<size_t>(i)]), col);
+    return c;  // the prediction's derivative, whitened; the residual's is its negative
+  };
+  if (base >= 0) return jt_.cols() > base ? take(jt_, base) : Eigen::VectorXd();
+  for (size_t e = 0; e < spec_.effects.size() && e < sigs_.size(); ++e) {
+    if (spec_.effects[e].name != effect) continue;
+    for (size_t a = 0; a < sigs_[e].amplitudes.size(); ++a) {
+      if (sigs_[e].amplitudes[a] == k) return take(sigs_[e].J, static_cast<Eigen::Index>(a));
+    }
+  }
+  return Eigen::VectorXd();
+}
+
+// Local polish on the real predictions: Gauss-Newton (chord) steps from a Jacobian at the start,
+// over the DEM-level coordinates (base parameters, engine effects) jointly with the observation
+// parameters, each step bounded to the unit box and accepted only when the predicted chi-square
+// falls (else halved twice); observation parameters re-profiled at every point. The DEM-level
+// columns are finite differences at the start ("calibration" refits) or the stored common-seed
+// columns of the incumbent ("local"); the observation columns are always differences on stored
+// results (no DEM run).
+void Diagnosis::polish(Point& q, const std::vector<std::string>& effects, const std::vector<size_t>& rows, FitJacobian* jacobian) {
   profile_observation(q, effects, rows);
-  if (spec_.polish_steps <= 0) return;
+  if (spec_.polish_steps <= 0 && !jacobian) return;
   std::vector<PolishCoordinates::Coord> coords;
   for (int j = 0; j < searched_; ++j) coords.push_back({j, "", 0});
   for (const auto& name : effects) {
@@ -301,25 +352,51 @@ void Diagnosis::polish(Point& q, const std::vector<std::string>& effects, const 
   }
   const PolishCoordinates u_of(spec_.job, layer_, std::move(coords), obs_slots(effects));
   const size_t nd = u_of.dem_level(), d = u_of.size();
-  // Planned: one prediction per DEM-level coordinate, then at most three per Gauss-Newton step.
-  progress("polish", effects.empty() ? std::string("base model") : effects.back(), static_cast<int>(nd) + 3 * spec_.polish_steps);
-  Eigen::VectorXd r0 = residual(q.pred, q.values, rows);
   const auto R = static_cast<Eigen::Index>(rows.size());
-  Eigen::MatrixXd A(R, static_cast<Eigen::Index>(d));  // d residual / d unit coordinate
-  for (size_t c = 0; c < d; ++c) {
-    const double u = u_of.get(q, c);
-    const double h = c < nd ? (u + 0.05 <= 1.0 ? 0.05 : -0.05) : (u + 0.02 <= 1.0 ? 0.02 : -0.02);
-    Point p = q;
-    u_of.set(p, c, u + h);
-    if (c < nd) p.pred = predict(p.theta, p.values);
-    A.col(static_cast<Eigen::Index>(c)) = (residual(c < nd ? p.pred : q.pred, p.values, rows) - r0) / h;
+  // d residual / d unit coordinate at q; a DEM-level column costs a prediction unless stored.
+  auto jacobian_at = [&](const Point& at, const Eigen::VectorXd& r_at, bool use_stored) {
+    Eigen::MatrixXd A(R, static_cast<Eigen::Index>(d));
+    for (size_t c = 0; c < d; ++c) {
+      if (c < nd && use_stored) {
+        const auto& x = u_of.dem_coordinate(c);
+        if (Eigen::VectorXd col = stored_column(x.base, x.effect, x.k, rows); col.size() == R) {
+          A.col(static_cast<Eigen::Index>(c)) = col;
+          continue;
+        }
+      }
+      const double u = u_of.get(at, c);
+      const double h = c < nd ? (u + 0.05 <= 1.0 ? 0.05 : -0.05) : (u + 0.02 <= 1.0 ? 0.02 : -0.02);
+      Point p = at;
+      u_of.set(p, c, u + h);
+      if (c < nd) p.pred = predict(p.theta, p.values);
+      A.col(static_cast<Eigen::Index>(c)) = (residual(c < nd ? p.pred : at.pred, p.values, rows) - r_at) / h;
+    }
+    return A;
+  };
+  // Planned: one prediction per DEM-level coordinate without a stored column, then at most three per step.
+  int unstored = 0;
+  for (size_t c = 0; c < nd; ++c) {
+    const auto& x = u_of.dem_coordinate(c);
+    if (!local_refits() || stored_column(x.base, x.effect, x.k, rows).size() != R) ++unstored;
   }
-  for (int step = 0; step < spec_.polish_steps; ++step) {
+  progress("polish", effects.empty() ? std::string("base model") : effects.back(), unstored + 3 * spec_.polish_steps);
+  Eigen::VectorXd r0 = residual(q.pred, q.values, rows);
+  const Eigen::MatrixXd A = jacobian_at(q, r0, local_refits());
+  // Per coordinate, the largest step of a local fit, and the same with every coordinate whose
+  // prediction runs the DEM frozen.
+  Eigen::VectorXd trust = Eigen::VectorXd::Constant(static_cast<Eigen::Index>(d), 1.0), free_only = trust;
+  for (size_t c = 0; c < nd; ++c) {
+    const auto& x = u_of.dem_coordinate(c);
+    const bool linear = x.base >= 0 && std::any_of(spec_.linear.begin(), spec_.linear.end(), [&](const LinearParameter& l) {
+      return l.name == spec_.job.parameters[static_cast<size_t>(x.base)].name;
+    });
+    trust(static_cast<Eigen::Index>(c)) = kLocalTrust;
+    if (!linear) free_only(static_cast<Eigen::Index>(c)) = 0.0;
+  }
+  // Tries u0 + t dx for t = 1, 1/2, 1/4 and moves q to the first with a lower chi-square.
+  auto try_step = [&](const Eigen::VectorXd& dx) {
     Eigen::VectorXd u0(static_cast<Eigen::Index>(d));
     for (size_t c = 0; c < d; ++c) u0(static_cast<Eigen::Index>(c)) = u_of.get(q, c);
-    const Eigen::VectorXd dx = bounded_gauss_newton_step(A, r0, u0);
-    if (dx.norm() < 1e-6) break;
-    bool moved = false;
     for (double t : {1.0, 0.5, 0.25}) {
       Point p = q;
       for (size_t c = 0; c < d; ++c) u_of.set(p, c, u0(static_cast<Eigen::Index>(c)) + t * dx(static_cast<Eigen::Index>(c)));
@@ -327,12 +404,41 @@ void Diagnosis::polish(Point& q, const std::vector<std::string>& effects, const 
       profile_observation(p, effects, rows);
       if (p.chi2 < q.chi2 - 1e-6) {
         q = std::move(p);
-        moved = true;
-        break;
+        return true;
       }
+    }
+    return false;
+  };
+  bool frozen = false;  // a local fit's DEM-costing coordinates, after the DEM refused a step of them
+  for (int step = 0; step < spec_.polish_steps; ++step) {
+    Eigen::VectorXd u0(static_cast<Eigen::Index>(d));
+    for (size_t c = 0; c < d; ++c) u0(static_cast<Eigen::Index>(c)) = u_of.get(q, c);
+    // A local fit trusts its chord Jacobian only within kLocalTrust of the DEM-level coordinates
+    // (a few of its finite-difference steps); the observation coordinates are exact.
+    const Eigen::VectorXd dx = bounded_gauss_newton_step(A, r0, u0, !local_refits() ? Eigen::VectorXd() : frozen ? free_only : trust);
+    if (dx.norm() < 1e-6) break;
+    // A local fit stops where its linear model promises less than 0.1 of chi-square: a prediction
+    // per step is its whole cost, and such a step cannot change a verdict.
+    if (local_refits() && r0.squaredNorm() - (r0 + A * dx).squaredNorm() < 0.1) break;
+    bool moved = try_step(dx);
+    // When the DEM refuses the whole step (on the real heaps a friction step the linear model
+    // likes moves h/r the other way, and drags down the pin-mass gain an effect brings with it),
+    // the local method takes the step over the coordinates that cost no DEM run alone: the linear
+    // parameters (their runs stay at the reference) and the observation parameters. The chord
+    // Jacobian would propose the refused direction again, so the others stay frozen for the rest
+    // of this fit.
+    if (!moved && local_refits() && !frozen) {
+      frozen = true;
+      const Eigen::VectorXd dx_free = bounded_gauss_newton_step(A, r0, u0, free_only);
+      moved = dx_free.norm() >= 1e-6 && try_step(dx_free);
     }
     if (!moved) break;
     r0 = residual(q.pred, q.values, rows);
+  }
+  if (jacobian) {
+    // At the polished point: the stored DEM-level columns again (a chord), the observation ones anew.
+    jacobian->coordinates = u_of.all();
+    jacobian->A = jacobian_at(q, residual(q.pred, q.values, rows), true);
   }
 }
 
@@ -395,7 +501,120 @@ void read_refit(const CalibrationResult& r, size_t base_parameters, const Effect
 
 }  // namespace
 
+double physical_stderr(double unit_variance, double u0, const std::function<double(double)>& from_unit) {
+  const double du = u0 + 1e-4 <= 1.0 ? 1e-4 : -1e-4;
+  const double slope = std::abs(from_unit(u0 + du) - from_unit(u0)) / std::abs(du);
+  return std::sqrt(unit_variance) * slope;
+}
+
+// An engine effect's response is linear only near its null, and the base parameters' is only
+// near the incumbent: where a base parameter saturates (sliding friction on eq 4.1's flat top, the
+// quick heap of the real data 12 deg short of the lab's angle), the linear model says an effect
+// the base parameters imitate near the null (rolling resistance: absorbed 0.999 on LHS-1) cannot
+// help, while the DEM at a larger amplitude closes much of the gap. So each engine effect still
+// at its null is also run at 1/4, 1/2 and all of the way from its null to the far end of its
+// range (one prediction each), the base parameters moved by the linear model at each; the best by
+// that model is confirmed by one more prediction and becomes the polish's start when its
+// chi-square is lower.
+void Diagnosis::scan_new_amplitudes(Point& q, const std::vector<std::string>& effects, const std::vector<size_t>& rows) {
+  const auto R = static_cast<Eigen::Index>(rows.size());
+  Eigen::MatrixXd A_base(R, searched_);
+  for (int j = 0; j < searched_; ++j) A_base.col(j) = stored_column(j, "", 0, rows);
+  auto unit_base = [&](const Point& p) {
+    Eigen::VectorXd u(searched_);
+    for (int j = 0; j < searched_; ++j) u(j) = to_unit(spec_.job.parameters[static_cast<size_t>(j)], p.theta[static_cast<size_t>(j)]);
+    return u;
+  };
+  profile_observation(q, effects, rows);
+  for (const auto& name : effects) {
+    const Effect* e = layer_.effect(name);
+    if (e->level != "engine") continue;
+    for (size_t k = 0; k < e->parameters.size(); ++k) {
+      const auto& ep = e->parameters[k];
+      if (ep.shape || q.values.at(name)[k] != ep.null_value) continue;
+      const double u_null = effect_to_unit(ep, ep.null_value), u_far = u_null <= 0.5 ? 1.0 : 0.0;
+      progress("scan", name + "." + ep.name, 4);
+      const Eigen::VectorXd u_base = unit_base(q);
+      Point best;
+      double best_predicted = q.chi2;
+      for (double f : {0.25, 0.5, 1.0}) {
+        Point p = q;
+        p.values[name][k] = effect_from_unit(ep, u_null + f * (u_far - u_null));
+        p.pred = predict(p.theta, p.values);
+        profile_observation(p, effects, rows);
+        const Eigen::VectorXd r = residual(p.pred, p.values, rows);
+        const Eigen::VectorXd du = bounded_gauss_newton_step(A_base, r, u_base, Eigen::VectorXd::Constant(searched_, kLocalTrust));
+        const double predicted = (r + A_base * du).squaredNorm();
+        if (predicted >= best_predicted) continue;
+        best_predicted = predicted;
+        best = p;
+        for (int j = 0; j < searched_; ++j) {
+          const auto& bp = spec_.job.parameters[static_cast<size_t>(j)];
+          best.theta[static_cast<size_t>(j)] = from_unit(bp, std::clamp(u_base(j) + du(j), 0.0, 1.0));
+        }
+      }
+      if (best.theta.empty()) continue;
+      best.pred = predict(best.theta, best.values);
+      profile_observation(best, effects, rows);
+      if (best.chi2 < q.chi2 - 1e-6) q = std::move(best);
+    }
+  }
+}
+
+FitOutcome Diagnosis::local_refit(const std::vector<std::string>& effects, const std::vector<size_t>& fit_targets) {
+  // The start: the current model when each of its effects is in `effects` (a nested refit), else
+  // the incumbent; the other effects at their null values.
+  bool nested = true;
+  for (const auto& [name, p] : cur_values_) nested = nested && std::find(effects.begin(), effects.end(), name) != effects.end();
+  Point q = nested ? Point{cur_theta_, {}, cur_pred_, 0.0} : Point{theta_, {}, base_, 0.0};
+  for (const auto& name : effects) {
+    if (nested && cur_values_.count(name)) {
+      q.values[name] = cur_values_.at(name);
+      continue;
+    }
+    std::vector<double> null;
+    for (const auto& ep : layer_.effect(name)->parameters) null.push_back(ep.null_value);
+    q.values[name] = null;
+  }
+  scan_new_amplitudes(q, effects, fit_targets);
+  FitJacobian jac;
+  polish(q, effects, fit_targets, &jac);
+  const Eigen::VectorXd unit_var = gauss_newton_unit_variances(jac.A);
+  FitOutcome out;
+  out.theta = q.theta;
+  out.effects = q.values;
+  out.prediction = q.pred;
+  std::map<std::pair<std::string, size_t>, double> effect_var;
+  for (size_t c = 0; c < jac.coordinates.size(); ++c) {
+    const auto& x = jac.coordinates[c];
+    if (x.base >= 0) {
+      const auto& p = spec_.job.parameters[static_cast<size_t>(x.base)];
+      const double u = to_unit(p, out.theta[static_cast<size_t>(x.base)]);
+      const double se = physical_stderr(unit_var(static_cast<Eigen::Index>(c)), u, [&](double v) { return from_unit(p, v); });
+      out.base_fits.push_back({p.name, p.unit, out.theta[static_cast<size_t>(x.base)], se, u <= 1e-6 || u >= 1.0 - 1e-6});
+    } else {
+      effect_var[{x.effect, x.k}] = unit_var(static_cast<Eigen::Index>(c));
+    }
+  }
+  for (const auto& name : effects) {
+    const Effect* e = layer_.effect(name);
+    for (size_t k = 0; k < e->parameters.size(); ++k) {
+      const auto& ep = e->parameters[k];
+      const double v = out.effects[name][k], u = effect_to_unit(ep, v);
+      const double se = physical_stderr(effect_var.at({name, k}), u, [&](double w) { return effect_from_unit(ep, w); });
+      out.effect_fits.push_back({name + "." + ep.name, ep.unit, v, se, !ep.shape && (u <= 1e-6 || u >= 1.0 - 1e-6)});
+    }
+  }
+  out.z = whiten(observe_all(out.prediction, out.effects));
+  out.chi2 = out.z.squaredNorm();
+  return out;
+}
+
 FitOutcome Diagnosis::refit(const std::vector<std::string>& effects, const std::vector<size_t>& fit_targets, const std::string& stage) {
+  if (local_refits()) {
+    progress(stage, "refit with " + (effects.empty() ? std::string("no effect") : effects.back()) + " (local)");
+    return local_refit(effects, fit_targets);
+  }
   EffectValues null_values;
   JobSpec job = refit_job(spec_, layer_, effects, fit_targets, sig_, null_values);
   job.probe_undetermined = false;  // a refit is scored by its misfit (as the base calibration, diagnosis.cpp)

@@ -80,7 +80,8 @@ json to_json(const DiagnosisReport& r) {
           {"distinguishability", {{"effects", r.distinguishability_names}, {"canonical_correlation", r.distinguishability}}},
           {"selected", r.selected}, {"final_parameters", fitted_json(r.final_parameters)},
           {"unattributed_fraction", num(r.unattributed_fraction)}, {"holdouts", holdouts},
-          {"not_applicable", r.not_applicable}, {"evaluations", r.evaluations}, {"cached", r.cached}};
+          {"not_applicable", r.not_applicable}, {"evaluations", r.evaluations}, {"cached", r.cached},
+          {"refits", r.refits}, {"jacobians", r.jacobians}};
 }
 
 }  // namespace regocal

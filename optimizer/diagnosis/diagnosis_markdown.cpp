@@ -91,6 +91,9 @@ std::string diagnosis_markdown(const json& r) {
   o << "### Diagnosis: " << r.at("name").get<std::string>() << " (" << r.at("simulant").get<std::string>() << ")\n\n";
   o << "DEM evaluations: " << r.at("evaluations").get<int>() << " requested, " << r.at("cached").get<int>()
     << " served from the run cache.\n\n";
+  if (r.contains("refits")) {
+    o << "Refits: " << r.at("refits").get<std::string>() << " (Jacobians: " << r.value("jacobians", std::string()) << ").\n\n";
+  }
   o << "**Incumbent** (base model" << (r.at("incumbent_calibrated").get<bool>() ? ", calibrated" : ", as given") << "):\n\n";
   parameters_table(o, r.at("incumbent"));
   o << "\n#### Where: the gap map at the incumbent\n\n";

@@ -6,6 +6,7 @@
 // (predictions, whitening, refits, polish) in diagnosis_fit.cpp, the gap map in diagnosis_gap_map.cpp.
 #include <Eigen/Dense>
 #include <chrono>
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
@@ -19,6 +20,13 @@ namespace regocal::detail {
 
 constexpr double kGroupAlpha = 0.0027;  // two-sided 3-sigma level, Bonferroni-divided by the group count
 constexpr double kConfounded = 0.9;     // absorbed fraction above which an effect is confounded on this data
+// The local refit method (DiagnosisSpec::refits): its base Jacobian's finite-difference step and
+// the trust radius of its Gauss-Newton steps, in unit coordinates of the DEM-level parameters. The
+// step of the calibration method's Jacobian (0.05) is of the order of the seed noise on a 5-seed
+// heap (a 0.05 step of sliding friction moves h/r ~0.5 deg, the 5-seed mean's sd ~0.6 deg): its
+// derivative then is mostly noise, which a chord method would follow to the bounds of the box.
+constexpr double kLocalJacobianStep = 0.15;
+constexpr double kLocalTrust = 0.15;
 
 struct Prediction {
   Eigen::VectorXd mean, sd;                          // over seeds, per target (job + probe targets)
@@ -50,6 +58,33 @@ struct Signature {
   std::vector<double> unit_steps, steps;  // their finite-difference steps: unit coordinates, physical
 };
 
+// The coordinates of a polished fit and the Jacobian of its whitened residuals there, in unit
+// coordinates: the DEM-level ones (base parameters, engine-effect parameters) first, then the
+// observation-effect parameters.
+struct FitJacobian {
+  struct Coordinate {
+    int base;            // index of a base parameter, or -1 for parameter k of `effect`
+    std::string effect;
+    size_t k;
+  };
+  std::vector<Coordinate> coordinates;
+  Eigen::MatrixXd A;  // d residual / d unit coordinate; rows: the fit's targets
+};
+
+// Per column of a whitened Jacobian J, the Gauss-Newton variance of that coordinate, diag (J'J)^-1;
+// infinite for a coordinate with a share of a direction J does not constrain (an eigenvalue of J'J
+// below 1e-10 of the largest).
+Eigen::VectorXd gauss_newton_unit_variances(const Eigen::MatrixXd& J);
+
+// The standard error in physical units of a unit-coordinate variance, through the local slope of
+// the map from unit coordinates to the parameter (`from_unit`) at u0.
+double physical_stderr(double unit_variance, double u0, const std::function<double(double)>& from_unit);
+
+// Stage 6's candidates for a refit (indices into rep.effects, best score first): the top
+// `max_refits` by score p-value, and any tied with the last of them; every other effect gets the
+// reason it is not refitted (diagnosis_selection.cpp).
+std::vector<size_t> refit_candidates(DiagnosisReport& rep, int max_refits);
+
 // The current model of the greedy selection and what its acceptance needs.
 struct Selection {
   std::vector<std::string> current;  // accepted effects, in order
@@ -80,8 +115,12 @@ class Diagnosis {
 
   // Stages of run(), in order (diagnosis.cpp).
   void find_incumbent(DiagnosisReport& rep);
-  void seed_incumbent(DiagnosisReport& rep);
+  void seed_incumbent();
+  void polish_base(const DiagnosisReport& rep);
+  void finish_incumbent(DiagnosisReport& rep);
+  void set_seed_scatter(const Prediction& p);
   void base_jacobian();
+  void whiten_base_jacobian();
   void incumbent_stderrs(DiagnosisReport& rep) const;
   void consistency_checks(DiagnosisReport& rep) const;
   Signature signature_of(const Effect& eff);
@@ -89,7 +128,6 @@ class Diagnosis {
   EffectVerdict verdict_of(size_t e) const;
   void distinguishability(DiagnosisReport& rep) const;
   // Stage 6 (diagnosis_selection.cpp).
-  std::vector<size_t> refit_candidates(DiagnosisReport& rep) const;
   void select_effects(DiagnosisReport& rep);
   // Refits the current model plus the candidate and judges it; true when it passes every criterion.
   bool try_candidate(EffectVerdict& v, Selection& s, FitOutcome& fit);
@@ -121,7 +159,18 @@ class Diagnosis {
   Eigen::VectorXd residual(const Prediction& p, const EffectValues& values, const std::vector<size_t>& rows) const;
   std::vector<ObsSlot> obs_slots(const std::vector<std::string>& effects) const;
   void profile_observation(Point& q, const std::vector<std::string>& effects, const std::vector<size_t>& rows) const;
-  void polish(Point& q, const std::vector<std::string>& effects, const std::vector<size_t>& rows);
+  // `jacobian`: where a caller wants the fit's Jacobian at the polished point (local refits' errors).
+  void polish(Point& q, const std::vector<std::string>& effects, const std::vector<size_t>& rows, FitJacobian* jacobian = nullptr);
+  // The stored common-seed column of a DEM-level coordinate over `rows`, as d residual / d unit
+  // coordinate (stage 3 for a base parameter, stage 4 for an engine effect's amplitude); empty when
+  // there is none yet (the polish then takes finite differences).
+  Eigen::VectorXd stored_column(int base, const std::string& effect, size_t k, const std::vector<size_t>& rows) const;
+  bool local_refits() const { return spec_.refits == "local"; }
+  // A refit by the "local" method (diagnosis.hpp): the polish from the current model (or the
+  // incumbent, when the current model is not nested in `effects`) on the stored Jacobians.
+  FitOutcome local_refit(const std::vector<std::string>& effects, const std::vector<size_t>& fit_targets);
+  // A local refit's engine effects still at their null, tried at larger amplitudes (diagnosis_fit.cpp).
+  void scan_new_amplitudes(Point& q, const std::vector<std::string>& effects, const std::vector<size_t>& rows);
   FitOutcome refit(const std::vector<std::string>& effects, const std::vector<size_t>& fit_targets, const std::string& stage);
   std::vector<size_t> indices(const std::vector<std::string>& names) const;
   double chi2_of(const Eigen::VectorXd& z, const std::vector<size_t>& rows) const;
@@ -142,7 +191,8 @@ class Diagnosis {
   Prediction base_;
   Eigen::VectorXd sig_all_;  // sigma_total of every row (targets + probes)
   Eigen::VectorXd z_;        // whitened residuals of the base model
-  Eigen::MatrixXd jt_;       // base-parameter Jacobian, whitened, unit coordinates (all rows)
+  Eigen::MatrixXd jt_raw_;   // base-parameter Jacobian, d prediction / d unit coordinate (all rows)
+  Eigen::MatrixXd jt_;       // the same whitened by sig_all_
   std::vector<Signature> sigs_;
   // The current model of the greedy selection (the warm start of every refit: the new effect at its null).
   std::vector<double> cur_theta_;

@@ -16,13 +16,13 @@ constexpr double kMinDeltaBic = 6.0;
 
 }  // namespace
 
-// Candidates for the full refit: the top `max_refits` by score p-value. The score test is
+// Candidates for the full refit: the top `max_refits` by score p-value, and those tied with the last. The score test is
 // linearised at the incumbent; when the base model is rejected (global chi-square or a flagged
 // group) a nonlinear base model may have absorbed the effect by moving its parameters far
 // (sliding friction up the flat end of the repose law, for rolling resistance), so the top
 // candidates are refitted even without a significant score. Acceptance stays with the refit
 // criteria (delta BIC, held-out shrinkage, groups, bounds). The others get their reason here.
-std::vector<size_t> Diagnosis::refit_candidates(DiagnosisReport& rep) const {
+std::vector<size_t> refit_candidates(DiagnosisReport& rep, int max_refits) {
   std::vector<size_t> order(rep.effects.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
@@ -34,23 +34,32 @@ std::vector<size_t> Diagnosis::refit_candidates(DiagnosisReport& rep) const {
   bool any_significant = false;
   for (const auto& v : rep.effects) any_significant = any_significant || v.significant;
   const bool screen_all = any_flag || any_significant;
+  // Effects whose score ties with the last candidate's are refitted too: a tie means their projected
+  // signatures are the same direction on this data (on the quick real-data designs four effects
+  // share the one direction the base parameters leave), which only their refits tell apart, so
+  // taking the first of them in library order would decide by name.
+  auto ties_last = [&](const std::vector<size_t>& c, const EffectVerdict& v) {
+    if (c.empty()) return false;
+    const EffectVerdict& last = rep.effects[c.back()];
+    return std::abs(v.score - last.score) <= 1e-9 * std::max(1.0, std::abs(last.score)) && v.dof == last.dof;
+  };
   std::vector<size_t> candidates;
   for (size_t i : order) {
     const EffectVerdict& v = rep.effects[i];
     bool eligible = v.dof > 0 && (v.significant || screen_all);
-    if (eligible && static_cast<int>(candidates.size()) < spec_.max_refits) {
+    if (eligible && (static_cast<int>(candidates.size()) < max_refits || (max_refits > 0 && ties_last(candidates, v)))) {
       candidates.push_back(i);
     } else {
       rep.effects[i].reason = !screen_all ? "score test not significant (adjusted p " + std::to_string(v.p_adjusted) + ") and the base model is not rejected"
                               : v.dof == 0 ? "absorbed entirely by the base parameters on this data (no score degrees of freedom)"
-                                           : "not among the top " + std::to_string(spec_.max_refits) + " score candidates (adjusted p " + std::to_string(v.p_adjusted) + ")";
+                                           : "not among the top " + std::to_string(max_refits) + " score candidates (adjusted p " + std::to_string(v.p_adjusted) + ")";
     }
   }
   return candidates;
 }
 
 void Diagnosis::select_effects(DiagnosisReport& rep) {
-  const std::vector<size_t> candidates = refit_candidates(rep);
+  const std::vector<size_t> candidates = refit_candidates(rep, spec_.max_refits);
   Selection s;
   s.chi2 = z_.squaredNorm();
   s.parameters = searched_;

@@ -321,6 +321,7 @@ DiagnosisSpec parse_diagnosis_spec(const json& root_json, const std::string& bas
   spec.refit_budget = static_cast<int>(root.integer("refit_budget", 0, 100000, 0));
   spec.polish_steps = static_cast<int>(root.integer("polish_steps", 0, 20, 4));
   spec.alpha = root.number("alpha", closed(1e-6, 0.5), 0.05);
+  spec.refits = root.text("refits", {"calibration", "local"}, "calibration");
   root.finish();
   return spec;
 }

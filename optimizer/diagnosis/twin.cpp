@@ -198,11 +198,12 @@ json twin_noise_free_spec(const std::string& hidden, double magnitude, const std
 }
 
 TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned long noise_seed, int threads,
-                       const std::string& coefficients) {
+                       const std::string& coefficients, const std::string& refits) {
   TwinCase c;
   c.truth = hidden;
   c.magnitude = magnitude;
   json j = twin_diagnosis_spec(hidden, magnitude, noise_seed, &c.achieved, &c.peak, coefficients);
+  j["refits"] = refits;
   DiagnosisSpec spec = parse_diagnosis_spec(j, ".", JobSpecOptions{false});
   ReducedLabEvaluator ev;
   DiagnosisOptions o;
@@ -211,6 +212,7 @@ TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned lon
   c.selected = r.selected;
   c.verdict = r.selected.empty() ? "unattributed" : r.selected.front();
   c.gap_flagged = r.gap_map.misfit;
+  c.simulated = r.evaluations - r.cached;
   c.top_score_p = std::numeric_limits<double>::quiet_NaN();
   for (const auto& v : r.effects) if (v.name == hidden) c.top_score_p = v.p_adjusted;
   return c;
@@ -222,6 +224,7 @@ TwinReport run_twin_matrix(const TwinOptions& options) {
   rep.evaluator = "reduced lab model (optimizer/diagnosis/reduced_lab.hpp), " + options.coefficients +
                   " coefficients, not the DEM engine";
   rep.coefficients = options.coefficients;
+  rep.refits = options.refits;
   std::vector<std::string> truths;
   for (const auto& e : effect_library()) truths.push_back(e.name);
   std::vector<std::tuple<std::string, double, int>> plan;
@@ -233,7 +236,7 @@ TwinReport run_twin_matrix(const TwinOptions& options) {
   int done = 0;
   for (const auto& [t, m, r] : plan) {
     unsigned long seed = options.seed + 7919UL * static_cast<unsigned long>(done);
-    TwinCase c = run_twin_case(t, t == "none" ? 0.0 : m, seed, options.threads, options.coefficients);
+    TwinCase c = run_twin_case(t, t == "none" ? 0.0 : m, seed, options.threads, options.coefficients, options.refits);
     c.magnitude = m;
     c.replicate = r;
     rep.cases.push_back(c);
@@ -279,11 +282,14 @@ json to_json(const TwinReport& r) {
   for (const auto& c : r.cases) {
     cases.push_back({{"truth", c.truth}, {"magnitude_sigma", c.magnitude}, {"achieved_sigma", c.achieved}, {"peak_sigma", c.peak}, {"replicate", c.replicate},
                      {"verdict", c.verdict}, {"selected", c.selected}, {"gap_flagged", c.gap_flagged},
-                     {"truth_score_p_adjusted", std::isfinite(c.top_score_p) ? json(c.top_score_p) : json(nullptr)}});
+                     {"truth_score_p_adjusted", std::isfinite(c.top_score_p) ? json(c.top_score_p) : json(nullptr)},
+                     {"simulated", c.simulated}});
   }
   json recall = json::object();
   for (const auto& [m, v] : r.recall) recall[std::to_string(static_cast<int>(m)) + "_sigma"] = v;
-  return {{"evaluator", r.evaluator}, {"coefficients", r.coefficients}, {"confusion", {{"truth", r.truth_labels}, {"verdict", r.verdict_labels}, {"counts", r.confusion}}},
+  int simulated = 0;
+  for (const auto& c : r.cases) simulated += c.simulated;
+  return {{"evaluator", r.evaluator}, {"coefficients", r.coefficients}, {"refits", r.refits}, {"simulated", simulated}, {"confusion", {{"truth", r.truth_labels}, {"verdict", r.verdict_labels}, {"counts", r.confusion}}},
           {"recall", recall}, {"false_flag_rate", r.false_flag_rate}, {"wrong_attribution_rate", r.wrong_attribution_rate},
           {"targets", {{"recall_at_2_sigma", ">= 0.8"}, {"false_flag_rate", "<= 0.05"}, {"wrong_attribution_rate", "<= 0.10"}}},
           {"cases", cases}};

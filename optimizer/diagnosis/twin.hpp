@@ -24,6 +24,7 @@ struct TwinCase {
   std::vector<std::string> selected;
   bool gap_flagged = false; // global chi-square test rejected the base model
   double top_score_p = 1;   // adjusted p-value of the truth's score test (NaN for none/missing)
+  int simulated = 0;        // evaluations of the (reduced) model its diagnosis ran, cache hits not counted
 };
 
 struct TwinOptions {
@@ -32,12 +33,14 @@ struct TwinOptions {
   unsigned long seed = 11;
   int threads = 1;
   std::string coefficients = "stylised";  // the reduced model's set: "stylised" or "engine" (reduced_lab.hpp)
+  std::string refits = "calibration";     // the diagnoses' refit method (DiagnosisSpec::refits)
   std::function<void(const TwinCase&, int done, int total)> progress;
 };
 
 struct TwinReport {
   std::string evaluator;
   std::string coefficients;  // the reduced model's set (TwinOptions::coefficients)
+  std::string refits;        // TwinOptions::refits
   std::vector<TwinCase> cases;
   std::vector<std::string> truth_labels, verdict_labels;
   std::vector<std::vector<double>> confusion;  // counts [truth][verdict]
@@ -67,7 +70,7 @@ json twin_diagnosis_spec(const std::string& hidden, double magnitude, unsigned l
 json twin_noise_free_spec(const std::string& hidden, double magnitude, const std::string& coefficients = "stylised",
                           const std::vector<TwinExtraTarget>& extra = {});
 TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned long noise_seed, int threads = 1,
-                       const std::string& coefficients = "stylised");
+                       const std::string& coefficients = "stylised", const std::string& refits = "calibration");
 TwinReport run_twin_matrix(const TwinOptions& options);
 json to_json(const TwinReport& report);
 

@@ -254,6 +254,19 @@ std::vector<std::string> sheet_fidelities(const json& recipe) {
   return out;
 }
 
+namespace {
+
+// The recipe's per-experiment overrides of the experiments the job runs, as its "fidelity".
+void add_fidelity(json& job, const json& overrides) {
+  json block = json::object();
+  for (auto it = job["experiments"].begin(); it != job["experiments"].end(); ++it) {
+    if (overrides.contains(it.key())) block[it.key()] = overrides[it.key()];
+  }
+  if (!block.empty()) job["fidelity"] = block;
+}
+
+}  // namespace
+
 json calibration_job_from_sheet(const SimulantSheet& s, const std::string& fidelity, const json& recipe) {
   const json& cal = recipe["calibration"];
   if (!cal["fidelities"].contains(fidelity)) {
@@ -272,11 +285,7 @@ json calibration_job_from_sheet(const SimulantSheet& s, const std::string& fidel
   plan_parameters(job, cal["parameters"], fidelity, targets, plan);
   job["targets"] = json::array();
   for (const auto& t : targets) job["targets"].push_back(target_json(t, job));
-  json fidelity_block = json::object();
-  for (auto it = job["experiments"].begin(); it != job["experiments"].end(); ++it) {
-    if (fid["fidelity"].contains(it.key())) fidelity_block[it.key()] = fid["fidelity"][it.key()];
-  }
-  if (!fidelity_block.empty()) job["fidelity"] = fidelity_block;
+  add_fidelity(job, fid["fidelity"]);
   int searched = 0;
   for (const auto& p : job["parameters"]) searched += p.value("solve", "search") == "search" ? 1 : 0;
   job["budget"] = fid["budget_per_searched_parameter"].get<int>() * std::max(1, searched);
@@ -302,6 +311,7 @@ json diagnosis_spec_from_sheet(const SimulantSheet& s, const json& recipe) {
   job["targets"] = json::array();
   for (const auto& t : targets) job["targets"].push_back(target_json(t, job));
   for (const char* k : {"budget", "seed", "batch_size"}) job[k] = d[k];
+  if (d.contains("fidelity")) add_fidelity(job, d["fidelity"]);
 
   json spec = {{"name", s.name + " model gap from its simulant sheet"}, {"simulant", s.name}, {"job", job},
                {"regolith_material", recipe["regolith_material"]}, {"targets", info}};
@@ -317,7 +327,7 @@ json diagnosis_spec_from_sheet(const SimulantSheet& s, const json& recipe) {
   }
   if (!probes.empty()) spec["probes"] = probes;
   if (json h = diagnosis_holdouts(d["holdout"], targets); !h.empty()) spec["holdouts"] = h;
-  for (const char* k : {"seeds", "max_effects", "max_refits", "refit_budget", "effects"}) spec[k] = d[k];
+  for (const char* k : {"seeds", "max_effects", "max_refits", "refit_budget", "refits", "effects"}) spec[k] = d[k];
   plan["tests"] = tests;
   plan["targets"] = measurement_plan(targets, d["sigma_from_replicates"]);
   plan["measurements_left_out"] = left_out;

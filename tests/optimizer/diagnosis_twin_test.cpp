@@ -29,12 +29,17 @@ DiagnosisReport diagnose_spec(const json& twin_spec, Evaluator& ev) {
 
 }  // namespace
 
-TEST_CASE("the refits reach the likelihood optimum and a nested refit never ends worse than its base", "[diagnosis][twin]") {
+TEST_CASE("the refits reach the likelihood optimum and a nested refit never ends worse than its base", "[diagnosis][twin][local]") {
   // Embedding at 2 sigma (quick-matrix cell 16): its score is significant, so every effect is
   // refitted. Before the polish on the real predictions the surrogate-only refit gained chi2 11.2
   // where the optimum gains 13.1 (delta BIC 5.2 instead of 7.1: a missed verdict), and several
-  // nested refits ended below their base (negative chi-square gains, down to -1.5).
+  // nested refits ended below their base (negative chi-square gains, down to -1.5). Both refit
+  // methods (DiagnosisSpec::refits): a calibration per refit, and the local steps on the stored
+  // Jacobians (diagnosis_local_refits_test.cpp).
+  const std::string method = GENERATE(as<std::string>{}, "calibration", "local");
+  INFO("refits: " << method);
   json j = twin_diagnosis_spec("embedding", 2.0, 11 + 7919 * 16);
+  j["refits"] = method;
   ReducedLabEvaluator ev;
   DiagnosisReport r = diagnose_spec(j, ev);
   ExactFit exact(j);

@@ -156,6 +156,8 @@ TEST_CASE("the shipped sheets give the shipped diagnosis specs in substance", "[
     CHECK(built.max_effects == shipped.max_effects);
     CHECK(built.max_refits == shipped.max_refits);
     CHECK(built.refit_budget == 12);
+    CHECK(built.refits == "local");
+    CHECK(built.refits == shipped.refits);
     REQUIRE(built.effects.size() == shipped.effects.size());
     for (size_t e = 0; e < shipped.effects.size(); ++e) {
       INFO(shipped.effects[e].name);
