@@ -35,15 +35,19 @@
 //   parameters, DEM runs at every point it asks for) and then the polish above, whose Jacobian is
 //   finite differences at the refit's start. A refit costs its budget plus the polish.
 // * "local": no calibration and no new Jacobian. The DEM response is linearised at the incumbent
-//   from the common-seed differences the score test already ran (stage 3: the base parameters;
-//   stage 4: each engine effect's amplitudes), and every fit is the polish's bounded Gauss-Newton
-//   steps on that linear model (a chord method), each step confirmed by one DEM prediction at the
-//   seeds and taken only when the predicted chi-square falls. Observation-effect parameters are
-//   profiled exactly on stored results, as in every fit. A refit costs 1-3 predictions per step
-//   (polish_steps), a held-out refit the same; the standard errors are the Gauss-Newton ones of the
-//   linear model on the fit's targets. It finds the optimum near the current model, which is where
-//   a nested refit starts; a far optimum that only a global search would find is what
-//   "calibration" buys at its price.
+//   from the common-seed differences the score test already ran (stage 3: the base parameters, at
+//   a step of 0.15 of their range; stage 4: each engine effect's amplitudes), and every fit is the
+//   polish's bounded Gauss-Newton steps on that linear model (a chord method) within 0.15 of the
+//   DEM-level coordinates, each step confirmed by one DEM prediction at the seeds and taken only
+//   when the real chi-square falls. When the DEM refuses a whole step, the step over the
+//   coordinates that cost no DEM run (linear parameters, observation parameters) is taken instead
+//   and the others stay frozen for that fit. A refit first tries each new engine effect at 1/4,
+//   1/2 and all of its range (four predictions). Observation-effect parameters are profiled
+//   exactly on stored results, as in every fit. Effects tied with the last refit candidate are
+//   refitted too (both methods). The standard errors are the Gauss-Newton ones of the linear model
+//   on the fit's targets. It finds the optimum near the current model, which is where a nested
+//   refit starts; a far optimum along a curved ridge that only a global search finds is what
+//   "calibration" buys at its price (docs/diagnosis.md, "Local refits").
 #include <atomic>
 #include <functional>
 #include <limits>
