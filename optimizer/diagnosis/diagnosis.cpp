@@ -72,6 +72,15 @@ DiagnosisReport Diagnosis::run() {
   return rep;
 }
 
+ModelPrediction Diagnosis::prediction_at(const std::vector<double>& theta, const EffectValues& values) {
+  const Prediction p = predict(theta, values);
+  ModelPrediction out;
+  out.mean.assign(p.mean.data(), p.mean.data() + p.mean.size());
+  out.sd.assign(p.sd.data(), p.sd.data() + p.sd.size());
+  out.simulated = layer_.evaluations - layer_.cached;
+  return out;
+}
+
 // 1. Incumbent: given, or the base model calibrated through the existing calibration.
 void Diagnosis::find_incumbent(DiagnosisReport& rep) {
   theta_.clear();
@@ -108,7 +117,7 @@ void Diagnosis::set_seed_scatter(const Prediction& p) {
 }
 
 void Diagnosis::polish_base(const DiagnosisReport& rep) {
-  if (!rep.incumbent_calibrated || spec_.polish_steps <= 0) return;
+  if ((!rep.incumbent_calibrated && !spec_.polish_incumbent) || spec_.polish_steps <= 0) return;
   // The base model is polished like every refit, so that delta BIC compares two optima (a base
   // fit left short of its optimum credits any effect with the base parameters' own gain).
   Point q{theta_, {}, base_, 0.0};
@@ -123,7 +132,7 @@ void Diagnosis::polish_base(const DiagnosisReport& rep) {
 void Diagnosis::finish_incumbent(DiagnosisReport& rep) {
   for (size_t k = 0; k < theta_.size(); ++k) {
     const auto& p = spec_.job.parameters[k];
-    rep.incumbent.push_back({p.name, p.unit, theta_[k], 0.0, std::abs(to_unit(p, theta_[k])) < 1e-6 || std::abs(to_unit(p, theta_[k]) - 1) < 1e-6});
+    rep.incumbent.push_back({p.name, p.unit, theta_[k], 0.0, at_unit_bound(to_unit(p, theta_[k]))});
   }
   rep.gap_map = gap_map(base_, searched_);
   z_ = whiten(base_.mean);
@@ -325,6 +334,24 @@ void Diagnosis::distinguishability(DiagnosisReport& rep) const {
 DiagnosisReport diagnose(const DiagnosisSpec& spec, Evaluator& evaluator, const DiagnosisOptions& options) {
   detail::Diagnosis d(spec, evaluator, options);
   return d.run();
+}
+
+ModelPrediction predict_model(const DiagnosisSpec& spec, Evaluator& evaluator, const std::vector<double>& theta,
+                              const std::map<std::string, std::vector<double>>& effects, const DiagnosisOptions& options) {
+  if (theta.size() != spec.job.parameters.size()) {
+    throw ConfigError("theta", "needs " + std::to_string(spec.job.parameters.size()) + " values (the job's parameters), not " +
+                                   std::to_string(theta.size()));
+  }
+  for (const auto& [name, p] : effects) {
+    const Effect* e = nullptr;
+    for (const auto& x : spec.effects) if (x.name == name) e = &x;
+    if (!e) throw ConfigError("effects." + name, "is not an effect of the spec");
+    if (p.size() != e->parameters.size()) {
+      throw ConfigError("effects." + name, "needs " + std::to_string(e->parameters.size()) + " parameter values");
+    }
+  }
+  detail::Diagnosis d(spec, evaluator, options);
+  return d.prediction_at(theta, effects);
 }
 
 }  // namespace regocal

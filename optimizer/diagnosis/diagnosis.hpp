@@ -18,7 +18,8 @@
 //   "probes": [{"name": "apex angle", "experiment": "repose", "field": "angles_deg.top", "sigma": 1, "unit": "deg"}],
 //   "holdouts": [{"name": "early wear from late", "fit": ["R15", "R30"], "predict": ["R2", "R6"]}],
 //   "max_effects": 3, "max_refits": 4, "refit_budget": 60, "polish_steps": 4, "alpha": 0.05,
-//   "refits": "calibration"                    // or "local" (below)
+//   "refits": "calibration",                   // or "local" (below)
+//   "polish_incumbent": false                  // true: a given incumbent is polished like a calibrated one
 // }
 // A job parameter with "solve": "linear" (Archard k) is searched like the others, but its DEM runs
 // stay at the reference value and the fields of targets that "depends_linearly_on" it are scaled.
@@ -119,6 +120,9 @@ struct DiagnosisSpec {
   int polish_steps = 4;  // local Gauss-Newton steps on the real predictions after each fit
   double alpha = 0.05;
   std::string refits = "calibration";  // or "local": fits linearised at the incumbent (header comment)
+  // A given incumbent is the user's fixed point unless this is set: then it is only the start of
+  // the base polish, as a calibrated one is (the engine twins start at their truth, engine_twin.hpp).
+  bool polish_incumbent = false;
 };
 
 // `base_dir` resolves job_file and the job's config_file paths.
@@ -257,6 +261,18 @@ struct DiagnosisReport {
 };
 
 DiagnosisReport diagnose(const DiagnosisSpec& spec, Evaluator& evaluator, const DiagnosisOptions& options = {});
+
+// The spec's model at one point, as the diagnosis observes it: the mean over the spec's seeds
+// (spec.seeds from spec.first_seed) and the seed-to-seed sd of every job target, then every probe,
+// with linear parameters scaled and observation effects added. `theta`: the job's parameters in
+// spec order; `effects`: effect name -> parameter values (every effect not named at its null).
+// The engine twins generate their data with it (optimizer/diagnosis/engine_twin.hpp).
+struct ModelPrediction {
+  std::vector<double> mean, sd;
+  int simulated = 0;  // DEM runs it simulated (not served by a cache)
+};
+ModelPrediction predict_model(const DiagnosisSpec& spec, Evaluator& evaluator, const std::vector<double>& theta,
+                              const std::map<std::string, std::vector<double>>& effects, const DiagnosisOptions& options = {});
 
 json to_json(const DiagnosisReport& report);
 

@@ -591,7 +591,7 @@ FitOutcome Diagnosis::local_refit(const std::vector<std::string>& effects, const
       const auto& p = spec_.job.parameters[static_cast<size_t>(x.base)];
       const double u = to_unit(p, out.theta[static_cast<size_t>(x.base)]);
       const double se = physical_stderr(unit_var(static_cast<Eigen::Index>(c)), u, [&](double v) { return from_unit(p, v); });
-      out.base_fits.push_back({p.name, p.unit, out.theta[static_cast<size_t>(x.base)], se, u <= 1e-6 || u >= 1.0 - 1e-6});
+      out.base_fits.push_back({p.name, p.unit, out.theta[static_cast<size_t>(x.base)], se, at_unit_bound(u)});
     } else {
       effect_var[{x.effect, x.k}] = unit_var(static_cast<Eigen::Index>(c));
     }
@@ -602,7 +602,7 @@ FitOutcome Diagnosis::local_refit(const std::vector<std::string>& effects, const
       const auto& ep = e->parameters[k];
       const double v = out.effects[name][k], u = effect_to_unit(ep, v);
       const double se = physical_stderr(effect_var.at({name, k}), u, [&](double w) { return effect_from_unit(ep, w); });
-      out.effect_fits.push_back({name + "." + ep.name, ep.unit, v, se, !ep.shape && (u <= 1e-6 || u >= 1.0 - 1e-6)});
+      out.effect_fits.push_back({name + "." + ep.name, ep.unit, v, se, !ep.shape && at_unit_bound(u)});
     }
   }
   out.z = whiten(observe_all(out.prediction, out.effects));
@@ -642,7 +642,7 @@ FitOutcome Diagnosis::refit(const std::vector<std::string>& effects, const std::
     const auto& p = spec_.job.parameters[j];
     const double u = to_unit(p, out.theta[j]);
     out.base_fits[j].value = out.theta[j];
-    out.base_fits[j].at_bound = u <= 1e-6 || u >= 1.0 - 1e-6;
+    out.base_fits[j].at_bound = at_unit_bound(u);
   }
   size_t f = 0;
   for (const auto& name : effects) {
@@ -651,7 +651,7 @@ FitOutcome Diagnosis::refit(const std::vector<std::string>& effects, const std::
       const auto& ep = e->parameters[q];
       const double v = out.effects[name][q], u = effect_to_unit(ep, v);
       out.effect_fits[f].value = v;
-      out.effect_fits[f].at_bound = !ep.shape && (u <= 1e-6 || u >= 1.0 - 1e-6);
+      out.effect_fits[f].at_bound = !ep.shape && at_unit_bound(u);
     }
   }
   out.z = whiten(observe_all(out.prediction, out.effects));

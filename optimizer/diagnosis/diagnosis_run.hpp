@@ -28,6 +28,10 @@ constexpr double kConfounded = 0.9;     // absorbed fraction above which an effe
 constexpr double kLocalJacobianStep = 0.15;
 constexpr double kLocalTrust = 0.15;
 
+// A fitted value at a bound of its prior: its unit coordinate within 1e-6 of 0 or 1 (the
+// acceptance's bound rule reads it; such a fit's optimum may lie outside the range).
+inline bool at_unit_bound(double u) { return u <= 1e-6 || u >= 1.0 - 1e-6; }
+
 struct Prediction {
   Eigen::VectorXd mean, sd;                          // over seeds, per target (job + probe targets)
   std::map<std::string, std::vector<json>> results;  // experiment -> result per seed
@@ -103,6 +107,8 @@ class Diagnosis {
   Diagnosis(const DiagnosisSpec& spec, Evaluator& evaluator, const DiagnosisOptions& options);
 
   DiagnosisReport run();
+  // One prediction at (theta, values), nothing else run (predict_model in diagnosis.hpp).
+  ModelPrediction prediction_at(const std::vector<double>& theta, const EffectValues& values);
 
  private:
   // A point of a fit: base parameters, effect values, its prediction and chi-square over the fit rows.

@@ -322,6 +322,10 @@ DiagnosisSpec parse_diagnosis_spec(const json& root_json, const std::string& bas
   spec.polish_steps = static_cast<int>(root.integer("polish_steps", 0, 20, 4));
   spec.alpha = root.number("alpha", closed(1e-6, 0.5), 0.05);
   spec.refits = root.text("refits", {"calibration", "local"}, "calibration");
+  spec.polish_incumbent = root.boolean("polish_incumbent", false);
+  if (spec.polish_incumbent && spec.incumbent.empty()) {
+    root.fail("polish_incumbent", "needs an 'incumbent' (a calibrated base model is always polished)");
+  }
   root.finish();
   return spec;
 }

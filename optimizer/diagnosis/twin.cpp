@@ -208,14 +208,17 @@ TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned lon
   ReducedLabEvaluator ev;
   DiagnosisOptions o;
   o.threads = threads;
-  DiagnosisReport r = diagnose(spec, ev, o);
+  record_verdict(c, diagnose(spec, ev, o));
+  return c;
+}
+
+void record_verdict(TwinCase& c, const DiagnosisReport& r) {
   c.selected = r.selected;
   c.verdict = r.selected.empty() ? "unattributed" : r.selected.front();
   c.gap_flagged = r.gap_map.misfit;
   c.simulated = r.evaluations - r.cached;
   c.top_score_p = std::numeric_limits<double>::quiet_NaN();
-  for (const auto& v : r.effects) if (v.name == hidden) c.top_score_p = v.p_adjusted;
-  return c;
+  for (const auto& v : r.effects) if (v.name == c.truth) c.top_score_p = v.p_adjusted;
 }
 
 TwinReport run_twin_matrix(const TwinOptions& options) {
@@ -243,14 +246,22 @@ TwinReport run_twin_matrix(const TwinOptions& options) {
     ++done;
     if (options.progress) options.progress(c, done, static_cast<int>(plan.size()));
   }
+  summarise_twin_cases(rep, truths, truths, options.magnitudes);
+  return rep;
+}
+
+void summarise_twin_cases(TwinReport& rep, const std::vector<std::string>& truths, const std::vector<std::string>& verdicts,
+                          const std::vector<double>& magnitudes) {
   rep.truth_labels = truths;
   rep.truth_labels.push_back("none");
   rep.truth_labels.push_back("missing");
-  rep.verdict_labels = truths;
+  rep.verdict_labels = verdicts;
   rep.verdict_labels.push_back("unattributed");
   rep.confusion.assign(rep.truth_labels.size(), std::vector<double>(rep.verdict_labels.size(), 0.0));
   auto index = [](const std::vector<std::string>& v, const std::string& s) {
-    return static_cast<size_t>(std::find(v.begin(), v.end(), s) - v.begin());
+    auto it = std::find(v.begin(), v.end(), s);
+    if (it == v.end()) throw ConfigError("verdict", "'" + s + "' is not a label of the twin matrix");
+    return static_cast<size_t>(it - v.begin());
   };
   int nulls = 0, null_flags = 0, attributable = 0, wrong = 0;
   for (const auto& c : rep.cases) {
@@ -263,7 +274,8 @@ TwinReport run_twin_matrix(const TwinOptions& options) {
       wrong += c.verdict != "unattributed" && c.verdict != c.truth;
     }
   }
-  for (double m : options.magnitudes) {
+  rep.recall.clear();
+  for (double m : magnitudes) {
     int n = 0, ok = 0;
     for (const auto& c : rep.cases) {
       if (c.truth == "none" || c.truth == "missing" || c.magnitude != m) continue;
@@ -274,7 +286,6 @@ TwinReport run_twin_matrix(const TwinOptions& options) {
   }
   rep.false_flag_rate = nulls ? static_cast<double>(null_flags) / nulls : 0.0;
   rep.wrong_attribution_rate = attributable ? static_cast<double>(wrong) / attributable : 0.0;
-  return rep;
 }
 
 json to_json(const TwinReport& r) {
@@ -289,7 +300,8 @@ json to_json(const TwinReport& r) {
   for (const auto& [m, v] : r.recall) recall[std::to_string(static_cast<int>(m)) + "_sigma"] = v;
   int simulated = 0;
   for (const auto& c : r.cases) simulated += c.simulated;
-  return {{"evaluator", r.evaluator}, {"coefficients", r.coefficients}, {"refits", r.refits}, {"simulated", simulated}, {"confusion", {{"truth", r.truth_labels}, {"verdict", r.verdict_labels}, {"counts", r.confusion}}},
+  return {{"evaluator", r.evaluator}, {"coefficients", r.coefficients}, {"refits", r.refits}, {"simulated", simulated},
+          {"data_simulated", r.data_simulated}, {"confusion", {{"truth", r.truth_labels}, {"verdict", r.verdict_labels}, {"counts", r.confusion}}},
           {"recall", recall}, {"false_flag_rate", r.false_flag_rate}, {"wrong_attribution_rate", r.wrong_attribution_rate},
           {"targets", {{"recall_at_2_sigma", ">= 0.8"}, {"false_flag_rate", "<= 0.05"}, {"wrong_attribution_rate", "<= 0.10"}}},
           {"cases", cases}};

@@ -47,7 +47,15 @@ struct TwinReport {
   std::vector<std::pair<double, double>> recall;  // magnitude -> recall over library-effect twins
   double false_flag_rate = 0;         // null twins with an accepted effect
   double wrong_attribution_rate = 0;  // effect/missing twins with an accepted effect that is not the truth
+  int data_simulated = 0;             // model runs made to generate the data sets (engine twins; 0 otherwise)
 };
+
+// Fills a report's confusion matrix (truth labels: `truths`, then "none" and "missing"; verdict
+// labels: `verdicts`, then "unattributed"), its recall at each of `magnitudes` over the twins whose
+// truth is a library effect, its false-flag rate (null twins with an accepted effect) and its
+// wrong-attribution rate (effect and missing twins with an accepted effect that is not the truth).
+void summarise_twin_cases(TwinReport& report, const std::vector<std::string>& truths, const std::vector<std::string>& verdicts,
+                          const std::vector<double>& magnitudes);
 
 // A target beyond the twin's own (a candidate lab measurement, twin_design.hpp).
 struct TwinExtraTarget {
@@ -72,6 +80,9 @@ json twin_noise_free_spec(const std::string& hidden, double magnitude, const std
 TwinCase run_twin_case(const std::string& hidden, double magnitude, unsigned long noise_seed, int threads = 1,
                        const std::string& coefficients = "stylised", const std::string& refits = "calibration");
 TwinReport run_twin_matrix(const TwinOptions& options);
+// A twin's verdict from its diagnosis: the first selected effect (or "unattributed"), the gap flag,
+// the model runs simulated and the adjusted score p-value of the truth (c.truth must be set).
+void record_verdict(TwinCase& c, const DiagnosisReport& report);
 json to_json(const TwinReport& report);
 
 }  // namespace regocal

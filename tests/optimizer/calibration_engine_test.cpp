@@ -14,6 +14,7 @@
 
 #include "optimizer/baselines.hpp"
 #include "optimizer/calibration.hpp"
+#include "tests/support/memo_evaluator.hpp"
 
 using namespace regocal;
 
@@ -219,38 +220,7 @@ json twin_targets(Evaluator& ev, const Truth& t, int threads) {
   return out;
 }
 
-// Serves repeated configs from memory (the benchmark's methods and seeds revisit points, e.g. the
-// box centre); every request still counts as an evaluation in the methods' own counters. Sums the
-// CPU seconds of the runs it simulates (process CPU time: the runs side by side in a batch are
-// all counted, and nothing else runs meanwhile).
-class MemoEvaluator final : public Evaluator {
- public:
-  Evaluation evaluate(const json& config, const RunContext& context) override { return evaluate_batch({config}, context).front(); }
-  // A batch's new configs run side by side (replicate seeds included), as the engine's own batch.
-  std::vector<Evaluation> evaluate_batch(const std::vector<json>& configs, const RunContext& context) override {
-    std::vector<json> fresh;
-    for (const json& c : configs) {
-      if (!memo_.count(c.dump())) fresh.push_back(c);
-    }
-    if (!fresh.empty()) {
-      const std::clock_t start = std::clock();
-      const std::vector<Evaluation> done = engine_.evaluate_batch(fresh, context);
-      cpu_s += static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC;
-      for (size_t i = 0; i < fresh.size(); ++i) {
-        if (memo_.emplace(fresh[i].dump(), done[i]).second) ++simulated;
-      }
-    }
-    std::vector<Evaluation> out;
-    for (const json& c : configs) out.push_back(memo_.at(c.dump()));
-    return out;
-  }
-  int simulated = 0;
-  double cpu_s = 0.0;
-
- private:
-  EngineEvaluator engine_;
-  std::map<std::string, Evaluation> memo_;
-};
+using test::MemoEvaluator;
 
 int threads_from_env() {
   const char* t = std::getenv("REGOCAL_TEST_THREADS");

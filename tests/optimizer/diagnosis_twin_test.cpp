@@ -483,11 +483,15 @@ TEST_CASE("each effect's reported sensitivity is its response at the incumbent",
 TEST_CASE("the quick twin matrix meets the false-flag and wrong-attribution targets", "[diagnosis][twin][matrix]") {
   // `regocal diagnose-twin --quick`: one noise realisation per (effect, magnitude) cell. Issue
   // targets: recall >= 0.8 at 2 sigma, false flags <= 5 %, confident wrong <= 10 %. Reached (and
-  // asserted): recall 0.57 at 2 sigma (4 of 7), 0.71 at 4 sigma (5 of 7), no false flag, 1 wrong
-  // of 24. The 2-sigma target is NOT met and is not reachable on this target design: the
+  // asserted): recall 0.57 at 2 sigma (4 of 7), 0.71 at 4 sigma (5 of 7), no false flag, no wrong
+  // attribution of 24 (the calibration method's refits: 1 wrong). The 2-sigma target is NOT met and is not reachable on this target design: the
   // noise-free noncentralities (test above, docs/diagnosis.md "Why cells are missed") put the
   // recall ceiling at ~0.38 at 2 sigma (full matrix, 5 realisations: 0.46).
+  // With local refits (session 21; measured in session 20: the same verdict in every right cell as
+  // the calibration method, which made the one wrong attribution, at 25 s of CPU against 299 s).
+  // The calibration method's refits are tested on the optimum test above.
   TwinOptions o;
+  o.refits = "local";
   TwinReport r = run_twin_matrix(o);
   REQUIRE(r.recall.size() == 3);
   INFO("recall " << r.recall[0].second << " " << r.recall[1].second << " " << r.recall[2].second << ", false flags "

@@ -288,6 +288,17 @@ if "$REGOCAL" serve --db "$tmp/never.db" --request-deadline-s 0 > /dev/null 2> "
 [[ $status == 2 ]] && grep -qF -- "--request-deadline-s must be a number in [0.1, 3600], got '0'" "$tmp/num.err" && [[ ! -e "$tmp/never.db" ]] \
   || fail "serve --request-deadline-s 0: exit $status, $(cat "$tmp/num.err")"
 ok "number options out of range (design --magnitude, submit --poll-s, serve --request-deadline-s) refused with their range (exit 2)"
+# --- regocal diagnose-twin --engine: a missing design (exit 2) and a bad one (exit 3, naming the field), nothing written ---
+if "$REGOCAL" diagnose-twin --engine --spec "$tmp/no_design.json" --out "$tmp/et" > /dev/null 2> "$tmp/et.err"; then status=0; else status=$?; fi
+[[ $status == 2 ]] && grep -qF -- "--spec $tmp/no_design.json: no such file" "$tmp/et.err" && [[ ! -e "$tmp/et" ]] \
+  || fail "diagnose-twin --engine without a design: exit $status, $(cat "$tmp/et.err")"
+jq --arg x "$ROOT_DIR/configs/experiments" '.twin.hidden = ["rolling_resistance", "fairy_dust"]
+  | .job.experiments.repose.config_file = ($x + "/repose_quick.json") | .job.experiments.pin.config_file = ($x + "/pin_on_disc_quick.json")' \
+  "$ROOT_DIR/configs/jobs/engine_twin_design.json" > "$tmp/bad_twin_design.json"
+if "$REGOCAL" diagnose-twin --engine --spec "$tmp/bad_twin_design.json" --out "$tmp/et" > /dev/null 2> "$tmp/et.err"; then status=0; else status=$?; fi
+[[ $status == 3 ]] && grep -qF "twin.hidden[1]" "$tmp/et.err" && grep -qF "fairy_dust" "$tmp/et.err" && [[ ! -e "$tmp/et" ]] \
+  || fail "diagnose-twin --engine with an unknown hidden effect: exit $status, $(cat "$tmp/et.err")"
+ok "diagnose-twin --engine refuses a missing design (exit 2) and an unknown hidden effect naming twin.hidden[1] (exit 3), nothing written"
 
 # --- a new simulant from its sheet: the jobs built and written (--plan), a bad sheet refused naming the field (exit 3) ---
 "$REGOCAL" calibrate --simulant "$ROOT_DIR/configs/simulants/lms1.json" --plan --out "$tmp/plan" > "$tmp/plan.out" 2> "$tmp/err.plan" \
