@@ -69,6 +69,8 @@ DiagnosisReport Diagnosis::run() {
   });
   rep.evaluations = layer_.evaluations;
   rep.cached = layer_.cached;
+  count_stage_runs();
+  rep.runs_by_stage = runs_by_stage_;
   return rep;
 }
 
@@ -78,6 +80,19 @@ ModelPrediction Diagnosis::prediction_at(const std::vector<double>& theta, const
   out.mean.assign(p.mean.data(), p.mean.data() + p.mean.size());
   out.sd.assign(p.sd.data(), p.sd.data() + p.sd.size());
   out.simulated = layer_.evaluations - layer_.cached;
+  out.results = p.results;
+  return out;
+}
+
+ModelPrediction Diagnosis::observed(const ModelPrediction& runs, const EffectValues& values) const {
+  Prediction p;
+  p.results = runs.results;
+  Eigen::VectorXd sd;
+  const Eigen::VectorXd mean = observe_all(p, values, &sd);
+  ModelPrediction out;
+  out.mean.assign(mean.data(), mean.data() + mean.size());
+  out.sd.assign(sd.data(), sd.data() + sd.size());
+  out.results = runs.results;
   return out;
 }
 
@@ -343,8 +358,7 @@ ModelPrediction predict_model(const DiagnosisSpec& spec, Evaluator& evaluator, c
                                    std::to_string(theta.size()));
   }
   for (const auto& [name, p] : effects) {
-    const Effect* e = nullptr;
-    for (const auto& x : spec.effects) if (x.name == name) e = &x;
+    const Effect* e = find_effect(spec.effects, name);
     if (!e) throw ConfigError("effects." + name, "is not an effect of the spec");
     if (p.size() != e->parameters.size()) {
       throw ConfigError("effects." + name, "needs " + std::to_string(e->parameters.size()) + " parameter values");
@@ -352,6 +366,37 @@ ModelPrediction predict_model(const DiagnosisSpec& spec, Evaluator& evaluator, c
   }
   detail::Diagnosis d(spec, evaluator, options);
   return d.prediction_at(theta, effects);
+}
+
+namespace {
+// observe_model's evaluator: it reads stored results only, so any DEM run would be a defect.
+class NoRunEvaluator final : public Evaluator {
+ public:
+  Evaluation evaluate(const json&, const RunContext&) override {
+    throw std::logic_error("observe_model runs no DEM: it reads the stored results it is given");
+  }
+};
+}  // namespace
+
+ModelPrediction observe_model(const DiagnosisSpec& spec, const ModelPrediction& runs,
+                              const std::map<std::string, std::vector<double>>& effects) {
+  for (const auto& [name, p] : effects) {
+    const Effect* e = find_effect(spec.effects, name);
+    if (!e) throw ConfigError("effects." + name, "is not an effect of the spec");
+    if (e->level != "observation") throw ConfigError("effects." + name, "is an engine effect: it needs DEM runs (predict_model)");
+    if (p.size() != e->parameters.size()) {
+      throw ConfigError("effects." + name, "needs " + std::to_string(e->parameters.size()) + " parameter values");
+    }
+  }
+  std::vector<std::string> experiments;
+  for (const auto& t : spec.job.targets) experiments.push_back(t.experiment);
+  for (const auto& p : spec.probes) experiments.push_back(p.target.experiment);
+  for (const auto& x : experiments) {
+    if (!runs.results.count(x)) throw ConfigError("runs", "has no stored results of experiment '" + x + "'");
+  }
+  NoRunEvaluator none;
+  const detail::Diagnosis d(spec, none, {});
+  return d.observed(runs, effects);
 }
 
 }  // namespace regocal

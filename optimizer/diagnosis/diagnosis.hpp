@@ -256,6 +256,14 @@ struct DiagnosisReport {
   std::vector<HoldoutResult> holdouts;
   std::vector<std::string> not_applicable;
   int evaluations = 0, cached = 0;
+  // Where the DEM evaluations went, stage by stage in the order the stages first ran (the stage
+  // names of DiagnosisProgress; a stage that ran more than once is summed): requested, and of those
+  // simulated (not served by a run cache).
+  struct StageRuns {
+    std::string stage;
+    int requested = 0, simulated = 0;
+  };
+  std::vector<StageRuns> runs_by_stage;
   // How the refits were fitted (the spec's `refits`) and where their DEM-level Jacobians came from.
   std::string refits = "calibration", jacobians;
 };
@@ -270,9 +278,16 @@ DiagnosisReport diagnose(const DiagnosisSpec& spec, Evaluator& evaluator, const 
 struct ModelPrediction {
   std::vector<double> mean, sd;
   int simulated = 0;  // DEM runs it simulated (not served by a cache)
+  std::map<std::string, std::vector<json>> results;  // experiment -> stored result per seed
 };
 ModelPrediction predict_model(const DiagnosisSpec& spec, Evaluator& evaluator, const std::vector<double>& theta,
                               const std::map<std::string, std::vector<double>>& effects, const DiagnosisOptions& options = {});
+
+// The same prediction with other observation effects, read off the stored results of `runs` (a
+// prediction of the same spec, whose engine effects it keeps): no DEM run. `effects` names only
+// observation effects (ConfigError otherwise); those of `runs` are replaced, not added to.
+ModelPrediction observe_model(const DiagnosisSpec& spec, const ModelPrediction& runs,
+                              const std::map<std::string, std::vector<double>>& effects);
 
 json to_json(const DiagnosisReport& report);
 

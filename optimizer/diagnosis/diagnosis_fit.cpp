@@ -17,7 +17,20 @@ std::vector<ObsTarget> Diagnosis::obs_targets(const DiagnosisSpec& spec) {
   return t;
 }
 
+void Diagnosis::count_stage_runs() {
+  const int requested = layer_.evaluations - counted_evaluations_, cached = layer_.cached - counted_cached_;
+  counted_evaluations_ = layer_.evaluations;
+  counted_cached_ = layer_.cached;
+  if (requested == 0) return;
+  const std::string stage = stage_.stage.empty() ? "other" : stage_.stage;
+  auto it = std::find_if(runs_by_stage_.begin(), runs_by_stage_.end(), [&](const auto& r) { return r.stage == stage; });
+  if (it == runs_by_stage_.end()) it = runs_by_stage_.insert(runs_by_stage_.end(), {stage, 0, 0});
+  it->requested += requested;
+  it->simulated += requested - cached;
+}
+
 void Diagnosis::progress(const std::string& stage, const std::string& message, int predictions) {
+  count_stage_runs();  // what the stage that ends ran
   const int runs_per_prediction = static_cast<int>(target_experiments(spec_.job).size() * seeds_.size());
   stage_ = {stage, message, "", predictions * runs_per_prediction, layer_.evaluations};
   report_stage(-1.0, true);

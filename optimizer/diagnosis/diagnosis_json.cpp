@@ -74,6 +74,8 @@ json to_json(const DiagnosisReport& r) {
                         {"stopped", h.stopped.empty() ? json(nullptr) : json(h.stopped)}, {"kind", h.kind}});
     if (!h.transferred.empty()) holdouts.back()["transferred"] = fitted_json(h.transferred);
   }
+  json by_stage = json::array();
+  for (const auto& st : r.runs_by_stage) by_stage.push_back({{"stage", st.stage}, {"requested", st.requested}, {"simulated", st.simulated}});
   return {{"name", r.name}, {"simulant", r.simulant}, {"incumbent", fitted_json(r.incumbent)},
           {"incumbent_calibrated", r.incumbent_calibrated}, {"gap_map", gap_json(r.gap_map)},
           {"gap_map_after", gap_json(r.gap_map_after)}, {"effects", effects},
@@ -81,7 +83,7 @@ json to_json(const DiagnosisReport& r) {
           {"selected", r.selected}, {"final_parameters", fitted_json(r.final_parameters)},
           {"unattributed_fraction", num(r.unattributed_fraction)}, {"holdouts", holdouts},
           {"not_applicable", r.not_applicable}, {"evaluations", r.evaluations}, {"cached", r.cached},
-          {"refits", r.refits}, {"jacobians", r.jacobians}};
+          {"runs_by_stage", by_stage}, {"refits", r.refits}, {"jacobians", r.jacobians}};
 }
 
 }  // namespace regocal

@@ -90,7 +90,18 @@ std::string diagnosis_markdown(const json& r) {
   std::ostringstream o;
   o << "### Diagnosis: " << r.at("name").get<std::string>() << " (" << r.at("simulant").get<std::string>() << ")\n\n";
   o << "DEM evaluations: " << r.at("evaluations").get<int>() << " requested, " << r.at("cached").get<int>()
-    << " served from the run cache.\n\n";
+    << " served from the run cache.";
+  if (r.contains("runs_by_stage") && !r.at("runs_by_stage").empty()) {
+    o << " Simulated by stage:";
+    const char* sep = " ";
+    for (const auto& st : r.at("runs_by_stage")) {
+      o << sep << st.at("stage").get<std::string>() << " " << st.at("simulated").get<int>() << " of "
+        << st.at("requested").get<int>();
+      sep = ", ";
+    }
+    o << ".";
+  }
+  o << "\n\n";
   if (r.contains("refits")) {
     o << "Refits: " << r.at("refits").get<std::string>() << " (Jacobians: " << r.value("jacobians", std::string()) << ").\n\n";
   }

@@ -109,6 +109,8 @@ class Diagnosis {
   DiagnosisReport run();
   // One prediction at (theta, values), nothing else run (predict_model in diagnosis.hpp).
   ModelPrediction prediction_at(const std::vector<double>& theta, const EffectValues& values);
+  // The prediction of `runs`' stored results with observation effects `values` (observe_model).
+  ModelPrediction observed(const ModelPrediction& runs, const EffectValues& values) const;
 
  private:
   // A point of a fit: base parameters, effect values, its prediction and chi-square over the fit rows.
@@ -212,6 +214,10 @@ class Diagnosis {
     int runs_planned = 0, evaluations_at_start = 0;
   };
   StagePlan stage_;
+  // The layer's counts attributed to a stage so far (count_stage_runs): requested, cached.
+  void count_stage_runs();
+  std::vector<DiagnosisReport::StageRuns> runs_by_stage_;
+  int counted_evaluations_ = 0, counted_cached_ = 0;
   std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
   double simulated_s_ = 0.0;
   int simulated_runs_ = 0;

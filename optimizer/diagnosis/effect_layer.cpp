@@ -13,8 +13,7 @@ std::string obs_key(size_t i) {
 }
 
 const Effect* EffectLayer::effect(const std::string& name) const {
-  for (const auto& e : spec_.effects) if (e.name == name) return &e;
-  return nullptr;
+  return find_effect(spec_.effects, name);
 }
 
 double EffectLayer::observe(size_t i, const json& result, const EffectValues& values) const {

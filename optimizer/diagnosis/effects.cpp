@@ -79,6 +79,11 @@ double negative_saturating_term(const std::vector<double>& p, const ObservationC
 
 }  // namespace
 
+const Effect* find_effect(const std::vector<Effect>& effects, const std::string& name) {
+  for (const auto& e : effects) if (e.name == name) return &e;
+  return nullptr;
+}
+
 std::vector<Effect> effect_library(const std::string& regolith_material) {
   return {
       // Range: Table 2.9 of the seed (inner rolling friction 0.0-0.5 for a lunar simulant).

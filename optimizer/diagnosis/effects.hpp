@@ -61,6 +61,9 @@ struct Effect {
 // `regolith_material` replaces the material name "regolith" in the engine keys.
 std::vector<Effect> effect_library(const std::string& regolith_material = "regolith");
 
+// The effect named `name` in `effects`, or nullptr.
+const Effect* find_effect(const std::vector<Effect>& effects, const std::string& name);
+
 // The value an engine-level effect's key takes at amplitude p0 (the effect's first parameter), from
 // the key's value in the config without the effect (read only for a relative key).
 double effect_key_value(const EffectKey& k, double base_value, double p0);

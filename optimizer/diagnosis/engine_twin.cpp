@@ -14,9 +14,9 @@ namespace {
 
 // Realisation r's data seeds start this far apart (a twin has far fewer data seeds).
 constexpr long kRealisationSeedStride = 1000;
-// An engine effect's size search (engine_amplitude): at most this many secant steps, done within this
-// relative distance of the requested magnitude.
-constexpr int kAmplitudeSteps = 4;
+// An engine effect's size search (search_effect_amplitude): at most this many steps after the top
+// of the prior, done within this relative distance of the requested magnitude.
+constexpr int kAmplitudeSteps = 6;
 constexpr double kAmplitudeTolerance = 0.15;
 
 }  // namespace
@@ -52,9 +52,7 @@ EngineTwinDesign parse_engine_twin_design(const json& design, const std::string&
     throw ConfigError("twin.data_first_seed", "must lie above the diagnosis's own seeds (first_seed + seeds = " +
                                                   std::to_string(spec.first_seed + spec.seeds) + ")");
   }
-  auto in_library = [&](const std::string& name) {
-    return std::any_of(spec.effects.begin(), spec.effects.end(), [&](const Effect& e) { return e.name == name; });
-  };
+  auto in_library = [&](const std::string& name) { return find_effect(spec.effects, name) != nullptr; };
   for (size_t i = 0; i < d.hidden.size(); ++i) {
     if (!in_library(d.hidden[i])) throw ConfigError("twin.hidden[" + std::to_string(i) + "]", "'" + d.hidden[i] + "' is not an effect of the spec");
   }
@@ -86,14 +84,11 @@ EngineTwinGenerator::EngineTwinGenerator(const EngineTwinDesign& design, Evaluat
 }
 
 const Effect& EngineTwinGenerator::effect(const std::string& name) const {
-  for (const auto& e : spec_.effects) if (e.name == name) return e;
+  if (const Effect* e = find_effect(spec_.effects, name)) return *e;
   throw ConfigError("hidden", "'" + name + "' is not an effect of the twin's spec");
 }
 
-ModelPrediction EngineTwinGenerator::predict(int replicate, const std::string& effect_name, double amplitude) {
-  DiagnosisSpec s = spec_;
-  s.seeds = design_.data_seeds;
-  s.first_seed = design_.data_first_seed + kRealisationSeedStride * replicate;
+std::map<std::string, std::vector<double>> EngineTwinGenerator::effect_values(const std::string& effect_name, double amplitude) const {
   std::map<std::string, std::vector<double>> values;
   if (!effect_name.empty()) {
     std::vector<double> p;
@@ -101,11 +96,25 @@ ModelPrediction EngineTwinGenerator::predict(int replicate, const std::string& e
     p[0] = amplitude;
     values[effect_name] = p;
   }
+  return values;
+}
+
+ModelPrediction EngineTwinGenerator::predict(int replicate, const std::string& effect_name, double amplitude) {
+  DiagnosisSpec s = spec_;
+  s.seeds = design_.data_seeds;
+  s.first_seed = design_.data_first_seed + kRealisationSeedStride * replicate;
   DiagnosisOptions o;
   o.threads = threads_;
-  ModelPrediction m = predict_model(s, evaluator_, theta_, values, o);
+  ModelPrediction m = predict_model(s, evaluator_, theta_, effect_values(effect_name, amplitude), o);
   simulated_ += m.simulated;
   m.mean.resize(sigma_lab_.size());  // job targets only (no probes)
+  m.sd.resize(sigma_lab_.size());
+  return m;
+}
+
+ModelPrediction EngineTwinGenerator::observed(int replicate, const std::string& effect_name, double amplitude) const {
+  ModelPrediction m = observe_model(spec_, null_.at(static_cast<size_t>(replicate)), effect_values(effect_name, amplitude));
+  m.mean.resize(sigma_lab_.size());
   m.sd.resize(sigma_lab_.size());
   return m;
 }
@@ -137,24 +146,46 @@ double EngineTwinGenerator::rms_shift(const std::vector<size_t>& moved, const Mo
   return std::sqrt(std::max(0.0, ss / static_cast<double>(moved.size())));
 }
 
+double search_effect_amplitude(const EffectParameter& a, double magnitude, const std::function<double(double)>& reached) {
+  // Regula falsi with the Illinois rule on reached(x) - m over the bracket [lo, hi]; the null
+  // reaches 0, so the first steps are the secant through the null from hi, written so that their
+  // bits are those of session 21's secant (a run cache then serves its heaps again). An end kept
+  // twice in a row has its excess over m halved, so that a curved response (cohesion's, concave;
+  // polydispersity's, w^3-like) does not pin the interpolation to one end.
+  double lo = a.null_value, hi = a.upper, r_lo = 0.0;
+  double amp = a.upper, r = reached(amp);
+  if (r < magnitude) return amp;  // the prior ends first
+  double r_hi = r, best = amp, best_error = std::abs(r - magnitude);
+  int kept = 0;  // +1: hi was replaced last, -1: lo
+  for (int it = 0; it < kAmplitudeSteps && best_error > kAmplitudeTolerance * magnitude; ++it) {
+    double next = lo + (hi - lo) * (magnitude - r_lo) / (r_hi - r_lo);
+    // Outside the bracket (rounding): its midpoint, geometric on a log prior (whose null is above zero).
+    if (!(next > lo && next < hi)) next = a.log_scale && lo > 0.0 ? std::sqrt(lo * hi) : 0.5 * (lo + hi);
+    amp = next;
+    r = reached(amp);
+    if (r < magnitude) {
+      lo = amp, r_lo = r;
+      if (kept == -1) r_hi = magnitude + 0.5 * (r_hi - magnitude);
+      kept = -1;
+    } else {
+      hi = amp, r_hi = r;
+      if (kept == 1) r_lo = magnitude - 0.5 * (magnitude - r_lo);
+      kept = 1;
+    }
+    if (std::abs(r - magnitude) < best_error) best = amp, best_error = std::abs(r - magnitude);
+  }
+  return best;
+}
+
 double EngineTwinGenerator::engine_amplitude(const Effect& e, double magnitude) {
   const auto key = std::make_pair(e.name, magnitude);
   if (auto it = amplitude_.find(key); it != amplitude_.end()) return it->second;
   const EffectParameter& a = e.parameters[0];
-  auto reached = [&](double amp) {
-    if (progress_) progress_(e.name + ": size at " + std::to_string(amp) + " " + a.unit + " (realisation 1's seeds)");
-    const ModelPrediction on = predict(0, e.name, amp);
+  const double amp = search_effect_amplitude(a, magnitude, [&](double x) {
+    if (progress_) progress_(e.name + ": size at " + std::to_string(x) + " " + a.unit + " (realisation 1's seeds)");
+    const ModelPrediction on = predict(0, e.name, x);
     return rms_shift(moved_targets(e, null_[0], on), null_[0], on, true, nullptr);
-  };
-  // The top of the prior first; then secant steps on the excess over the null, each rescaled by
-  // m / reached, until the magnitude reached is within 15 % of m (the DEM's response is far from
-  // linear: cohesion's at the top of its range is ~20x its slope near the null).
-  double amp = a.upper, r = reached(amp);
-  for (int it = 0; it < kAmplitudeSteps && r > 0.0 && std::abs(r - magnitude) > kAmplitudeTolerance * magnitude; ++it) {
-    if (amp >= a.upper && r < magnitude) break;  // the prior ends first
-    amp = std::min(a.upper, a.null_value + (amp - a.null_value) * magnitude / r);
-    r = reached(amp);
-  }
+  });
   amplitude_[key] = amp;
   return amp;
 }
@@ -172,9 +203,10 @@ EngineTwinData EngineTwinGenerator::data(const std::string& hidden, double magni
     const Effect& e = effect(hidden);
     const EffectParameter& a = e.parameters[0];
     if (e.level == "observation") {
-      // Exact shifts on the null runs: bisection on the amplitude (the runs are served again).
+      // Exact shifts on the null runs: bisection on the amplitude, each step read off the null
+      // prediction's stored results (no DEM run, no cache lookup).
       auto shift = [&](double amp) {
-        const ModelPrediction p = predict(replicate, hidden, amp);
+        const ModelPrediction p = observed(replicate, hidden, amp);
         return rms_shift(moved_targets(e, null, p), null, p, false, nullptr);
       };
       double lo = a.null_value, hi = a.upper;
@@ -190,7 +222,7 @@ EngineTwinData EngineTwinGenerator::data(const std::string& hidden, double magni
       d.amplitude = engine_amplitude(e, magnitude);
     }
     if (progress_) progress_(hidden + " at " + std::to_string(magnitude) + " sigma, realisation " + std::to_string(replicate + 1));
-    on = predict(replicate, hidden, d.amplitude);
+    on = e.level == "observation" ? observed(replicate, hidden, d.amplitude) : predict(replicate, hidden, d.amplitude);
     d.moved = moved_targets(e, null, on);
     d.achieved = rms_shift(d.moved, null, on, e.level == "engine", &d.peak);
   }

@@ -27,9 +27,12 @@
 //     (common seeds). An observation effect's shift is exact and a is found by bisection. An engine
 //     effect's is a DEM difference, its seed noise subtracted: reached^2 = mean_i(d_i^2 - v_i),
 //     d_i = shift_i / sigma_i, v_i = (sd_a,i^2 + sd_0,i^2) / (data_seeds sigma_i^2). a is found on
-//     realisation 0's seeds: first the top of the prior range, then secant steps on the excess
-//     over the null (a - null scaled by m / reached) until reached is within 15 % of m (at most 4;
-//     capped at the top of the range). Every realisation uses that a, and reports what it reached.
+//     realisation 0's seeds (search_effect_amplitude): first the top of the prior range, then
+//     regula falsi (Illinois rule) between the amplitudes last seen to reach less and more than m,
+//     starting from the null (which reaches 0), until reached is within 15 % of m (at most 6
+//     steps); the amplitude that came closest. Every realisation uses that a, and reports what it
+//     reached. (Session 21's search, secant steps through the null from the last amplitude,
+//     oscillated on curved responses: polydispersity's "2 sigma" reached 4.2.)
 //  4. The diagnosis starts at the truth's base parameters and polishes them on the data
 //     ("polish_incumbent"), so the base model absorbs what it can of the effect, as a calibration
 //     would; the calibration's own cost is not part of a twin. With a run cache, every diagnosis
@@ -74,6 +77,10 @@ struct EngineTwinOptions {
   std::function<void(const TwinReport& so_far)> checkpoint;         // after each twin: the matrix of the twins done
 };
 
+// Step 3's search for an engine effect's size: the amplitude of `a` (between its null and the top
+// of its prior) at which `reached` (the magnitude in sigma, increasing on average, noisy) is m.
+double search_effect_amplitude(const EffectParameter& a, double magnitude, const std::function<double(double)>& reached);
+
 // One twin's data set (steps 1-3 of the header).
 struct EngineTwinData {
   std::string hidden;  // effect name or "none"
@@ -100,7 +107,11 @@ class EngineTwinGenerator {
   int simulated() const { return simulated_; }
 
  private:
+  std::map<std::string, std::vector<double>> effect_values(const std::string& effect, double amplitude) const;
+  // The DEM's prediction at the truth on realisation r's data seeds with `effect` at `amplitude`.
   ModelPrediction predict(int replicate, const std::string& effect, double amplitude);
+  // The same for an observation effect, read off realisation r's null runs (observe_model).
+  ModelPrediction observed(int replicate, const std::string& effect, double amplitude) const;
   const Effect& effect(const std::string& name) const;
   std::vector<size_t> moved_targets(const Effect& e, const ModelPrediction& null, const ModelPrediction& on) const;
   double rms_shift(const std::vector<size_t>& moved, const ModelPrediction& null, const ModelPrediction& on, bool debias,

@@ -9,6 +9,7 @@
 
 #include "engine/config/config_reader.hpp"
 #include "engine/experiments/experiment.hpp"
+#include "tests/support/small_heap.hpp"
 
 using namespace regocal;
 
@@ -18,14 +19,7 @@ namespace {
 // flat plate roll away whatever their sliding friction (measured: at mu = 0.3 fewer than 10 % of the
 // grains stay on a 50 mm plate), so the friction test keeps the seed-like mu_r = 0.1.
 json small_config(double mu, double mu_r, double plate_mu = 0.5) {
-  json c = load_json_file(std::string(REGOCAL_SOURCE_DIR) + "/configs/experiments/repose_quick.json");
-  // 2 mm grains whatever the quick fidelity's size is (the tests' cost and tolerances assume it).
-  c["particles"]["size_distribution"] = {{"kind", "monodisperse"}, {"radius_m", 0.001}};
-  c["fill"]["kinetic_energy_per_particle_J"] = 1e-9;
-  c["rest"]["kinetic_energy_per_particle_J"] = 1e-9;
-  c["cylinder"]["inner_diameter_m"] = 0.014;
-  c["cylinder"]["height_m"] = 0.014;
-  c["plate"]["radius_m"] = 0.035;
+  json c = test::small_heap_config();
   c["lift"]["speed_m_s"] = 0.01;  // the lab speed: at 0.05 m/s the column spreads flat (docs/repose.md)
   c["fill"]["max_time_s"] = 1.0;
   c["rest"]["max_time_s"] = 1.0;

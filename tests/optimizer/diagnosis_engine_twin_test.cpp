@@ -69,6 +69,49 @@ TEST_CASE("an engine-twin design is read and checked, naming the field", "[diagn
   CHECK_THROWS_WITH(parse_diagnosis_spec(j, base_dir()), Catch::Contains("polish_incumbent"));
 }
 
+TEST_CASE("an engine effect's size search brackets m, where the secant through the null oscillates", "[diagnosis][twin_engine]") {
+  EffectParameter width{"relative_width", "1", 0.0, 0.0, 0.6, false, false};
+  std::vector<double> asked;
+  // Polydispersity's w^3-like response, 4.2 sigma at the top of its prior: the secant through the
+  // null goes 0.6 -> 0.286 (0.45 sigma) -> 1.26, i.e. back to the top, for ever (measured on the
+  // engine twin, session 21). Regula falsi on the bracket ends it at the root 0.469 within 15 %.
+  auto cubic = [&](double w) { asked.push_back(w); return 4.2 * std::pow(w / 0.6, 3); };
+  const double w = search_effect_amplitude(width, 2.0, cubic);
+  CHECK(std::abs(cubic(w) - 2.0) <= 0.15 * 2.0);
+  CHECK(w == Approx(0.6 * std::cbrt(2.0 / 4.2)).margin(0.03));
+  CHECK(asked.size() <= 8u);  // top + at most 6 steps (+ the check above)
+  for (double a : asked) CHECK((a > 0.0 && a <= 0.6));
+
+  // A linear response: one secant step lands on it (the search as before where it worked).
+  asked.clear();
+  auto linear = [&](double x) { asked.push_back(x); return 10.0 * x; };
+  CHECK(search_effect_amplitude(width, 2.0, linear) == Approx(0.2).epsilon(1e-12));
+  CHECK(asked.size() == 2u);
+
+  // Seed noise that reverses the response (rolling resistance's 0.194 <-> 0.153 of session 21):
+  // the closest amplitude seen is returned, within the bracket.
+  asked.clear();
+  auto noisy = [&](double x) {
+    asked.push_back(x);
+    return 12.0 * x + (static_cast<int>(asked.size()) % 2 == 0 ? 0.9 : -0.9);
+  };
+  const double rr = search_effect_amplitude(width, 2.0, noisy);
+  CHECK(std::abs(12.0 * rr - 2.0) <= 0.9 + 0.15 * 2.0);
+  CHECK(asked.size() <= 7u);
+
+  // The prior ends first: its top, after one probe.
+  asked.clear();
+  CHECK(search_effect_amplitude(width, 9.0, cubic) == 0.6);
+  CHECK(asked.size() == 1u);
+
+  // A concave response (cohesion's on its 1e-7..0.1 J/m^2 prior: 8 sigma at the top, ~20x its
+  // slope near the null): the Illinois rule keeps the interpolation from creeping down from the top.
+  EffectParameter gamma{"surface_energy_J_m2", "J/m^2", 1e-7, 1e-7, 0.1, true, false};
+  auto steep = [&](double g) { return 8.0 * std::pow(g / 0.1, 0.25); };
+  const double g = search_effect_amplitude(gamma, 2.0, steep);
+  CHECK(std::abs(steep(g) - 2.0) <= 0.15 * 2.0);
+}
+
 TEST_CASE("engine-twin data are the DEM's runs with the hidden effect on, sized in the twin's sigma", "[diagnosis][twin_engine]") {
   static const EngineTwinDesign design = small_design();
   // Shared by the sections (Catch runs the test once per section): each run is simulated once.
@@ -93,9 +136,10 @@ TEST_CASE("engine-twin data are the DEM's runs with the hidden effect on, sized 
   CHECK(null.sd[hr] > 0.3);
 
   SECTION("embedding: an exact term on the same runs, of the requested size") {
-    const int runs = ev.simulated;
+    const int runs = ev.simulated, requests = ev.requests;
     const EngineTwinData d = gen.data("embedding", 4.0, 0);
     CHECK(ev.simulated == runs);  // no new run
+    CHECK(ev.requests == requests);  // not even a cache lookup: the null runs' stored results
     CHECK(d.achieved == Approx(4.0).epsilon(1e-6));
     REQUIRE(d.moved.size() == 4);  // the four mass targets
     CHECK(d.amplitude > 0.0);
@@ -112,16 +156,16 @@ TEST_CASE("engine-twin data are the DEM's runs with the hidden effect on, sized 
   SECTION("rolling resistance: new heaps at the amplitude, the pin slices untouched") {
     const int runs = ev.simulated;
     const EngineTwinData d = gen.data("rolling_resistance", 4.0, 0);
-    // The size search: the top of the range, then up to 4 secant steps, 3 heaps each; the data of
-    // realisation 0 are its last step's heaps (served again).
+    // The size search: the top of the range, then up to 6 steps, 3 heaps each; the data of
+    // realisation 0 are the heaps of its closest step (served again).
     const int new_runs = ev.simulated - runs;
     CHECK(new_runs % 3 == 0);
     CHECK(new_runs >= 3);
-    CHECK(new_runs <= 15);
+    CHECK(new_runs <= 21);
     CHECK(d.amplitude > 0.0);
     CHECK(d.amplitude <= 0.5);
     // Reached within 15 % of the request, unless the prior ended first or the search ran out.
-    CHECK((d.amplitude == 0.5 || std::abs(d.achieved - 4.0) <= 0.15 * 4.0 || new_runs == 15));
+    CHECK((d.amplitude == 0.5 || std::abs(d.achieved - 4.0) <= 0.15 * 4.0 || new_runs == 21));
     REQUIRE(d.moved.size() == 3);  // h/r, apex, packing
     for (size_t i = 0; i < n; ++i) {
       INFO(spec.job.targets[i].name);
@@ -130,6 +174,34 @@ TEST_CASE("engine-twin data are the DEM's runs with the hidden effect on, sized 
     CHECK(d.mean[hr] != null.mean[hr]);
     CHECK(d.achieved >= 0.0);
     CHECK(d.peak > 0.0);
+  }
+
+  SECTION("observe_model: another observation effect on stored runs, as predict_model would observe it") {
+    DiagnosisSpec s = spec;
+    s.seeds = 3;
+    s.first_seed = design.data_first_seed;
+    std::vector<double> theta;
+    for (const auto& p : s.job.parameters) theta.push_back(design.truth.at(p.name));
+    const ModelPrediction runs = predict_model(s, ev, theta, {});
+    REQUIRE(runs.results.at("repose").size() == 3);
+    REQUIRE(runs.results.at("pin").size() == 3);
+    const std::map<std::string, std::vector<double>> on{{"embedding", {0.004, 10.0}}};
+    const int requests = ev.requests;
+    const ModelPrediction read = observe_model(s, runs, on);
+    CHECK(ev.requests == requests);
+    const ModelPrediction direct = predict_model(s, ev, theta, on);
+    REQUIRE(read.mean.size() == direct.mean.size());
+    for (size_t i = 0; i < read.mean.size(); ++i) {
+      CHECK(read.mean[i] == direct.mean[i]);
+      CHECK(read.sd[i] == direct.sd[i]);
+    }
+    CHECK(read.mean != runs.mean);  // the mass targets moved
+    CHECK_THROWS_WITH(observe_model(s, runs, {{"rolling_resistance", {0.1}}}),
+                      Catch::Contains("effects.rolling_resistance") && Catch::Contains("engine effect"));
+    CHECK_THROWS_WITH(observe_model(s, runs, {{"embedding", {0.004}}}), Catch::Contains("effects.embedding"));
+    ModelPrediction no_pin = runs;
+    no_pin.results.erase("pin");
+    CHECK_THROWS_WITH(observe_model(s, no_pin, on), Catch::Contains("runs") && Catch::Contains("pin"));
   }
 
   SECTION("the diagnosis spec: reading noise of the lab's sigma, the truth as the polished incumbent") {

@@ -42,5 +42,11 @@ TEST_CASE("the Markdown report of a diagnosis carries its gap map, ranked effect
   // Each effect's signature: a row naming its parameter step and the targets it moves most.
   CHECK(md.find("What each effect moves") != std::string::npos);
   CHECK(md.find("| embedding | saturation_mass_g + ") != std::string::npos);
+  // Where the DEM runs went: each stage with its simulated and requested runs.
+  const auto& by_stage = j.at("runs_by_stage");
+  REQUIRE_FALSE(by_stage.empty());
+  CHECK(md.find("Simulated by stage: " + by_stage[0]["stage"].get<std::string>() + " " +
+                std::to_string(by_stage[0]["simulated"].get<int>()) + " of " + std::to_string(by_stage[0]["requested"].get<int>())) !=
+        std::string::npos);
   CHECK_THROWS(diagnosis_markdown(json::object()));  // a non-report is refused, not rendered empty
 }

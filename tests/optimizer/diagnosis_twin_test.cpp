@@ -1,5 +1,6 @@
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 
@@ -253,8 +254,39 @@ TEST_CASE("the diagnosis reports each stage's runs and the time left in it", "[d
   std::vector<DiagnosisProgress> seen;
   DiagnosisOptions o;
   o.progress = [&](const DiagnosisProgress& p) { seen.push_back(p); };
-  diagnose(spec, ev, o);
+  const DiagnosisReport rep = diagnose(spec, ev, o);
   REQUIRE(seen.size() > 10);
+  // The report's runs by stage add up to its counts, each stage named once, in the order it first ran.
+  int requested = 0, simulated = 0;
+  std::vector<std::string> first_run;
+  for (const auto& p : seen) {
+    if (p.stage_start && std::find(first_run.begin(), first_run.end(), p.stage) == first_run.end()) first_run.push_back(p.stage);
+  }
+  std::vector<std::string> order;
+  for (const auto& st : rep.runs_by_stage) {
+    INFO("stage " << st.stage);
+    CHECK(st.requested > 0);
+    CHECK(st.simulated <= st.requested);
+    CHECK(std::find(order.begin(), order.end(), st.stage) == order.end());
+    order.push_back(st.stage);
+    requested += st.requested;
+    simulated += st.simulated;
+  }
+  CHECK(requested == rep.evaluations);
+  CHECK(simulated == rep.evaluations - rep.cached);
+  for (const char* s : {"base", "seeds", "jacobian", "polish", "refit"}) {
+    INFO("stage " << s);
+    CHECK(std::find(order.begin(), order.end(), s) != order.end());
+  }
+  // A subsequence of the order in which the stages first started (a stage without runs is absent).
+  size_t at = 0;
+  for (const auto& st : order) {
+    while (at < first_run.size() && first_run[at] != st) ++at;
+    CHECK(at < first_run.size());
+  }
+  const json j_rep = to_json(rep);
+  REQUIRE(j_rep.at("runs_by_stage").size() == rep.runs_by_stage.size());
+  CHECK(j_rep["runs_by_stage"][0]["stage"] == rep.runs_by_stage[0].stage);
   std::set<std::string> started, with_calibration_estimate, with_planned_estimate;
   for (size_t i = 0; i < seen.size(); ++i) {
     const DiagnosisProgress& p = seen[i];

@@ -5,18 +5,13 @@
 #include "db/database.hpp"
 #include "db/run_store.hpp"
 #include "service_test_support.hpp"
+#include "tests/support/small_heap.hpp"
 
 using namespace regocal;
 
 TEST_CASE("a liggghts run is simulated once, cached under a key of its own, and stored with its LIGGGHTS record", "[service][liggghts]") {
-  json c = load_json_file(std::string(REGOCAL_SOURCE_DIR) + "/configs/experiments/repose_quick.json");
+  json c = test::small_heap_config();
   c["pairs"]["lhs1-lhs1"].erase("surface_energy_J_m2");
-  c["particles"]["size_distribution"] = {{"kind", "monodisperse"}, {"radius_m", 0.001}};
-  c["fill"]["kinetic_energy_per_particle_J"] = 1e-9;
-  c["rest"]["kinetic_energy_per_particle_J"] = 1e-9;
-  c["cylinder"]["inner_diameter_m"] = 0.014;
-  c["cylinder"]["height_m"] = 0.014;
-  c["plate"]["radius_m"] = 0.035;
   c["output"] = {{"interval_s", 1.0}};
   json lig = c;
   lig["engine"] = "liggghts";

@@ -18,6 +18,7 @@ class MemoEvaluator final : public Evaluator {
   Evaluation evaluate(const json& config, const RunContext& context) override { return evaluate_batch({config}, context).front(); }
   // A batch's new configs run side by side (replicate seeds included), as the engine's own batch.
   std::vector<Evaluation> evaluate_batch(const std::vector<json>& configs, const RunContext& context) override {
+    requests += static_cast<int>(configs.size());
     std::vector<json> fresh;
     std::map<std::string, bool> new_in_batch;
     for (const json& c : configs) {
@@ -44,6 +45,7 @@ class MemoEvaluator final : public Evaluator {
     return out;
   }
   int simulated = 0;
+  int requests = 0;  // configs asked for, hits included
   double cpu_s = 0.0;
 
  private:
