@@ -71,6 +71,8 @@ DiagnosisReport Diagnosis::run() {
   rep.cached = layer_.cached;
   count_stage_runs();
   rep.runs_by_stage = runs_by_stage_;
+  rep.chord_refusals = chord_refusals_;
+  rep.chord_held_from = chord_held_from_;
   return rep;
 }
 
@@ -85,10 +87,8 @@ ModelPrediction Diagnosis::prediction_at(const std::vector<double>& theta, const
 }
 
 ModelPrediction Diagnosis::observed(const ModelPrediction& runs, const EffectValues& values) const {
-  Prediction p;
-  p.results = runs.results;
   Eigen::VectorXd sd;
-  const Eigen::VectorXd mean = observe_all(p, values, &sd);
+  const Eigen::VectorXd mean = observe_all(runs.results, values, &sd);
   ModelPrediction out;
   out.mean.assign(mean.data(), mean.data() + mean.size());
   out.sd.assign(sd.data(), sd.data() + sd.size());
@@ -257,7 +257,7 @@ Signature Diagnosis::signature_of(const Effect& eff) {
       unit_steps.push_back(h);
       steps.push_back(v[amp[a]] - ep.null_value);
       EffectValues ev = {{eff.name, v}};
-      Eigen::VectorXd y = eff.level == "engine" ? predict(theta_, ev).mean : observe_all(base_, ev);
+      Eigen::VectorXd y = eff.level == "engine" ? predict(theta_, ev).mean : observe_all(base_.results, ev);
       Je.col(static_cast<Eigen::Index>(a)) = ((y - base_.mean).array() / h / sig_all_.array()).matrix();
     }
     ScoreTest t = projected_score_test(z_, Jt_n, Je.topRows(static_cast<Eigen::Index>(n_)));

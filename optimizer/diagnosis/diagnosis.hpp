@@ -42,7 +42,12 @@
 //   DEM-level coordinates, each step confirmed by one DEM prediction at the seeds and taken only
 //   when the real chi-square falls. When the DEM refuses a whole step, the step over the
 //   coordinates that cost no DEM run (linear parameters, observation parameters) is taken instead
-//   and the others stay frozen for that fit. A refit first tries each new engine effect at 1/4,
+//   and the others stay frozen for that fit. When it has refused a step at all three of its lengths
+//   (1, 1/2, 1/4) in two fits (from two starts), the linear model's direction over the
+//   DEM-costing coordinates is wrong at the chord's scale, and every later fit of the diagnosis
+//   holds them (its polish takes only the DEM-free steps, its amplitude scan moves only the linear
+//   parameters; the report names the fit where this began, `chord_held_from`): on the real heaps
+//   nearly every such try was refused, at three predictions apiece. A refit first tries each new engine effect at 1/4,
 //   1/2 and all of its range (four predictions). Observation-effect parameters are profiled
 //   exactly on stored results, as in every fit. Effects tied with the last refit candidate are
 //   refitted too (both methods). The standard errors are the Gauss-Newton ones of the linear model
@@ -266,6 +271,11 @@ struct DiagnosisReport {
   std::vector<StageRuns> runs_by_stage;
   // How the refits were fitted (the spec's `refits`) and where their DEM-level Jacobians came from.
   std::string refits = "calibration", jacobians;
+  // Local method: the fits whose polish had a chord step over the DEM-costing coordinates refused
+  // at every length, and the one from which on those coordinates were held ("stage: fit", the
+  // kChordRefusalsToHold-th such fit; empty when that never happened).
+  int chord_refusals = 0;
+  std::string chord_held_from;
 };
 
 DiagnosisReport diagnose(const DiagnosisSpec& spec, Evaluator& evaluator, const DiagnosisOptions& options = {});

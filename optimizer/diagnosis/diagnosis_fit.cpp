@@ -103,16 +103,16 @@ Prediction Diagnosis::predict(const std::vector<double>& theta, const EffectValu
   report_stage();
   Prediction p;
   for (size_t k = 0; k < evs.size(); ++k) p.results[ids[k]].push_back(evs[k].result);
-  p.mean = observe_all(p, values, &p.sd);
+  p.mean = observe_all(p.results, values, &p.sd);
   return p;
 }
 
-Eigen::VectorXd Diagnosis::observe_all(const Prediction& p, const EffectValues& values, Eigen::VectorXd* sd) const {
+Eigen::VectorXd Diagnosis::observe_all(const Results& results, const EffectValues& values, Eigen::VectorXd* sd) const {
   Eigen::VectorXd mean = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(m_));
   if (sd) *sd = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(m_));
   for (size_t i = 0; i < m_; ++i) {
     const std::string& exp = i < n_ ? spec_.job.targets[i].experiment : spec_.probes[i - n_].target.experiment;
-    const auto& rs = p.results.at(exp);
+    const auto& rs = results.at(exp);
     std::vector<double> v;
     for (const auto& r : rs) v.push_back(layer_.observe(i, r, values));
     double mu = 0;
@@ -149,7 +149,7 @@ Eigen::VectorXd Diagnosis::whiten(const Eigen::VectorXd& mean) const {
 }
 
 Eigen::VectorXd Diagnosis::residual(const Prediction& p, const EffectValues& values, const std::vector<size_t>& rows) const {
-  Eigen::VectorXd z = whiten(observe_all(p, values));
+  Eigen::VectorXd z = whiten(observe_all(p.results, values));
   Eigen::VectorXd r(static_cast<Eigen::Index>(rows.size()));
   for (size_t i = 0; i < rows.size(); ++i) r(static_cast<Eigen::Index>(i)) = z(static_cast<Eigen::Index>(rows[i]));
   return r;
@@ -330,6 +330,11 @@ Eigen::VectorXd gauss_newton_unit_variances(const Eigen::MatrixXd& J) {
   return out;
 }
 
+bool Diagnosis::is_linear(int base) const {
+  const std::string& name = spec_.job.parameters[static_cast<size_t>(base)].name;
+  return std::any_of(spec_.linear.begin(), spec_.linear.end(), [&](const LinearParameter& l) { return l.name == name; });
+}
+
 Eigen::VectorXd Diagnosis::stored_column(int base, const std::string& effect, size_t k, const std::vector<size_t>& rows) const {
   const auto R = static_cast<Eigen::Index>(rows.size());
   auto take = [&](const Eigen::MatrixXd& J, Eigen::Index col) {
@@ -400,11 +405,8 @@ void Diagnosis::polish(Point& q, const std::vector<std::string>& effects, const 
   Eigen::VectorXd trust = Eigen::VectorXd::Constant(static_cast<Eigen::Index>(d), 1.0), free_only = trust;
   for (size_t c = 0; c < nd; ++c) {
     const auto& x = u_of.dem_coordinate(c);
-    const bool linear = x.base >= 0 && std::any_of(spec_.linear.begin(), spec_.linear.end(), [&](const LinearParameter& l) {
-      return l.name == spec_.job.parameters[static_cast<size_t>(x.base)].name;
-    });
     trust(static_cast<Eigen::Index>(c)) = kLocalTrust;
-    if (!linear) free_only(static_cast<Eigen::Index>(c)) = 0.0;
+    if (x.base < 0 || !is_linear(x.base)) free_only(static_cast<Eigen::Index>(c)) = 0.0;
   }
   // Tries u0 + t dx for t = 1, 1/2, 1/4 and moves q to the first with a lower chi-square.
   auto try_step = [&](const Eigen::VectorXd& dx) {
@@ -422,7 +424,10 @@ void Diagnosis::polish(Point& q, const std::vector<std::string>& effects, const 
     }
     return false;
   };
-  bool frozen = false;  // a local fit's DEM-costing coordinates, after the DEM refused a step of them
+  // A local fit's DEM-costing coordinates are frozen after the DEM refused a step of them, and
+  // from the start once kChordRefusalsToHold fits of this diagnosis had a chord step refused at
+  // every length.
+  bool frozen = local_refits() && !chord_held_from_.empty();
   for (int step = 0; step < spec_.polish_steps; ++step) {
     Eigen::VectorXd u0(static_cast<Eigen::Index>(d));
     for (size_t c = 0; c < d; ++c) u0(static_cast<Eigen::Index>(c)) = u_of.get(q, c);
@@ -442,6 +447,11 @@ void Diagnosis::polish(Point& q, const std::vector<std::string>& effects, const 
     // of this fit.
     if (!moved && local_refits() && !frozen) {
       frozen = true;
+      bool dem_step = false;  // the refused step moved a coordinate whose prediction runs the DEM
+      for (size_t c = 0; c < nd; ++c) dem_step = dem_step || (free_only(static_cast<Eigen::Index>(c)) == 0.0 && std::abs(dx(static_cast<Eigen::Index>(c))) > 1e-9);
+      if (dem_step && ++chord_refusals_ == kChordRefusalsToHold) {
+        chord_held_from_ = stage_.stage + ": " + (effects.empty() ? std::string("base model") : effects.back());
+      }
       const Eigen::VectorXd dx_free = bounded_gauss_newton_step(A, r0, u0, free_only);
       moved = dx_free.norm() >= 1e-6 && try_step(dx_free);
     }
@@ -548,6 +558,11 @@ void Diagnosis::scan_new_amplitudes(Point& q, const std::vector<std::string>& ef
       const double u_null = effect_to_unit(ep, ep.null_value), u_far = u_null <= 0.5 ? 1.0 : 0.0;
       progress("scan", name + "." + ep.name, 4);
       const Eigen::VectorXd u_base = unit_base(q);
+      // Once the DEM refused a chord step at every length (polish), only the linear parameters move.
+      Eigen::VectorXd base_trust = Eigen::VectorXd::Constant(searched_, kLocalTrust);
+      for (int j = 0; j < searched_ && !chord_held_from_.empty(); ++j) {
+        if (!is_linear(j)) base_trust(j) = 0.0;
+      }
       Point best;
       double best_predicted = q.chi2;
       for (double f : {0.25, 0.5, 1.0}) {
@@ -556,7 +571,7 @@ void Diagnosis::scan_new_amplitudes(Point& q, const std::vector<std::string>& ef
         p.pred = predict(p.theta, p.values);
         profile_observation(p, effects, rows);
         const Eigen::VectorXd r = residual(p.pred, p.values, rows);
-        const Eigen::VectorXd du = bounded_gauss_newton_step(A_base, r, u_base, Eigen::VectorXd::Constant(searched_, kLocalTrust));
+        const Eigen::VectorXd du = bounded_gauss_newton_step(A_base, r, u_base, base_trust);
         const double predicted = (r + A_base * du).squaredNorm();
         if (predicted >= best_predicted) continue;
         best_predicted = predicted;
@@ -618,7 +633,7 @@ FitOutcome Diagnosis::local_refit(const std::vector<std::string>& effects, const
       out.effect_fits.push_back({name + "." + ep.name, ep.unit, v, se, !ep.shape && at_unit_bound(u)});
     }
   }
-  out.z = whiten(observe_all(out.prediction, out.effects));
+  out.z = whiten(observe_all(out.prediction.results, out.effects));
   out.chi2 = out.z.squaredNorm();
   return out;
 }
@@ -667,7 +682,7 @@ FitOutcome Diagnosis::refit(const std::vector<std::string>& effects, const std::
       out.effect_fits[f].at_bound = !ep.shape && at_unit_bound(u);
     }
   }
-  out.z = whiten(observe_all(out.prediction, out.effects));
+  out.z = whiten(observe_all(out.prediction.results, out.effects));
   out.chi2 = out.z.squaredNorm();
   return out;
 }

@@ -83,7 +83,8 @@ json to_json(const DiagnosisReport& r) {
           {"selected", r.selected}, {"final_parameters", fitted_json(r.final_parameters)},
           {"unattributed_fraction", num(r.unattributed_fraction)}, {"holdouts", holdouts},
           {"not_applicable", r.not_applicable}, {"evaluations", r.evaluations}, {"cached", r.cached},
-          {"runs_by_stage", by_stage}, {"refits", r.refits}, {"jacobians", r.jacobians}};
+          {"runs_by_stage", by_stage}, {"refits", r.refits}, {"jacobians", r.jacobians},
+          {"chord_refusals", r.chord_refusals}, {"chord_held_from", r.chord_held_from.empty() ? json(nullptr) : json(r.chord_held_from)}};
 }
 
 }  // namespace regocal

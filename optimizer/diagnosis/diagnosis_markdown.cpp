@@ -103,7 +103,13 @@ std::string diagnosis_markdown(const json& r) {
   }
   o << "\n\n";
   if (r.contains("refits")) {
-    o << "Refits: " << r.at("refits").get<std::string>() << " (Jacobians: " << r.value("jacobians", std::string()) << ").\n\n";
+    o << "Refits: " << r.at("refits").get<std::string>() << " (Jacobians: " << r.value("jacobians", std::string()) << ").";
+    if (r.contains("chord_held_from") && r.at("chord_held_from").is_string()) {
+      o << " The DEM refused the linear model's step over the DEM-costing coordinates at every length in "
+        << r.value("chord_refusals", 0) << " fits; from the last of them (" << r.at("chord_held_from").get<std::string>()
+        << ") on, every fit held them (DEM-free steps only).";
+    }
+    o << "\n\n";
   }
   o << "**Incumbent** (base model" << (r.at("incumbent_calibrated").get<bool>() ? ", calibrated" : ", as given") << "):\n\n";
   parameters_table(o, r.at("incumbent"));

@@ -27,14 +27,22 @@ constexpr double kConfounded = 0.9;     // absorbed fraction above which an effe
 // derivative then is mostly noise, which a chord method would follow to the bounds of the box.
 constexpr double kLocalJacobianStep = 0.15;
 constexpr double kLocalTrust = 0.15;
+// The local method holds the DEM-costing coordinates of every later fit once the DEM has refused the
+// chord's step at every length (1, 1/2, 1/4) in this many fits. One refusal can mean only that the
+// start is already the optimum at the chord's resolution (a calibrated incumbent); a second, from
+// another start, that the chord's direction is wrong there. On the LHS-1 quick real data 13 of
+// 14 polishes were refused so, at three predictions (30 DEM runs) apiece.
+constexpr int kChordRefusalsToHold = 2;
 
 // A fitted value at a bound of its prior: its unit coordinate within 1e-6 of 0 or 1 (the
 // acceptance's bound rule reads it; such a fit's optimum may lie outside the range).
 inline bool at_unit_bound(double u) { return u <= 1e-6 || u >= 1.0 - 1e-6; }
 
+using Results = std::map<std::string, std::vector<json>>;  // experiment -> stored result per seed
+
 struct Prediction {
-  Eigen::VectorXd mean, sd;                          // over seeds, per target (job + probe targets)
-  std::map<std::string, std::vector<json>> results;  // experiment -> result per seed
+  Eigen::VectorXd mean, sd;  // over seeds, per target (job + probe targets)
+  Results results;
 };
 
 struct FitOutcome {
@@ -161,7 +169,8 @@ class Diagnosis {
   // DEM means over the seeds (same seeds for every variant: common random numbers).
   Prediction predict(const std::vector<double>& theta, const EffectValues& values);
   // Target values (job targets then probes) from stored results, for other observation effects.
-  Eigen::VectorXd observe_all(const Prediction& p, const EffectValues& values, Eigen::VectorXd* sd = nullptr) const;
+  // `results`: experiment -> stored result per seed (a Prediction's, or observe_model's runs).
+  Eigen::VectorXd observe_all(const Results& results, const EffectValues& values, Eigen::VectorXd* sd = nullptr) const;
   Eigen::VectorXd sigma_total(size_t rows) const;
   Eigen::VectorXd whiten(const Eigen::VectorXd& mean) const;
   Eigen::VectorXd residual(const Prediction& p, const EffectValues& values, const std::vector<size_t>& rows) const;
@@ -174,6 +183,8 @@ class Diagnosis {
   // there is none yet (the polish then takes finite differences).
   Eigen::VectorXd stored_column(int base, const std::string& effect, size_t k, const std::vector<size_t>& rows) const;
   bool local_refits() const { return spec_.refits == "local"; }
+  // Base parameter `base` is one of the spec's linear parameters (its runs stay at the reference).
+  bool is_linear(int base) const;
   // A refit by the "local" method (diagnosis.hpp): the polish from the current model (or the
   // incumbent, when the current model is not nested in `effects`) on the stored Jacobians.
   FitOutcome local_refit(const std::vector<std::string>& effects, const std::vector<size_t>& fit_targets);
@@ -221,6 +232,10 @@ class Diagnosis {
   std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
   double simulated_s_ = 0.0;
   int simulated_runs_ = 0;
+  // Local method: the fits whose chord step the DEM refused at every length (polish), and the one
+  // from which on the DEM-costing coordinates are held in every fit (DiagnosisReport::chord_held_from).
+  int chord_refusals_ = 0;
+  std::string chord_held_from_;
 };
 
 }  // namespace regocal::detail

@@ -137,3 +137,94 @@ TEST_CASE("effects tied with the last refit candidate are refitted too", "[diagn
   rep.effects[4].score = 33.0;
   CHECK(detail::refit_candidates(rep, 2).size() == 2);
 }
+
+namespace {
+
+// The reduced lab model with a rough heap: every angle read-out gains amp_deg sin(2 pi mu_s / 0.013),
+// the same at every seed. That is the real quick heaps' trouble in miniature: their response to a
+// friction change is chaotic beyond what common seeds remove, so a chord over 0.15 of the range
+// gets the trend and no step of its direction is reliably downhill. Each heap request is logged
+// with its sliding friction, and each stage the diagnosis reports as a marker ("@stage: message").
+class RoughHeapEvaluator final : public Evaluator {
+ public:
+  explicit RoughHeapEvaluator(double amp_deg) : amp_deg_(amp_deg) {}
+  Evaluation evaluate(const json& config, const RunContext& context) override {
+    Evaluation e = inner_.evaluate(config, context);
+    if (config.value("experiment", std::string()) != "reduced_repose") return e;
+    const double mu_s = config.at("pairs").at("regolith-regolith").at("sliding_friction").get<double>();
+    log.push_back({"", mu_s});
+    for (auto& [field, v] : e.result.at("angles_deg").items()) v = v.get<double>() + amp_deg_ * std::sin(2.0 * M_PI * mu_s / 0.013);
+    return e;
+  }
+  DiagnosisOptions options() {
+    DiagnosisOptions o;
+    o.progress = [this](const DiagnosisProgress& p) {
+      if (p.stage_start) log.push_back({"@" + p.stage + ": " + p.message, 0.0});
+    };
+    return o;
+  }
+  std::vector<std::pair<std::string, double>> log;  // (marker or "", sliding friction of a heap run)
+
+ private:
+  double amp_deg_;
+  ReducedLabEvaluator inner_;
+};
+
+DiagnosisReport diagnose_rough(const std::string& hidden, double magnitude, unsigned long seed, RoughHeapEvaluator& ev) {
+  json j = twin_diagnosis_spec(hidden, magnitude, seed);
+  j["refits"] = "local";
+  return diagnose(parse_diagnosis_spec(j, ".", JobSpecOptions{false}), ev, ev.options());
+}
+
+}  // namespace
+
+TEST_CASE("after two fits whose chord step the DEM refused at every length, later local fits hold the DEM-costing coordinates", "[diagnosis][local]") {
+  // Rolling resistance at 7.5 sigma on a rough heap. The LHS-1 real-data diagnosis had 13 of its
+  // 14 polishes' chord steps refused at 1, 1/2 and 1/4, at three predictions (30 DEM runs) apiece.
+  RoughHeapEvaluator ev(1.0);
+  const DiagnosisReport rep = diagnose_rough("rolling_resistance", 7.5, 11, ev);
+  INFO("held from '" << rep.chord_held_from << "' after " << rep.chord_refusals << " refusals, " << ev.log.size() << " log entries");
+  CHECK(rep.chord_refusals == detail::kChordRefusalsToHold);
+  REQUIRE_FALSE(rep.chord_held_from.empty());
+  // The attribution survives the hold.
+  CHECK(rep.selected == std::vector<std::string>{"rolling_resistance"});
+  // Every heap run after the fit where the hold began (from the stage after its last polish of that
+  // name, to be safe) is at a sliding friction run before: only effect amplitudes and DEM-free
+  // coordinates moved. (That fit itself may have taken a step before its refusal.)
+  size_t held = ev.log.size(), from = ev.log.size();
+  for (size_t k = 0; k < ev.log.size(); ++k) {
+    if (ev.log[k].first == "@" + rep.chord_held_from) held = k;
+  }
+  for (size_t k = held + 1; k < ev.log.size() && from == ev.log.size(); ++k) {
+    if (!ev.log[k].first.empty()) from = k;
+  }
+  REQUIRE(from < ev.log.size());
+  std::set<double> before;
+  for (size_t k = 0; k < from; ++k) {
+    if (ev.log[k].first.empty()) before.insert(ev.log[k].second);
+  }
+  int after = 0;
+  for (size_t k = from; k < ev.log.size(); ++k) {
+    if (!ev.log[k].first.empty()) continue;
+    ++after;
+    INFO("heap run " << k << " at mu_s " << ev.log[k].second);
+    CHECK(before.count(ev.log[k].second) == 1);
+  }
+  CHECK(after >= 20);  // scans and polishes ran after it (5 seeds each)
+  // The report says where the hold began, in JSON and Markdown.
+  const json out = to_json(rep);
+  CHECK(out.at("chord_held_from") == rep.chord_held_from);
+  CHECK(out.at("chord_refusals") == detail::kChordRefusalsToHold);
+  CHECK(diagnosis_markdown(out).find("(" + rep.chord_held_from + ") on, every fit held them") != std::string::npos);
+}
+
+TEST_CASE("one fit whose chord step is refused at every length does not hold the others", "[diagnosis][local]") {
+  // A calibrated incumbent is already the optimum at the chord's resolution, so the base polish's
+  // step is refused; that alone holds nothing (the twin here: no gap, no refit).
+  RoughHeapEvaluator ev(0.0);
+  const DiagnosisReport rep = diagnose_rough("rolling_resistance", 4.0, 5, ev);
+  CHECK(rep.chord_refusals == 1);
+  CHECK(rep.chord_held_from.empty());
+  CHECK(to_json(rep).at("chord_held_from").is_null());
+  CHECK(diagnosis_markdown(to_json(rep)).find("held them") == std::string::npos);
+}
