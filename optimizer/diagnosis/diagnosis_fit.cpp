@@ -223,7 +223,12 @@ void Diagnosis::profile_observation(Point& q, const std::vector<std::string>& ef
     const double v = run_nlopt(search, f, u).value;
     if (v < best) best = v, ub = u;
   }
-  if (!ub.empty()) q.values = values_at(ub), q.chi2 = best;
+  if (ub.empty()) return;
+  q.values = values_at(ub), q.chi2 = best;
+  // The prediction's means and seed sds read the stored results through the new values, so that
+  // whatever reads q.pred later (the gap map after the selection, the held-out errors) sees the
+  // fitted model, not the one before this profile.
+  q.pred.mean = observe_all(q.pred.results, q.values, &q.pred.sd);
 }
 
 namespace {
@@ -330,6 +335,29 @@ Eigen::VectorXd gauss_newton_unit_variances(const Eigen::MatrixXd& J) {
   return out;
 }
 
+LocalStep choose_local_step(double chi2_start, const std::function<double(double)>& chord, const std::function<double(double)>& dem_free) {
+  constexpr double kLengths[] = {1.0, 0.5, 0.25};
+  auto first_below = [&](const std::function<double(double)>& chi2_at, double bar) {
+    for (double t : kLengths) {
+      if (const double c = chi2_at(t); c < bar - 1e-6) return LocalStep{LocalStep::kNone, t, c};
+    }
+    return LocalStep{LocalStep::kNone, 0.0, bar};
+  };
+  LocalStep free_step;
+  if (dem_free) free_step = first_below(dem_free, chi2_start);
+  const bool have_free = free_step.length > 0;
+  LocalStep out = first_below(chord, have_free ? free_step.chi2 : chi2_start);
+  if (out.length > 0) {
+    out.kind = LocalStep::kChord;
+    return out;
+  }
+  if (have_free) {
+    free_step.kind = LocalStep::kDemFree;
+    return free_step;
+  }
+  return LocalStep{LocalStep::kNone, 0.0, chi2_start};
+}
+
 bool Diagnosis::is_linear(int base) const {
   const std::string& name = spec_.job.parameters[static_cast<size_t>(base)].name;
   return std::any_of(spec_.linear.begin(), spec_.linear.end(), [&](const LinearParameter& l) { return l.name == name; });
@@ -355,7 +383,8 @@ Eigen::VectorXd Diagnosis::stored_column(int base, const std::string& effect, si
 // Local polish on the real predictions: Gauss-Newton (chord) steps from a Jacobian at the start,
 // over the DEM-level coordinates (base parameters, engine effects) jointly with the observation
 // parameters, each step bounded to the unit box and accepted only when the predicted chi-square
-// falls (else halved twice); observation parameters re-profiled at every point. The DEM-level
+// falls (else halved twice), in a local fit only when it also beats the DEM-free step
+// (choose_local_step); observation parameters re-profiled at every point. The DEM-level
 // columns are finite differences at the start ("calibration" refits) or the stored common-seed
 // columns of the incumbent ("local"); the observation columns are always differences on stored
 // results (no DEM run).
@@ -408,21 +437,17 @@ void Diagnosis::polish(Point& q, const std::vector<std::string>& effects, const 
     trust(static_cast<Eigen::Index>(c)) = kLocalTrust;
     if (x.base < 0 || !is_linear(x.base)) free_only(static_cast<Eigen::Index>(c)) = 0.0;
   }
-  // Tries u0 + t dx for t = 1, 1/2, 1/4 and moves q to the first with a lower chi-square.
-  auto try_step = [&](const Eigen::VectorXd& dx) {
-    Eigen::VectorXd u0(static_cast<Eigen::Index>(d));
-    for (size_t c = 0; c < d; ++c) u0(static_cast<Eigen::Index>(c)) = u_of.get(q, c);
-    for (double t : {1.0, 0.5, 0.25}) {
+  // The point u0 + t dx, predicted and profiled; kept by length, so the step taken is not rerun.
+  auto step_to = [&](const Eigen::VectorXd& dx, std::map<double, Point>& tried) {
+    return [&, dx](double t) {
       Point p = q;
-      for (size_t c = 0; c < d; ++c) u_of.set(p, c, u0(static_cast<Eigen::Index>(c)) + t * dx(static_cast<Eigen::Index>(c)));
+      for (size_t c = 0; c < d; ++c) u_of.set(p, c, u_of.get(q, c) + t * dx(static_cast<Eigen::Index>(c)));
       p.pred = predict(p.theta, p.values);
       profile_observation(p, effects, rows);
-      if (p.chi2 < q.chi2 - 1e-6) {
-        q = std::move(p);
-        return true;
-      }
-    }
-    return false;
+      const double chi2 = p.chi2;
+      tried[t] = std::move(p);
+      return chi2;
+    };
   };
   // A local fit's DEM-costing coordinates are frozen after the DEM refused a step of them, and
   // from the start once kChordRefusalsToHold fits of this diagnosis had a chord step refused at
@@ -438,24 +463,28 @@ void Diagnosis::polish(Point& q, const std::vector<std::string>& effects, const 
     // A local fit stops where its linear model promises less than 0.1 of chi-square: a prediction
     // per step is its whole cost, and such a step cannot change a verdict.
     if (local_refits() && r0.squaredNorm() - (r0 + A * dx).squaredNorm() < 0.1) break;
-    bool moved = try_step(dx);
-    // When the DEM refuses the whole step (on the real heaps a friction step the linear model
-    // likes moves h/r the other way, and drags down the pin-mass gain an effect brings with it),
-    // the local method takes the step over the coordinates that cost no DEM run alone: the linear
-    // parameters (their runs stay at the reference) and the observation parameters. The chord
-    // Jacobian would propose the refused direction again, so the others stay frozen for the rest
+    // Unless held, a local fit's chord step must beat the DEM-free step (choose_local_step).
+    std::map<double, Point> chord_points, free_points;
+    std::function<double(double)> dem_free;
+    if (local_refits() && !frozen) {
+      const Eigen::VectorXd dx_free = bounded_gauss_newton_step(A, r0, u0, free_only);
+      if (dx_free.norm() >= 1e-6) dem_free = step_to(dx_free, free_points);
+    }
+    const LocalStep taken = choose_local_step(q.chi2, step_to(dx, chord_points), dem_free);
+    // When the chord is refused (on the real heaps a friction step the linear model likes moves
+    // h/r the other way), the fit goes on with the DEM-free step, if any. The chord Jacobian would
+    // propose the refused direction again, so the DEM-costing coordinates stay frozen for the rest
     // of this fit.
-    if (!moved && local_refits() && !frozen) {
+    if (taken.kind != LocalStep::kChord && local_refits() && !frozen) {
       frozen = true;
       bool dem_step = false;  // the refused step moved a coordinate whose prediction runs the DEM
       for (size_t c = 0; c < nd; ++c) dem_step = dem_step || (free_only(static_cast<Eigen::Index>(c)) == 0.0 && std::abs(dx(static_cast<Eigen::Index>(c))) > 1e-9);
       if (dem_step && ++chord_refusals_ == kChordRefusalsToHold) {
         chord_held_from_ = stage_.stage + ": " + (effects.empty() ? std::string("base model") : effects.back());
       }
-      const Eigen::VectorXd dx_free = bounded_gauss_newton_step(A, r0, u0, free_only);
-      moved = dx_free.norm() >= 1e-6 && try_step(dx_free);
     }
-    if (!moved) break;
+    if (taken.kind == LocalStep::kNone) break;
+    q = std::move((taken.kind == LocalStep::kChord ? chord_points : free_points).at(taken.length));
     r0 = residual(q.pred, q.values, rows);
   }
   if (jacobian) {

@@ -92,6 +92,21 @@ Eigen::VectorXd gauss_newton_unit_variances(const Eigen::MatrixXd& J);
 // the map from unit coordinates to the parameter (`from_unit`) at u0.
 double physical_stderr(double unit_variance, double u0, const std::function<double(double)>& from_unit);
 
+// Which step one iteration of a local polish takes (diagnosis_fit.cpp). chord(t) and dem_free(t)
+// return the chi-square after the chord step and after the DEM-free step (the linear and
+// observation coordinates alone, exact from runs already made) at length t; each length is tried
+// in the order 1, 1/2, 1/4, a chord length costing a prediction. The DEM-free step's first length
+// below the start sets the bar: the chord must beat it, not only the start, since a chord step
+// that also moves the DEM-costing coordinates can buy one group's fit with another's (LMS-1's
+// embedding refit moved sliding friction and worsened the heap by more than 1 sigma for a pin-mass
+// gain the DEM-free step gives alone). Without dem_free (a held fit) the bar is the start.
+struct LocalStep {
+  enum Kind { kNone, kChord, kDemFree } kind = kNone;
+  double length = 0;  // of the step taken
+  double chi2 = 0;    // after it (the start's when kNone)
+};
+LocalStep choose_local_step(double chi2_start, const std::function<double(double)>& chord, const std::function<double(double)>& dem_free);
+
 // Stage 6's candidates for a refit (indices into rep.effects, best score first): the top
 // `max_refits` by score p-value, and any tied with the last of them; every other effect gets the
 // reason it is not refitted (diagnosis_selection.cpp).

@@ -88,6 +88,16 @@ TEST_CASE("local refits attribute an observation-level twin with a fraction of t
     }
   }
   CHECK(found);
+  // The gap map after the selection is the accepted fit's: its chi-square is the one the delta BIC
+  // was computed from (the prediction's means read through the profiled embedding values, not the
+  // values before the last profile).
+  const EffectVerdict* emb = nullptr;
+  for (const auto& v : loc.effects) if (v.name == "embedding") emb = &v;
+  REQUIRE(emb);
+  const double log_n = std::log(static_cast<double>(loc.gap_map.entries.size()));
+  const double chi2_fit = loc.gap_map.chi2 - emb->delta_bic - static_cast<double>(emb->fitted.size()) * log_n;
+  CHECK(loc.gap_map_after.chi2 == Approx(chi2_fit).epsilon(1e-9).margin(1e-9));
+  CHECK(loc.gap_map_after.chi2 < loc.gap_map.chi2);
   // The report says how it was fitted.
   const json out = to_json(loc);
   CHECK(out.at("refits") == "local");
@@ -227,4 +237,44 @@ TEST_CASE("one fit whose chord step is refused at every length does not hold the
   CHECK(rep.chord_held_from.empty());
   CHECK(to_json(rep).at("chord_held_from").is_null());
   CHECK(diagnosis_markdown(to_json(rep)).find("held them") == std::string::npos);
+}
+
+TEST_CASE("a local polish's chord step must beat the DEM-free step, not only the start", "[diagnosis][local]") {
+  // chi-square after each step at lengths 1, 1/2, 1/4; the calls are logged ('c' chord, 'f' DEM-free).
+  std::string calls;
+  auto table = [&](char tag, std::map<double, double> chi2) {
+    return [&calls, tag, chi2](double t) {
+      calls += tag;
+      return chi2.at(t);
+    };
+  };
+  // The chord improves on the start (100 -> 90) but less than the DEM-free step (70): the DEM-free step.
+  detail::LocalStep s = detail::choose_local_step(100.0, table('c', {{1.0, 90.0}, {0.5, 95.0}, {0.25, 99.0}}), table('f', {{1.0, 70.0}, {0.5, 80.0}, {0.25, 90.0}}));
+  CHECK(s.kind == detail::LocalStep::kDemFree);
+  CHECK(s.length == 1.0);
+  CHECK(s.chi2 == 70.0);
+  CHECK(calls == "fccc");  // the DEM-free step first (it costs no run), then every chord length
+  // The chord beats the DEM-free step at its second length: that chord length.
+  calls.clear();
+  s = detail::choose_local_step(100.0, table('c', {{1.0, 120.0}, {0.5, 60.0}, {0.25, 99.0}}), table('f', {{1.0, 70.0}, {0.5, 80.0}, {0.25, 90.0}}));
+  CHECK(s.kind == detail::LocalStep::kChord);
+  CHECK(s.length == 0.5);
+  CHECK(s.chi2 == 60.0);
+  CHECK(calls == "fcc");
+  // The DEM-free step is worse at every length: the bar is the start, as in a held fit.
+  s = detail::choose_local_step(100.0, table('c', {{1.0, 98.0}, {0.5, 95.0}, {0.25, 99.0}}), table('f', {{1.0, 101.0}, {0.5, 100.5}, {0.25, 100.0}}));
+  CHECK(s.kind == detail::LocalStep::kChord);
+  CHECK(s.length == 1.0);
+  // The DEM-free step better only at 1/4: that length is its candidate.
+  s = detail::choose_local_step(100.0, table('c', {{1.0, 120.0}, {0.5, 110.0}, {0.25, 105.0}}), table('f', {{1.0, 101.0}, {0.5, 100.5}, {0.25, 97.0}}));
+  CHECK(s.kind == detail::LocalStep::kDemFree);
+  CHECK(s.length == 0.25);
+  // Nothing below the start: no step, the start's chi-square.
+  s = detail::choose_local_step(100.0, table('c', {{1.0, 120.0}, {0.5, 110.0}, {0.25, 105.0}}), table('f', {{1.0, 101.0}, {0.5, 100.5}, {0.25, 100.0}}));
+  CHECK(s.kind == detail::LocalStep::kNone);
+  CHECK(s.chi2 == 100.0);
+  // A held fit (no DEM-free alternative): the first chord length below the start.
+  s = detail::choose_local_step(100.0, table('c', {{1.0, 120.0}, {0.5, 99.0}, {0.25, 50.0}}), {});
+  CHECK(s.kind == detail::LocalStep::kChord);
+  CHECK(s.length == 0.5);
 }
