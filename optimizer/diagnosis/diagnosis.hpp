@@ -39,10 +39,12 @@
 //   from the common-seed differences the score test already ran (stage 3: the base parameters, at
 //   a step of 0.15 of their range; stage 4: each engine effect's amplitudes), and every fit is the
 //   polish's bounded Gauss-Newton steps on that linear model (a chord method) within 0.15 of the
-//   DEM-level coordinates, each step confirmed by one DEM prediction at the seeds and taken only
-//   when the real chi-square falls. When the DEM refuses a whole step, the step over the
-//   coordinates that cost no DEM run (linear parameters, observation parameters) is taken instead
-//   and the others stay frozen for that fit. When it has refused a step at all three of its lengths
+//   DEM-level coordinates, each step confirmed by one DEM prediction at the seeds. The step over
+//   the coordinates that cost no DEM run (linear parameters, observation parameters) is evaluated
+//   first, exactly, from the runs already made, and a chord step is taken only when its real
+//   chi-square is below both the start's and that DEM-free step's (detail::choose_local_step):
+//   otherwise the DEM-free step is taken and the DEM-costing coordinates stay frozen for that
+//   fit, so that a refit does not buy one group's fit with another's. When it has refused a step at all three of its lengths
 //   (1, 1/2, 1/4) in two fits (from two starts), the linear model's direction over the
 //   DEM-costing coordinates is wrong at the chord's scale, and every later fit of the diagnosis
 //   holds them (its polish takes only the DEM-free steps, its amplitude scan moves only the linear
