@@ -18,6 +18,9 @@
 //   "probes": [{"name": "apex angle", "experiment": "repose", "field": "angles_deg.top", "sigma": 1, "unit": "deg"}],
 //   "holdouts": [{"name": "early wear from late", "fit": ["R15", "R30"], "predict": ["R2", "R6"]}],
 //   "max_effects": 3, "max_refits": 4, "refit_budget": 60, "polish_steps": 4, "alpha": 0.05,
+//   // max_refits: effects refitted for their score rank (and those tied with the last); every
+//   // observation-level effect whose score test is significant is refitted beyond it (no DEM run
+//   // at its values); 0 = no refit.
 //   "refits": "calibration",                   // or "local" (below)
 //   "polish_incumbent": false                  // true: a given incumbent is polished like a calibrated one
 // }
@@ -116,7 +119,9 @@ struct DiagnosisSpec {
   std::vector<DiagnosisTarget> targets;       // one per job target, same order
   std::vector<Effect> effects;
   std::map<std::string, std::vector<std::string>> effect_experiments;  // engine effect -> experiments
-  std::vector<std::string> not_applicable;    // library effects with nothing to act on in this job
+  // Library effects with nothing to act on in this job, and each experiment an engine effect
+  // leaves out, with the key its config lacks ("polydispersity on repose: its config sets no ...").
+  std::vector<std::string> not_applicable;
   std::vector<ProbeSpec> probes;
   std::vector<HoldoutSpec> holdouts;
   std::vector<TransferSpec> transfers;
@@ -232,6 +237,9 @@ struct EffectVerdict {
   double delta_bic = std::numeric_limits<double>::quiet_NaN();
   double heldout_shrinkage = std::numeric_limits<double>::quiet_NaN();
   bool bic_ok = false, heldout_ok = false, groups_ok = false, bounds_ok = false;
+  // Whether some hold-out predicts a target the effect acts on: one that predicts none cannot
+  // test it (its shrinkage is the noise of the refit's other coordinates), so it is not counted.
+  bool heldout_tested = false;
   std::string reason;               // one line: why accepted or not
   std::vector<FittedValue> fitted;  // effect parameters of the refit
   std::vector<EffectSensitivity> sensitivity;  // per amplitude parameter, at the null

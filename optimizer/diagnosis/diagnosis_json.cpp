@@ -61,7 +61,7 @@ json to_json(const DiagnosisReport& r) {
                        {"absorbed_fraction", num(v.absorbed_fraction)}, {"confounded", v.confounded},
                        {"separating_experiment", v.separating_experiment}, {"significant", v.significant},
                        {"refitted", v.refitted}, {"accepted", v.accepted}, {"step", v.step}, {"delta_bic", num(v.delta_bic)},
-                       {"heldout_shrinkage", num(v.heldout_shrinkage)},
+                       {"heldout_shrinkage", num(v.heldout_shrinkage)}, {"heldout_tested", v.heldout_tested},
                        {"criteria", {{"delta_bic_ge_6", v.bic_ok}, {"heldout_gap_shrinks", v.heldout_ok},
                                      {"no_group_worse_by_1_sigma", v.groups_ok}, {"not_at_bound", v.bounds_ok}}},
                        {"reason", v.reason}, {"fitted", fitted_json(v.fitted)}, {"sensitivity", sensitivity_json(v.sensitivity)}});

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 #include "optimizer/diagnosis/diagnosis_run.hpp"
 
@@ -16,12 +17,20 @@ constexpr double kMinDeltaBic = 6.0;
 
 }  // namespace
 
-// Candidates for the full refit: the top `max_refits` by score p-value, and those tied with the last. The score test is
+// Candidates for the full refit: the top `max_refits` by score p-value, those tied with the last,
+// and every observation-level effect whose score test is significant. The score test is
 // linearised at the incumbent; when the base model is rejected (global chi-square or a flagged
 // group) a nonlinear base model may have absorbed the effect by moving its parameters far
 // (sliding friction up the flat end of the repose law, for rolling resistance), so the top
-// candidates are refitted even without a significant score. Acceptance stays with the refit
-// criteria (delta BIC, held-out shrinkage, groups, bounds). The others get their reason here.
+// candidates are refitted even without a significant score. `max_refits` bounds the DEM cost: an
+// engine effect's refit runs the DEM at new amplitudes. An observation effect's values need no DEM
+// run (they are profiled on the stored results; its refit pays only for the base parameters'
+// steps, none once the chord hold is on), so a flagged one is not left out for the cap; max_refits
+// 0 still means no refit at all. (On LHS-1 the heap-reading effect, repose_operator, adjusted p
+// 0.002, ranked below four ties and was never refitted: the question whether the 6 deg between the
+// bottom reading and h/r is the reading or rolling resistance lacked the one refit that answers it.)
+// Acceptance stays with the refit criteria (delta BIC, held-out shrinkage, groups, bounds). The
+// others get their reason here.
 std::vector<size_t> refit_candidates(DiagnosisReport& rep, int max_refits) {
   std::vector<size_t> order(rep.effects.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
@@ -38,16 +47,23 @@ std::vector<size_t> refit_candidates(DiagnosisReport& rep, int max_refits) {
   // signatures are the same direction on this data (on the quick real-data designs four effects
   // share the one direction the base parameters leave), which only their refits tell apart, so
   // taking the first of them in library order would decide by name.
-  auto ties_last = [&](const std::vector<size_t>& c, const EffectVerdict& v) {
-    if (c.empty()) return false;
-    const EffectVerdict& last = rep.effects[c.back()];
-    return std::abs(v.score - last.score) <= 1e-9 * std::max(1.0, std::abs(last.score)) && v.dof == last.dof;
-  };
+  // The cap and the ties count the candidates taken for their rank only: a flagged observation
+  // effect taken beyond the cap changes neither which engine effects are refitted nor what ties.
   std::vector<size_t> candidates;
+  int ranked = 0;
+  const EffectVerdict* last_ranked = nullptr;
+  auto ties_last = [&](const EffectVerdict& v) {
+    return last_ranked && std::abs(v.score - last_ranked->score) <= 1e-9 * std::max(1.0, std::abs(last_ranked->score)) &&
+           v.dof == last_ranked->dof;
+  };
   for (size_t i : order) {
     const EffectVerdict& v = rep.effects[i];
-    bool eligible = v.dof > 0 && (v.significant || screen_all);
-    if (eligible && (static_cast<int>(candidates.size()) < max_refits || (max_refits > 0 && ties_last(candidates, v)))) {
+    const bool eligible = v.dof > 0 && (v.significant || screen_all);
+    if (eligible && (ranked < max_refits || (max_refits > 0 && ties_last(v)))) {
+      candidates.push_back(i);
+      ++ranked;
+      last_ranked = &v;
+    } else if (max_refits > 0 && v.dof > 0 && v.significant && !v.needs_dem_runs) {
       candidates.push_back(i);
     } else {
       rep.effects[i].reason = !screen_all ? "score test not significant (adjusted p " + std::to_string(v.p_adjusted) + ") and the base model is not rejected"
@@ -120,7 +136,8 @@ bool Diagnosis::try_candidate(EffectVerdict& v, Selection& s, FitOutcome& f) {
   if (v.bic_ok && v.bounds_ok && v.groups_ok && !spec_.holdouts.empty()) judge_heldout(v, s, with, heldout_stopped);
   bool pass = v.bic_ok && v.bounds_ok && v.groups_ok && v.heldout_ok;
   if (!heldout_stopped.empty() && !v.heldout_ok) worse = heldout_stopped;
-  v.reason = pass ? "passes: delta BIC " + std::to_string(v.delta_bic)
+  v.reason = pass ? "passes: delta BIC " + std::to_string(v.delta_bic) +
+                        (v.heldout_tested || spec_.holdouts.empty() ? std::string() : "; no hold-out predicts a target it acts on")
                   : std::string(!v.bic_ok ? "delta BIC " + std::to_string(v.delta_bic) + " < 6" :
                                 !v.bounds_ok ? "an effect parameter sits at a bound of its prior range" :
                                 !v.groups_ok ? "group '" + worse + "' gets worse by more than 1 sigma" :
@@ -149,9 +166,20 @@ bool Diagnosis::groups_ok(const Eigen::VectorXd& z_before, const Eigen::VectorXd
 
 // The held-out gap of the current model plus the candidate against the current model's, over
 // every hold-out; a held-out refit that blew up is not judged (NaN) and leaves its message.
+// A hold-out tests an effect only when it predicts a target the effect acts on. One that does not
+// (run-in adhesion, a friction term, against the early pin masses) gives a shrinkage that is the
+// refit's other coordinates at work, ~0 either way: on the standard LHS-1 heap G = -3e-8 rejected
+// run-in adhesion, on the quick LMS-1 one G = +0.005 accepted it, for the same reason. Such hold-outs
+// are left out; with none left the effect is judged on the other criteria and says so.
 void Diagnosis::judge_heldout(EffectVerdict& v, Selection& s, const std::vector<std::string>& with, std::string& heldout_stopped) {
   double gsum = 0;
+  int tested = 0;
+  const Effect* e = layer_.effect(v.name);
   for (const auto& h : spec_.holdouts) {
+    bool reaches = false;
+    for (const auto& name : h.predict) reaches = reaches || effect_acts_on(*e, target_index(name));
+    if (!reaches) continue;
+    ++tested;
     if (!s.holdout_chi2.count(h.name)) s.holdout_chi2[h.name] = holdout_chi2(s.current, h, nullptr, &s.holdout_stopped[h.name]);
     std::string stopped = s.holdout_stopped[h.name];
     double ce = stopped.empty() ? holdout_chi2(with, h, nullptr, &stopped) : 0.0;
@@ -162,8 +190,32 @@ void Diagnosis::judge_heldout(EffectVerdict& v, Selection& s, const std::vector<
     gsum += gh;
     v.heldout_ok = v.heldout_ok && gh >= 0.0;  // NaN: not judged, not accepted
   }
-  v.heldout_shrinkage = gsum / static_cast<double>(spec_.holdouts.size());
+  v.heldout_tested = tested > 0;
+  if (!v.heldout_tested) return;  // heldout_ok stays true, the shrinkage NaN
+  v.heldout_shrinkage = gsum / static_cast<double>(tested);
   v.heldout_ok = v.heldout_ok && v.heldout_shrinkage > 0.0;
+}
+
+// Whether effect e changes target i's simulated value: an engine effect the targets of the
+// experiments it acts on, an observation effect the targets its term applies to.
+bool Diagnosis::effect_acts_on(const Effect& e, size_t i) const {
+  const auto& t = spec_.job.targets[i];
+  if (e.level == "engine") {
+    const auto& on = spec_.effect_experiments.at(e.name);
+    return std::find(on.begin(), on.end(), t.experiment) != on.end();
+  }
+  ObservationContext ctx;
+  ctx.field = t.field;
+  ctx.covariates = spec_.targets[i].covariates;
+  ctx.lab_operator = spec_.targets[i].lab_operator;
+  return effect_applies(e, ctx);
+}
+
+size_t Diagnosis::target_index(const std::string& name) const {
+  for (size_t i = 0; i < spec_.job.targets.size(); ++i) {
+    if (spec_.job.targets[i].name == name) return i;
+  }
+  throw std::logic_error("no target '" + name + "' (the spec parser checks hold-out names)");
 }
 
 void Diagnosis::accept(EffectVerdict& v, int step, const FitOutcome& fit, Selection& s) {

@@ -196,16 +196,25 @@ std::vector<std::string> adjust_effect(const json& a, const DiagnosisSpec& spec,
 
 // An engine effect acts on the experiments whose config has every key (unless given); the base
 // value of an absolute key is the effect's null. False (with the reason in not_applicable) when it
-// acts on none.
+// acts on none. An experiment it leaves out is named in not_applicable too, with the key its config
+// lacks: polydispersity widens a size distribution's min and max radius, which a monodisperse heap
+// does not have, and a report that ranks "polydispersity" without saying it never touched the heap
+// would be read as the heap's answer.
 bool place_engine_effect(DiagnosisSpec& spec, Effect& e, std::vector<std::string> on) {
+  std::vector<std::string> left_out;
   if (on.empty()) {
     for (const auto& id : target_experiments(spec.job)) {
       json merged = experiment_config(spec.job, id, std::vector<double>(spec.job.parameters.size(), 0.0));
-      bool all = true;
-      for (const auto& k : e.keys) all = all && find_result_field(merged, k.key) && find_result_field(merged, k.key)->is_number();
-      if (all) on.push_back(id);
+      std::string missing;
+      for (const auto& k : e.keys) {
+        const json* v = find_result_field(merged, k.key);
+        if (missing.empty() && !(v && v->is_number())) missing = k.key;
+      }
+      if (missing.empty()) on.push_back(id);
+      else left_out.push_back(e.name + " on " + id + ": its config sets no " + missing);
     }
   }
+  if (!on.empty()) spec.not_applicable.insert(spec.not_applicable.end(), left_out.begin(), left_out.end());
   if (on.empty()) {
     spec.not_applicable.push_back(e.name + ": no experiment config sets " + e.keys[0].key);
     return false;

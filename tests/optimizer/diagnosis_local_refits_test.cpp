@@ -148,6 +148,46 @@ TEST_CASE("effects tied with the last refit candidate are refitted too", "[diagn
   CHECK(detail::refit_candidates(rep, 2).size() == 2);
 }
 
+TEST_CASE("a significant observation-level effect is refitted beyond max_refits and an engine effect is not", "[diagnosis][local]") {
+  // LHS-1's quick report (session 24): embedding first, four effects tied at 20.51, then
+  // repose_operator (adjusted p 0.0019) and run_in_adhesion (0.0098), both observation terms the
+  // cap of 2 left out, although their refits need no DEM run at their values.
+  DiagnosisReport rep;
+  rep.gap_map.misfit = true;
+  auto verdict = [](const std::string& name, double score, double p, double p_adj, bool dem) {
+    EffectVerdict v;
+    v.name = name, v.score = score, v.p_value = p, v.p_adjusted = p_adj, v.dof = 1;
+    v.significant = p_adj < 0.05, v.needs_dem_runs = dem;
+    return v;
+  };
+  rep.effects = {verdict("embedding", 29.28, 1.9e-7, 1.3e-6, false),     verdict("rolling_resistance", 20.51, 5.9e-6, 4.1e-5, true),
+                 verdict("cohesion", 20.51, 5.9e-6, 4.1e-5, true),       verdict("polydispersity", 20.51, 5.9e-6, 4.1e-5, true),
+                 verdict("third_body_lift", 20.51, 1.8e-5, 1.2e-4, false), verdict("repose_operator", 13.28, 2.7e-4, 1.9e-3, false),
+                 verdict("run_in_adhesion", 12.24, 1.4e-3, 9.8e-3, false), verdict("heap_engine_late", 11.0, 2e-3, 1.2e-2, true),
+                 verdict("observation_weak", 3.0, 0.08, 0.4, false)};
+  auto names = [&](const std::vector<size_t>& c) {
+    std::set<std::string> out;
+    for (size_t i : c) out.insert(rep.effects[i].name);
+    return out;
+  };
+  // The cap's five (embedding and the four tied at 20.51; third_body_lift's p differs but its
+  // score ties) plus the two flagged observation effects; the flagged engine effect below the cap
+  // and the observation effect that is not significant stay out.
+  const std::vector<size_t> c = detail::refit_candidates(rep, 2);
+  CHECK(names(c) == std::set<std::string>{"embedding", "rolling_resistance", "cohesion", "polydispersity", "third_body_lift",
+                                          "repose_operator", "run_in_adhesion"});
+  CHECK(rep.effects[7].reason.find("not among the top 2") != std::string::npos);
+  CHECK(rep.effects[8].reason.find("not among the top 2") != std::string::npos);
+  // An observation effect taken beyond the cap does not tie: an engine effect with its score stays out.
+  rep.effects[7].score = 13.28;
+  CHECK(names(detail::refit_candidates(rep, 2)).count("heap_engine_late") == 0);
+  // At max_refits 1 the ties go (embedding alone by rank) and the flagged observation effects remain.
+  CHECK(names(detail::refit_candidates(rep, 1)) ==
+        std::set<std::string>{"embedding", "third_body_lift", "repose_operator", "run_in_adhesion"});
+  // max_refits 0: no refit at all.
+  CHECK(detail::refit_candidates(rep, 0).empty());
+}
+
 namespace {
 
 // The reduced lab model with a rough heap: every angle read-out gains amp_deg sin(2 pi mu_s / 0.013),

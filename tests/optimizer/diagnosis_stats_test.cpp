@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -101,9 +102,75 @@ TEST_CASE("spec errors name the offending field", "[diagnosis]") {
 }
 
 TEST_CASE("shipped diagnosis specs parse and their keys exist in the engine's experiments", "[diagnosis][jobs]") {
-  for (const char* name : {"diagnose_lhs1.json", "diagnose_lhs1_quick.json", "diagnose_lms1_quick.json"}) {
+  for (const char* name : {"diagnose_lhs1.json", "diagnose_lhs1_quick.json", "diagnose_lms1_quick.json", "diagnose_lhs1_standard.json",
+                           "diagnose_lms1_standard.json"}) {
     INFO(name);
     const DiagnosisSpec spec = load_diagnosis_spec(std::string(REGOCAL_SOURCE_DIR) + "/configs/jobs/" + name);
     CHECK(spec.seeds >= 5);  // the gap map's DEM scatter needs at least 5 seeds at the incumbent
+  }
+}
+
+// A standard diagnosis must differ from its quick one in the heap only: the standard heap
+// (experiment config "fidelity": "standard", d 1.0 mm) and the cohesion range Bond-scaled to its
+// grains, i.e. the standard calibration job's surface-energy upper bound. Any other difference
+// (a target, a sigma, a seed count, the refit method) would make quick and standard verdicts
+// incomparable.
+TEST_CASE("the standard diagnosis specs are their quick specs on the standard heap", "[diagnosis][jobs]") {
+  const std::string dir = std::string(REGOCAL_SOURCE_DIR) + "/configs/jobs/";
+  for (const std::string sim : {"lhs1", "lms1"}) {
+    INFO(sim);
+    const DiagnosisSpec quick = load_diagnosis_spec(dir + "diagnose_" + sim + "_quick.json");
+    const DiagnosisSpec standard = load_diagnosis_spec(dir + "diagnose_" + sim + "_standard.json");
+    CHECK(quick.job.experiments.at("repose")["fidelity"] == "quick");
+    CHECK(standard.job.experiments.at("repose")["fidelity"] == "standard");
+    CHECK(standard.job.experiments.at("pin") == quick.job.experiments.at("pin"));
+    CHECK(standard.job.fidelity.at("pin") == quick.job.fidelity.at("pin"));
+    // The job's fidelity override is what the heap runs with (it replaces the config's defaults).
+    const double r_quick = quick.job.fidelity.at("repose")["particles.size_distribution"]["radius_m"];
+    const double r_standard = standard.job.fidelity.at("repose")["particles.size_distribution"]["radius_m"];
+    CHECK(r_quick == 0.8e-3);
+    CHECK(r_standard == 0.5e-3);
+    // "Settled" means the same rms speed at both sizes: the thresholds scale with the grain mass.
+    const double ke_quick = quick.job.fidelity.at("repose")["rest.kinetic_energy_per_particle_J"];
+    const double ke_standard = standard.job.fidelity.at("repose")["rest.kinetic_energy_per_particle_J"];
+    CHECK(ke_standard == Approx(ke_quick * std::pow(r_standard / r_quick, 3)).epsilon(1e-12));
+    CHECK(standard.job.fidelity.at("repose")["fill.kinetic_energy_per_particle_J"] == ke_standard);
+    REQUIRE(standard.job.targets.size() == quick.job.targets.size());
+    for (size_t i = 0; i < quick.job.targets.size(); ++i) {
+      CHECK(standard.job.targets[i].name == quick.job.targets[i].name);
+      CHECK(standard.job.targets[i].value == quick.job.targets[i].value);
+      CHECK(standard.job.targets[i].sigma == quick.job.targets[i].sigma);
+    }
+    CHECK(standard.seeds == quick.seeds);
+    CHECK(standard.refits == quick.refits);
+    CHECK(standard.max_refits == quick.max_refits);
+    CHECK(standard.job.budget == quick.job.budget);
+    // Both heaps are monodisperse, so polydispersity (which widens a min and a max radius) acts
+    // on the pin slice alone, and the report must say so rather than rank it as the heap's answer.
+    for (const DiagnosisSpec* d : {&quick, &standard}) {
+      CHECK(d->effect_experiments.at("polydispersity") == std::vector<std::string>{"pin"});
+      CHECK(d->effect_experiments.at("rolling_resistance") == std::vector<std::string>{"repose", "pin"});
+      CHECK(std::find(d->not_applicable.begin(), d->not_applicable.end(),
+                      "polydispersity on repose: its config sets no particles.size_distribution.min_radius_m") != d->not_applicable.end());
+    }
+    CHECK(standard.holdouts.size() == quick.holdouts.size());
+    CHECK(standard.transfers.size() == quick.transfers.size());
+    REQUIRE(standard.effects.size() == quick.effects.size());
+    const JobSpec calibration = load_job_spec(dir + sim + ".json");
+    double gamma_upper = 0.0;
+    for (const auto& p : calibration.parameters) if (p.name == "surface_energy_J_m2") gamma_upper = p.upper;
+    for (size_t i = 0; i < quick.effects.size(); ++i) {
+      INFO(quick.effects[i].name);
+      CHECK(standard.effects[i].name == quick.effects[i].name);
+      const auto& q = quick.effects[i].parameters[0];
+      const auto& s = standard.effects[i].parameters[0];
+      if (quick.effects[i].name != "cohesion") {
+        CHECK(s.upper == q.upper);
+        continue;
+      }
+      // Bond number kept: gamma / d^2, so x (r_standard / r_quick)^2 from the quick heap's grains.
+      CHECK(s.upper == Approx(gamma_upper).epsilon(1e-12));
+      CHECK(s.upper == Approx(q.upper * std::pow(r_standard / r_quick, 2)).epsilon(0.03));
+    }
   }
 }

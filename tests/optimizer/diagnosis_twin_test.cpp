@@ -453,6 +453,43 @@ TEST_CASE("an embedding twin (observation level, 4 sigma) is attributed to embed
   CHECK(c.top_score_p < 1e-6);
 }
 
+TEST_CASE("a hold-out that predicts no target an effect acts on does not judge it", "[diagnosis][twin]") {
+  // Run-in adhesion (a friction term) hidden at 4 sigma, and the real-data specs' hold-out: the
+  // early pin masses predicted from the rest. The masses are not the effect's, so that hold-out
+  // cannot test it; its shrinkage would be the refit's other coordinates at work (G = -3e-8 on the
+  // standard LHS-1 heap rejected run-in adhesion; +0.005 on the quick LMS-1 one accepted it).
+  json j = twin_diagnosis_spec("run_in_adhesion", 4.0, 11 + 7919 * 17);
+  json fit = json::array();
+  for (const auto& t : j["job"]["targets"]) {
+    if (t["name"] != "mass R2" && t["name"] != "mass R6") fit.push_back(t["name"]);
+  }
+  j["holdouts"] = json::array({{{"name", "early wear from late"}, {"fit", fit}, {"predict", {"mass R2", "mass R6"}}}});
+  ReducedLabEvaluator ev;
+  DiagnosisReport r = diagnose_spec(j, ev);
+  bool seen_run_in = false, seen_embedding = false;
+  for (const auto& v : r.effects) {
+    INFO(v.name << ": " << v.reason);
+    if (v.name == "run_in_adhesion") {
+      seen_run_in = true;
+      REQUIRE(v.refitted);
+      CHECK_FALSE(v.heldout_tested);
+      CHECK(std::isnan(v.heldout_shrinkage));
+      CHECK(v.accepted);
+      CHECK(v.reason.find("no hold-out predicts a target it acts on") != std::string::npos);
+    }
+    // Embedding acts on the pin masses: when its refit reaches the hold-out, the hold-out tests it.
+    if (v.name == "embedding" && v.bic_ok && v.bounds_ok && v.groups_ok) {
+      seen_embedding = true;
+      CHECK(v.heldout_tested);
+      CHECK(std::isfinite(v.heldout_shrinkage));
+    }
+  }
+  CHECK(seen_run_in);
+  REQUIRE_FALSE(r.selected.empty());
+  CHECK(r.selected.front() == "run_in_adhesion");
+  INFO("embedding judged by the hold-out: " << seen_embedding);
+}
+
 TEST_CASE("a null twin is not flagged and nothing is attributed", "[diagnosis][twin]") {
   TwinCase c = run_twin_case("none", 0.0, 303);
   INFO("verdict " << c.verdict);
