@@ -23,6 +23,16 @@ namespace {
 // which `regocal design` uses too; none of the diagnosis's own fitting code).
 using ExactFit = TwinExactFit;
 
+// The real-data specs' hold-out on a twin's spec: the early pin masses (R2, R6) predicted from a
+// fit to every other target.
+void add_early_mass_holdout(json& j) {
+  json fit = json::array();
+  for (const auto& t : j["job"]["targets"]) {
+    if (t["name"] != "mass R2" && t["name"] != "mass R6") fit.push_back(t["name"]);
+  }
+  j["holdouts"] = json::array({{{"name", "early wear from late"}, {"fit", fit}, {"predict", {"mass R2", "mass R6"}}}});
+}
+
 // Diagnoses a twin's spec (JSON of twin_diagnosis_spec) with `ev`, default options.
 DiagnosisReport diagnose_spec(const json& twin_spec, Evaluator& ev) {
   return diagnose(parse_diagnosis_spec(twin_spec, ".", JobSpecOptions{false}), ev, {});
@@ -224,11 +234,7 @@ TEST_CASE("a refit whose DEM run blows up is reported and the diagnosis goes on"
 
 TEST_CASE("a held-out refit whose DEM run blows up is reported and the diagnosis finishes", "[diagnosis][twin]") {
   json j = twin_diagnosis_spec("embedding", 4.0, 11 + 7919 * 17);
-  json fit = json::array();
-  for (const auto& t : j["job"]["targets"]) {
-    if (t["name"] != "mass R2" && t["name"] != "mass R6") fit.push_back(t["name"]);
-  }
-  j["holdouts"] = json::array({{{"name", "early wear from late"}, {"fit", fit}, {"predict", {"mass R2", "mass R6"}}}});
+  add_early_mass_holdout(j);
   BlowsUpWhenArmed ev;
   DiagnosisOptions o;
   o.progress = [&](const DiagnosisProgress& p) { ev.armed = ev.armed || p.stage == "holdout"; };
@@ -459,11 +465,7 @@ TEST_CASE("a hold-out that predicts no target an effect acts on does not judge i
   // cannot test it; its shrinkage would be the refit's other coordinates at work (G = -3e-8 on the
   // standard LHS-1 heap rejected run-in adhesion; +0.005 on the quick LMS-1 one accepted it).
   json j = twin_diagnosis_spec("run_in_adhesion", 4.0, 11 + 7919 * 17);
-  json fit = json::array();
-  for (const auto& t : j["job"]["targets"]) {
-    if (t["name"] != "mass R2" && t["name"] != "mass R6") fit.push_back(t["name"]);
-  }
-  j["holdouts"] = json::array({{{"name", "early wear from late"}, {"fit", fit}, {"predict", {"mass R2", "mass R6"}}}});
+  add_early_mass_holdout(j);
   ReducedLabEvaluator ev;
   DiagnosisReport r = diagnose_spec(j, ev);
   bool seen_run_in = false, seen_embedding = false;
