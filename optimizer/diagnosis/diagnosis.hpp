@@ -139,6 +139,11 @@ struct DiagnosisSpec {
 
 // `base_dir` resolves job_file and the job's config_file paths.
 DiagnosisSpec parse_diagnosis_spec(const json& spec, const std::string& base_dir, const JobSpecOptions& options = {});
+
+// Whether effect e changes job target `target`'s simulated value: an engine effect every target of
+// the experiments it acts on (spec.effect_experiments), an observation effect the targets its term
+// applies to (their field, covariates and lab operator).
+bool effect_acts_on(const DiagnosisSpec& spec, const Effect& e, size_t target);
 DiagnosisSpec load_diagnosis_spec(const std::string& path, const JobSpecOptions& options = {});
 
 struct DiagnosisProgress {

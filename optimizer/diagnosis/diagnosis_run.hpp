@@ -164,8 +164,6 @@ class Diagnosis {
   bool try_candidate(EffectVerdict& v, Selection& s, FitOutcome& fit);
   bool groups_ok(const Eigen::VectorXd& z_before, const Eigen::VectorXd& z_after, std::string& worse) const;
   void judge_heldout(EffectVerdict& v, Selection& s, const std::vector<std::string>& with, std::string& heldout_stopped);
-  bool effect_acts_on(const Effect& e, size_t target) const;
-  size_t target_index(const std::string& name) const;
   void accept(EffectVerdict& v, int step, const FitOutcome& fit, Selection& s);
   // Stages 7-8 (diagnosis_transfer.cpp).
   double holdout_chi2(const std::vector<std::string>& effects, const HoldoutSpec& h, Eigen::VectorXd* mean, std::string* stopped = nullptr);

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <stdexcept>
 
 #include "optimizer/diagnosis/diagnosis_run.hpp"
 
@@ -177,7 +176,7 @@ void Diagnosis::judge_heldout(EffectVerdict& v, Selection& s, const std::vector<
   const Effect* e = layer_.effect(v.name);
   for (const auto& h : spec_.holdouts) {
     bool reaches = false;
-    for (const auto& name : h.predict) reaches = reaches || effect_acts_on(*e, target_index(name));
+    for (size_t i : indices(h.predict)) reaches = reaches || effect_acts_on(spec_, *e, i);
     if (!reaches) continue;
     ++tested;
     if (!s.holdout_chi2.count(h.name)) s.holdout_chi2[h.name] = holdout_chi2(s.current, h, nullptr, &s.holdout_stopped[h.name]);
@@ -194,28 +193,6 @@ void Diagnosis::judge_heldout(EffectVerdict& v, Selection& s, const std::vector<
   if (!v.heldout_tested) return;  // heldout_ok stays true, the shrinkage NaN
   v.heldout_shrinkage = gsum / static_cast<double>(tested);
   v.heldout_ok = v.heldout_ok && v.heldout_shrinkage > 0.0;
-}
-
-// Whether effect e changes target i's simulated value: an engine effect the targets of the
-// experiments it acts on, an observation effect the targets its term applies to.
-bool Diagnosis::effect_acts_on(const Effect& e, size_t i) const {
-  const auto& t = spec_.job.targets[i];
-  if (e.level == "engine") {
-    const auto& on = spec_.effect_experiments.at(e.name);
-    return std::find(on.begin(), on.end(), t.experiment) != on.end();
-  }
-  ObservationContext ctx;
-  ctx.field = t.field;
-  ctx.covariates = spec_.targets[i].covariates;
-  ctx.lab_operator = spec_.targets[i].lab_operator;
-  return effect_applies(e, ctx);
-}
-
-size_t Diagnosis::target_index(const std::string& name) const {
-  for (size_t i = 0; i < spec_.job.targets.size(); ++i) {
-    if (spec_.job.targets[i].name == name) return i;
-  }
-  throw std::logic_error("no target '" + name + "' (the spec parser checks hold-out names)");
 }
 
 void Diagnosis::accept(EffectVerdict& v, int step, const FitOutcome& fit, Selection& s) {

@@ -236,13 +236,7 @@ bool place_engine_effect(DiagnosisSpec& spec, Effect& e, std::vector<std::string
 // An observation effect applies when some target has its field (and covariate or lab operator).
 bool observation_effect_applies(DiagnosisSpec& spec, const Effect& e) {
   bool any = false;
-  for (size_t i = 0; i < spec.job.targets.size(); ++i) {
-    ObservationContext ctx;
-    ctx.field = spec.job.targets[i].field;
-    ctx.covariates = spec.targets[i].covariates;
-    ctx.lab_operator = spec.targets[i].lab_operator;
-    any = any || effect_applies(e, ctx);
-  }
+  for (size_t i = 0; i < spec.job.targets.size(); ++i) any = any || effect_acts_on(spec, e, i);
   if (!any) {
     spec.not_applicable.push_back(e.name + ": no target with a field " + e.fields[0] + "*" +
                                   (e.covariate.empty() ? std::string(" and a lab_operator") : " and covariate " + e.covariate));
@@ -299,6 +293,19 @@ TransferSpec read_transfer(const FieldReader& r, const Index& param_index, const
 }
 
 }  // namespace
+
+bool effect_acts_on(const DiagnosisSpec& spec, const Effect& e, size_t target) {
+  const auto& t = spec.job.targets[target];
+  if (e.level == "engine") {
+    const auto& on = spec.effect_experiments.at(e.name);
+    return std::find(on.begin(), on.end(), t.experiment) != on.end();
+  }
+  ObservationContext ctx;
+  ctx.field = t.field;
+  ctx.covariates = spec.targets[target].covariates;
+  ctx.lab_operator = spec.targets[target].lab_operator;
+  return effect_applies(e, ctx);
+}
 
 DiagnosisSpec parse_diagnosis_spec(const json& root_json, const std::string& base_dir, const JobSpecOptions& options) {
   if (!root_json.is_object()) throw ConfigError("", "a diagnosis spec must be a JSON object");

@@ -123,8 +123,7 @@ std::vector<size_t> EngineTwinGenerator::moved_targets(const Effect& e, const Mo
   std::vector<size_t> moved;
   for (size_t i = 0; i < sigma_lab_.size(); ++i) {
     if (e.level == "engine") {
-      const auto& on_exp = spec_.effect_experiments.at(e.name);
-      if (std::find(on_exp.begin(), on_exp.end(), spec_.job.targets[i].experiment) != on_exp.end()) moved.push_back(i);
+      if (effect_acts_on(spec_, e, i)) moved.push_back(i);
     } else if (std::abs(on.mean[i] - null.mean[i]) > 1e-9 * sigma_[i]) {
       moved.push_back(i);
     }
